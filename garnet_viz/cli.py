@@ -1,0 +1,105 @@
+"""The ``garnet-viz`` command line: thin wrappers over the library, one subcommand each."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from garnet_viz.data.problems import DatabaseError, LabelError
+
+COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {}
+
+
+def command(name: str, help_text: str):
+    """Register ``add_arguments`` for subcommand ``name``; it sets ``run`` as a default."""
+
+    def register(add_arguments):
+        COMMANDS[name] = (help_text, add_arguments)
+        return add_arguments
+
+    return register
+
+
+@command("index", "summarise a database and report every problem found")
+def _index(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("root", type=Path, help="database root holding depth/ (and rgb/)")
+    parser.add_argument("--json", type=Path, help="also write the report as JSON here")
+
+    def run(args: argparse.Namespace) -> int:
+        from garnet_viz.data.index import index_database
+        from garnet_viz.data.report import format_report, index_report
+
+        report = index_report(index_database(args.root))
+        print(format_report(report))
+        if args.json:
+            args.json.write_text(json.dumps(report, indent=2))
+            print(f"wrote {args.json}")
+        return 0
+
+    parser.set_defaults(run=run)
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size {text!r}: expected WIDTHxHEIGHT") from None
+    return width, height
+
+
+@command("synth", "write a simulated database (MuJoCo cloth) in the authors' layout")
+def _synth(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("out", type=Path, help="database root to write (resumed if present)")
+    parser.add_argument("--garments-per-shape", type=int, default=4)
+    parser.add_argument("--captures", type=int, default=10, help="videos per garment")
+    parser.add_argument("--frames", type=int, default=60, help="frames per video (10 Hz)")
+    parser.add_argument("--size", type=_size, default=(160, 120), help="WIDTHxHEIGHT")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=None, help="processes (all cores)")
+    parser.add_argument("--bins", choices=("grams", "paper"), default="grams")
+    parser.add_argument("--depth-bits", type=int, choices=(8, 16), default=8)
+
+    def run(args: argparse.Namespace) -> int:
+        from garnet_viz.data.synth.database import SynthConfig, synthesise_database
+
+        config = SynthConfig(
+            args.garments_per_shape,
+            args.captures,
+            args.frames,
+            args.size,
+            args.seed,
+            args.bins,
+            args.depth_bits,
+        )
+        root = synthesise_database(args.out, config, args.workers)
+        print(f"wrote a simulated database to {root}; check it with: garnet-viz index {root}")
+        return 0
+
+    parser.set_defaults(run=run)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The parser with every registered subcommand."""
+    parser = argparse.ArgumentParser(prog="garnet-viz", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (help_text, add_arguments) in COMMANDS.items():
+        add_arguments(sub.add_parser(name, help=help_text, description=help_text))
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: parse, run, and turn the library's errors into one clear line."""
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.run(args) or 0)
+    except (DatabaseError, LabelError, FileNotFoundError, ValueError, KeyError) as err:
+        message = err.args[0] if isinstance(err, KeyError) and err.args else err
+        print(f"garnet-viz {args.command}: error: {message}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Data layer: the GarNet database layout, its index, labels, folds, frames and simulator."""

@@ -1,0 +1,1 @@
+"""A simulated GarNet database: MuJoCo cloth with real masses, written in the authors' layout."""

@@ -1,0 +1,204 @@
+"""One simulated grasp-and-drop capture of a garment: MuJoCo flex cloth, rendered depth.
+
+The garment lies crumpled on a table (random folds, a random turn), a gripper grasps a random
+vertex, lifts it to about 1 m, holds it, and lets it fall back. Mass alone would change nothing
+(gravity, inertia and the inextensible edges all scale with it), so each vertex also feels
+quadratic air drag that does not: light garments fall slower and swing less freely.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from garnet_viz.data.synth.garments import Garment
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)
+
+FPS = 10
+TIMESTEP = 0.004
+LIFT_HEIGHT = 1.0
+# The camera stands in front of the table like the paper's Xtion, slightly above and
+# looking a little down, so that the garment on the table and hanging from 1 m fit the view.
+CAMERA_POS = (0.0, -1.0, 0.6)
+CAMERA_TARGET = (0.0, 0.0, 0.5)
+CAMERA_FOVY = 58.0
+
+
+@dataclass(frozen=True)
+class CaptureFrames:
+    """Rendered frames of one capture: depth in metres (0 = background) and grey 0..1."""
+
+    depth: np.ndarray  # (T, H, W) float32
+    grey: np.ndarray  # (T, H, W) float32
+    lowest_z: np.ndarray  # (T,) height of the garment's lowest vertex, metres
+    mean_z: np.ndarray  # (T,) mean height of its vertices, metres
+    grasp_vertex: int
+
+
+def flat_mesh(garment: Garment) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (n, 3) at the corners of the outline's cells and two triangles per cell."""
+    mask = garment.mask()
+    rows, cols = mask.shape
+    corner = np.zeros((rows + 1, cols + 1), bool)
+    for dr in (0, 1):
+        for dc in (0, 1):
+            corner[dr : dr + rows, dc : dc + cols] |= mask
+    ids = -np.ones(corner.shape, int)
+    ids[corner] = np.arange(corner.sum())
+    r, c = np.nonzero(corner)
+    points = np.stack([c * garment.cell, -r * garment.cell, np.zeros(len(r))], axis=1)
+    points[:, :2] -= points[:, :2].mean(axis=0)
+    cr, cc = np.nonzero(mask)
+    a, b = ids[cr, cc], ids[cr, cc + 1]
+    d, e = ids[cr + 1, cc], ids[cr + 1, cc + 1]
+    triangles = np.concatenate([np.stack([a, b, e], 1), np.stack([a, e, d], 1)])
+    return points, triangles
+
+
+def crumple(points: np.ndarray, rng: np.random.Generator, thickness: float) -> np.ndarray:
+    """Fold the flat garment over random lines (isometric, so edge lengths hold), then turn it."""
+    out = points.copy()
+    for _ in range(rng.integers(1, 4)):
+        angle = rng.uniform(0, np.pi)
+        normal = np.array([np.cos(angle), np.sin(angle)])
+        offset = rng.uniform(-0.3, 0.3) * np.ptp(out[:, :2] @ normal)
+        side = out[:, :2] @ normal - (out[:, :2].mean(0) @ normal + offset)
+        flip = side > 0
+        out[flip, :2] -= 2 * side[flip, None] * normal
+        out[flip, 2] += 3 * thickness + out[:, 2].max()
+    turn = rng.uniform(0, 2 * np.pi)
+    rotation = np.array([[np.cos(turn), -np.sin(turn)], [np.sin(turn), np.cos(turn)]])
+    out[:, :2] = (out[:, :2] - out[:, :2].mean(0)) @ rotation.T
+    out[:, :2] += rng.uniform(-0.08, 0.08, 2)
+    out[:, 2] += thickness + 0.005
+    return out
+
+
+def _camera_xyaxes() -> str:
+    forward = np.subtract(CAMERA_TARGET, CAMERA_POS)
+    forward /= np.linalg.norm(forward)
+    right = np.cross(forward, [0, 0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, forward)
+    return " ".join(f"{v:.5f}" for v in (*right, *up))
+
+
+def scene_xml(garment: Garment, points: np.ndarray, triangles: np.ndarray, size) -> str:
+    """The MJCF of table, camera, gripper and cloth. The table is in geom group 3, hidden
+    from the camera, so every rendered pixel that is not background is the garment."""
+    mass = garment.grams / 1000.0
+    point_text = " ".join(f"{v:.5f}" for v in points.ravel())
+    element_text = " ".join(str(int(v)) for v in triangles.ravel())
+    width, height = size
+    g = garment.grey
+    return f"""
+<mujoco model="grasp_and_drop">
+  <option timestep="{TIMESTEP}" integrator="implicitfast"/>
+  <visual>
+    <global offwidth="{max(width, 64)}" offheight="{max(height, 64)}"/>
+    <quality shadowsize="0"/>
+    <headlight ambient="0.25 0.25 0.25" diffuse="0.6 0.6 0.6"/>
+  </visual>
+  <worldbody>
+    <light pos="0.6 -1.2 2.0" dir="-0.3 0.6 -1"/>
+    <geom name="table" type="plane" size="2 2 0.1" group="3" friction="0.8 0.01 0.001"/>
+    <camera name="front" pos="{" ".join(map(str, CAMERA_POS))}" xyaxes="{_camera_xyaxes()}"
+            fovy="{CAMERA_FOVY}"/>
+    <body name="gripper" mocap="true" pos="0 0 0"/>
+    <flexcomp name="cloth" type="direct" dim="2" radius="{garment.thickness_m:.4f}"
+              mass="{mass:.5f}" point="{point_text}" element="{element_text}"
+              rgba="{g} {g} {g} 1">
+      <edge equality="true" damping="{garment.edge_damping}"/>
+      <contact selfcollide="none" condim="3" solref="0.01 1" friction="0.8 0.01 0.001"/>
+    </flexcomp>
+  </worldbody>
+  <equality>
+    <connect name="grasp" body1="gripper" body2="cloth_0" anchor="0 0 0" active="false"/>
+  </equality>
+</mujoco>"""
+
+
+def gripper_height(t: float, duration: float, start_z: float) -> tuple[float, bool]:
+    """Where the gripper is at time ``t`` and whether it holds the garment.
+
+    Phases, as fractions of the capture (6 s at 60 frames): rest to 1/12, lift to 1/3,
+    hold to 7/12, then release and fall for the rest.
+    """
+    rest, lift_end, release = duration / 12, duration / 3, duration * 7 / 12
+    if t < rest:
+        return start_z, False
+    if t < lift_end:
+        s = (t - rest) / (lift_end - rest)
+        s = 3 * s**2 - 2 * s**3  # smooth start and stop
+        return start_z + s * (LIFT_HEIGHT - start_z), True
+    return LIFT_HEIGHT, t < release
+
+
+def simulate_capture(
+    garment: Garment, rng: np.random.Generator, frames: int = 60, size=(160, 120)
+) -> CaptureFrames:
+    """Simulate and render one capture; deterministic for the same garment and rng state."""
+    points, triangles = flat_mesh(garment)
+    start = crumple(points, rng, garment.thickness_m)
+    grasp = int(rng.integers(len(points)))
+    model = mujoco.MjModel.from_xml_string(scene_xml(garment, start, triangles, size))
+    data = mujoco.MjData(model)
+    model.eq_obj2id[0] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"cloth_{grasp}")
+    n = len(points)
+    vertex_area = garment.area_m2 * garment.layers / n
+    drag = garment.drag * vertex_area
+
+    def step() -> None:
+        velocity = data.qvel.reshape(n, 3)
+        speed = np.linalg.norm(velocity, axis=1, keepdims=True)
+        data.qfrc_applied[:] = (-drag * speed * velocity).ravel()
+        mujoco.mj_step(model, data)
+
+    for _ in range(int(0.3 / TIMESTEP)):  # let the crumpled garment settle on the table
+        step()
+    grasp_body = model.eq_obj2id[0]
+    start_xy = data.xpos[grasp_body, :2].copy()
+    start_z = float(data.xpos[grasp_body, 2])
+    duration = frames / FPS
+    renderer = mujoco.Renderer(model, size[1], size[0])
+    option = mujoco.MjvOption()
+    option.geomgroup[3] = 0
+    depth = np.zeros((frames, size[1], size[0]), np.float32)
+    grey = np.zeros_like(depth)
+    lowest = np.zeros(frames, np.float32)
+    mean = np.zeros(frames, np.float32)
+    t0 = data.time
+    steps_per_frame = round(1 / FPS / TIMESTEP)
+    try:
+        for f in range(frames):
+            for _ in range(steps_per_frame if f else 0):
+                z, held = gripper_height(data.time - t0, duration, start_z)
+                lift = min(1.0, max(0.0, (z - start_z) / (LIFT_HEIGHT - start_z)))
+                data.mocap_pos[0] = [*(start_xy * (1 - lift)), z]
+                data.eq_active[0] = held
+                step()
+            depth[f], grey[f] = _render(renderer, data, option)
+            lowest[f] = data.xpos[2:, 2].min()
+            mean[f] = data.xpos[2:, 2].mean()
+    finally:
+        renderer.close()
+    return CaptureFrames(depth, grey, lowest, mean, grasp)
+
+
+def _render(renderer: mujoco.Renderer, data: mujoco.MjData, option) -> tuple[np.ndarray, ...]:
+    renderer.update_scene(data, "front", scene_option=option)
+    rgb = renderer.render()
+    renderer.enable_depth_rendering()
+    renderer.update_scene(data, "front", scene_option=option)
+    depth = renderer.render().copy()
+    renderer.disable_depth_rendering()
+    far = depth.max()
+    foreground = depth < far * 0.999 if far > 0 else np.zeros(depth.shape, bool)
+    depth[~foreground] = 0
+    grey = rgb.astype(np.float32).mean(axis=2) / 255.0
+    grey[~foreground] = 0
+    return depth, grey

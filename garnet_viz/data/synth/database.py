@@ -1,0 +1,190 @@
+"""Write a simulated database in the authors' layout, in parallel, resumable and deterministic.
+
+``depth/`` holds 8-bit masked depth (per-frame min-max, background 0) like the authors', or
+16-bit millimetres; ``rgb/`` a grey shaded render of the same frame. ``garments.csv`` gives
+grams and materials, ``simulation.json`` the parameters and the word that it is simulated.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from garnet_viz import __version__
+from garnet_viz.data.atomic import write_bytes_atomic, write_text_atomic
+from garnet_viz.data.frames import depth_to_uint8
+from garnet_viz.data.labels import DEFAULT_THRESHOLDS, GARMENTS_FILE, bins_from_grams
+from garnet_viz.data.layout import PAPER_WEIGHT_BY_SHAPE, SHAPES, frame_file_name
+from garnet_viz.data.synth.garments import Garment, make_garments
+
+SIMULATION_FILE = "simulation.json"
+
+
+@dataclass(frozen=True)
+class SynthConfig:
+    """What to simulate; :meth:`validate` refuses bad values before any simulation."""
+
+    garments_per_shape: int = 4
+    captures: int = 10
+    frames: int = 60
+    size: tuple[int, int] = (160, 120)
+    seed: int = 0
+    bins: str = "grams"
+    depth_bits: int = 8
+
+    def validate(self) -> None:
+        """Raise ValueError naming the first bad parameter."""
+        if self.garments_per_shape < 2:
+            raise ValueError(f"garments per shape {self.garments_per_shape}: need at least 2")
+        if self.captures < 1 or self.captures > 99:
+            raise ValueError(f"captures {self.captures}: expected 1..99 (two-digit video numbers)")
+        if self.frames < 1 or self.frames > 9999:
+            raise ValueError(f"frames {self.frames}: expected 1..9999")
+        width, height = self.size
+        if width < 16 or height < 12 or width % 2 or height % 2 or width > 1280 or height > 960:
+            raise ValueError(f"size {width}x{height}: expected even sizes from 16x12 to 1280x960")
+        if self.bins not in ("grams", "paper"):
+            raise ValueError(f"bins {self.bins!r}: expected 'grams' or 'paper'")
+        if self.depth_bits not in (8, 16):
+            raise ValueError(f"depth bits {self.depth_bits}: expected 8 or 16")
+
+
+def garments_table(garments: list[Garment], bins: str) -> pd.DataFrame:
+    """The ``garments.csv`` rows, weight bins by grams (default thresholds) or the authors'."""
+    table = pd.DataFrame([g.row() for g in garments])
+    if bins == "paper":
+        table["weight_bin"] = table["shape"].map(PAPER_WEIGHT_BY_SHAPE)
+    else:
+        ids = [g.id for g in garments]
+        by_id = bins_from_grams(dict(zip(ids, table.grams, strict=True)), DEFAULT_THRESHOLDS)
+        table["weight_bin"] = [by_id[i] for i in ids]
+    return table
+
+
+def _capture_done(root: Path, garment: Garment, video: int, frames: int) -> bool:
+    names = [frame_file_name(garment.shape, garment.number, video, f + 1) for f in range(frames)]
+    return all((root / m / n).is_file() for m in ("depth", "rgb") for n in names)
+
+
+def _jobs(root: Path, config: SynthConfig) -> list[tuple[Path, Garment, int, SynthConfig]]:
+    garments = make_garments(config.garments_per_shape, config.seed)
+    return [(root, g, v, config) for g in garments for v in range(1, config.captures + 1)]
+
+
+def pending_captures(root: str | Path, config: SynthConfig = SynthConfig()) -> int:
+    """How many captures of ``config`` are not yet fully written at ``root``."""
+    return sum(
+        not _capture_done(Path(root), g, v, config.frames)
+        for _, g, v, _ in _jobs(Path(root), config)
+    )
+
+
+def _encode_png(image: np.ndarray) -> bytes:
+    ok, buffer = cv2.imencode(".png", image, [cv2.IMWRITE_PNG_COMPRESSION, 3])
+    if not ok:
+        raise RuntimeError("PNG encoding failed")
+    return buffer.tobytes()
+
+
+def _run_capture(job: tuple[Path, Garment, int, SynthConfig]) -> int:
+    from garnet_viz.data.synth.capture import simulate_capture
+
+    root, garment, video, config = job
+    shape_index = SHAPES.index(garment.shape)
+    rng = np.random.default_rng([config.seed, shape_index, garment.number, video])
+    capture = simulate_capture(garment, rng, config.frames, config.size)
+    for f in range(config.frames):
+        name = frame_file_name(garment.shape, garment.number, video, f + 1)
+        depth = capture.depth[f]
+        if config.depth_bits == 16:
+            depth_image = np.rint(depth * 1000).astype(np.uint16)
+        else:
+            depth_image = depth_to_uint8(depth, depth > 0)
+        grey = np.rint(capture.grey[f] * 255).astype(np.uint8)
+        write_bytes_atomic(root / "depth" / name, _encode_png(depth_image))
+        write_bytes_atomic(root / "rgb" / name, _encode_png(grey))
+    return config.frames
+
+
+def _check_same_parameters(root: Path, parameters: dict) -> None:
+    path = root / SIMULATION_FILE
+    if path.is_file():
+        before = json.loads(path.read_text())["parameters"]
+        if before != parameters:
+            raise ValueError(
+                f"{path} was written with other parameters {before}; "
+                f"use a new folder or the same parameters {parameters} to resume"
+            )
+
+
+def synthesise_database(
+    root: str | Path,
+    config: SynthConfig = SynthConfig(),
+    workers: int | None = None,
+    progress: bool = True,
+) -> Path:
+    """Write (or finish writing) a simulated database at ``root``; returns ``root``.
+
+    Captures whose frames all exist are kept, so an interrupted run resumes; every PNG is
+    written under a temporary name and renamed, so none is ever half-written.
+    """
+    config.validate()
+    root = Path(root)
+    garments = make_garments(config.garments_per_shape, config.seed)
+    jobs = _jobs(root, config)
+    cores = os.cpu_count() or 1
+    most = min(len(jobs), 4 * cores)
+    if workers is not None and not 1 <= workers <= most:
+        raise ValueError(
+            f"workers {workers}: expected 1..{most} ({len(jobs)} captures, {cores} cores)"
+        )
+    parameters = {**config.__dict__, "size": list(config.size)}
+    (root / "depth").mkdir(parents=True, exist_ok=True)
+    (root / "rgb").mkdir(exist_ok=True)
+    _check_same_parameters(root, parameters)
+    write_text_atomic(
+        root / SIMULATION_FILE,
+        json.dumps(
+            {
+                "simulated": True,
+                "simulator": "MuJoCo flex cloth, garnet_viz " + __version__,
+                "parameters": parameters,
+            },
+            indent=2,
+        ),
+    )
+    write_text_atomic(
+        root / GARMENTS_FILE, garments_table(garments, config.bins).to_csv(index=False)
+    )
+    todo = [j for j in jobs if not _capture_done(root, j[1], j[2], config.frames)]
+    workers = min(workers or cores, max(len(todo), 1))
+    bar = tqdm(
+        total=len(jobs) * config.frames,
+        initial=(len(jobs) - len(todo)) * config.frames,
+        unit="frame",
+        desc="simulating",
+        disable=not progress,
+    )
+    with bar:
+        if workers == 1:
+            for job in todo:
+                bar.update(_run_capture(job))
+        else:
+            with multiprocessing.get_context("spawn").Pool(workers) as pool:
+                for done in pool.imap_unordered(_run_capture, todo):
+                    bar.update(done)
+    return root
+
+
+def is_simulated(root: str | Path) -> bool:
+    """Whether the database at ``root`` was written by this simulator."""
+    path = Path(root) / SIMULATION_FILE
+    return path.is_file() and bool(json.loads(path.read_text()).get("simulated"))

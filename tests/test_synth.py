@@ -1,0 +1,107 @@
+"""The simulator: layout, garments table, determinism, resume, weight physics, bad input."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from garnet_viz.cli import main
+from garnet_viz.data.index import index_database
+from garnet_viz.data.labels import read_garments_table
+from garnet_viz.data.synth.capture import simulate_capture
+from garnet_viz.data.synth.database import (
+    SynthConfig,
+    is_simulated,
+    pending_captures,
+    synthesise_database,
+)
+from garnet_viz.data.synth.garments import make_garments
+
+TINY = SynthConfig(garments_per_shape=2, captures=2, frames=12, size=(32, 24))
+
+
+@pytest.fixture(scope="module")
+def tiny_db(tmp_path_factory):
+    return synthesise_database(tmp_path_factory.mktemp("sim"), TINY, workers=1, progress=False)
+
+
+def test_layout_file_count_and_clean_index(tiny_db):
+    assert len(list((tiny_db / "depth").glob("*.png"))) == 5 * 2 * 2 * 12
+    assert len(list((tiny_db / "rgb").glob("*.png"))) == 5 * 2 * 2 * 12
+    assert (tiny_db / "depth" / "t-shirts_2_video_02_0012.png").is_file()
+    index = index_database(tiny_db)
+    assert index.problems == []
+    assert len(index.sequences) == 20 and set(index.sequences.n_frames) == {12}
+    assert set(index.sequences.width) == {32} and set(index.sequences.height) == {24}
+    assert is_simulated(tiny_db)
+
+
+def test_garments_table_has_grams_and_bins_across_shapes(tiny_db):
+    table = read_garments_table(tiny_db / "garments.csv")
+    assert len(table) == 10
+    assert table.grams.gt(0).all()
+    assert {"density_gsm", "edge_damping", "thickness_m", "area_m2"} <= set(table.columns)
+    full = pd.DataFrame([g.row() for g in make_garments(4)])
+    assert full.groupby("shape").grams.nunique().eq(4).all()  # instances differ
+    default = read_garments_table(tiny_db / "garments.csv")
+    for weight_bin, rows in default.groupby("weight_bin"):
+        assert rows["shape"].nunique() >= 1, weight_bin
+
+
+def test_default_bins_cut_across_shapes():
+    from garnet_viz.data.synth.database import garments_table
+
+    table = garments_table(make_garments(4), "grams")
+    shapes_per_bin = table.groupby("weight_bin")["shape"].nunique()
+    assert set(shapes_per_bin.index) == {"light", "medium", "heavy"}
+    assert shapes_per_bin.min() >= 2  # weight cannot be read off shape
+    paper = garments_table(make_garments(4), "paper")
+    assert set(paper[paper["shape"] == "towels"].weight_bin) == {"light"}
+
+
+def test_same_seed_same_bytes_and_resume(tiny_db, tmp_path):
+    config = SynthConfig(garments_per_shape=2, captures=1, frames=12, size=(32, 24))
+    first = synthesise_database(tmp_path / "a", config, workers=1, progress=False)
+    victim = first / "depth" / "jeans_1_video_01_0007.png"
+    before = victim.read_bytes()
+    victim.unlink()  # as if interrupted in the middle of that capture
+    (first / "rgb" / "jeans_1_video_01_0012.png").unlink()
+    assert pending_captures(first, config) == 1
+    synthesise_database(first, config, workers=1, progress=False)
+    assert victim.read_bytes() == before
+    assert pending_captures(first, config) == 0
+    for name in ("depth/towels_2_video_01_0005.png", "rgb/shirts_1_video_01_0009.png"):
+        assert (first / name).read_bytes() == (tiny_db / name).read_bytes()
+    assert not list(first.rglob("*.tmp"))
+
+
+def test_heavier_copy_of_a_garment_falls_faster():
+    from dataclasses import replace
+
+    towel = make_garments(4)[12]
+    light, heavy = replace(towel, density_gsm=60.0), replace(towel, density_gsm=900.0)
+    runs = [simulate_capture(g, np.random.default_rng(3), 60, (32, 24)) for g in (light, heavy)]
+    # released at 3.5 s (frame index 35): 0.2-0.4 s later the heavy one is lower
+    after = slice(37, 40)
+    assert runs[1].mean_z[after].mean() < runs[0].mean_z[after].mean() - 0.05
+    assert runs[0].mean_z[30] > 0.3 and runs[1].mean_z[30] > 0.3  # both lifted and hung
+    assert np.abs(runs[0].depth - runs[1].depth).max() > 0.05
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--frames", "0"], "frames 0"),
+        (["--size", "33x24"], "size 33x24"),
+        (["--size=-32x24"], "size -32x24"),
+        (["--workers", "999"], "workers 999"),
+    ],
+)
+def test_bad_parameters_refused_before_simulating(tmp_path, capsys, args, message):
+    assert main(["synth", str(tmp_path / "db"), *args]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "db" / "depth").exists() or not any((tmp_path / "db").rglob("*.png"))
+
+
+def test_unknown_bins_mode_refused():
+    with pytest.raises(ValueError, match="bins 'kilos'"):
+        SynthConfig(bins="kilos").validate()
