@@ -81,6 +81,76 @@ def _synth(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(run=run)
 
 
+def _folds_arg(text: str) -> list[int] | None:
+    return None if text == "all" else [int(v) for v in text.split(",")]
+
+
+@command("train", "train GarNet for a task and fold(s) on the fold's training garments")
+def _train(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("root", type=Path)
+    parser.add_argument("--task", choices=("shape", "weight", "both"), default="shape")
+    parser.add_argument("--fold", type=_folds_arg, default=[1], help="K, K,L or all")
+    parser.add_argument("--config", choices=("cpu", "paper"), default="cpu")
+    parser.add_argument("--modality", choices=("depth", "rgb"), default="depth")
+    parser.add_argument("--epochs", type=int, default=None)
+    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--out", type=Path, default=Path("checkpoints"))
+    parser.add_argument(
+        "--backbone-weights",
+        type=Path,
+        default=None,
+        help="a torchvision-format ResNet-18 state dict on disk",
+    )
+    parser.add_argument(
+        "--freeze",
+        action="store_true",
+        help="freeze the backbone except conv1 (with --backbone-weights)",
+    )
+
+    def run(args: argparse.Namespace) -> int:
+        from garnet_viz.workflow import train_many
+
+        for path in train_many(
+            args.root,
+            _tasks(args.task),
+            args.fold,
+            args.config,
+            args.modality,
+            args.epochs,
+            args.device,
+            args.out,
+            args.backbone_weights,
+            args.freeze,
+        ):
+            print(f"wrote {path}")
+        return 0
+
+    parser.set_defaults(run=run)
+
+
+def _tasks(text: str) -> list[str]:
+    return ["shape", "weight"] if text == "both" else [text]
+
+
+@command("embed", "compute and cache the similarity point of every frame")
+def _embed(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("root", type=Path)
+    parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
+    parser.add_argument("--out", type=Path, default=None, help="also write the table (CSV)")
+
+    def run(args: argparse.Namespace) -> int:
+        from garnet_viz.workflow import load_embeddings
+
+        table = load_embeddings(args.root, args.checkpoints)
+        print(table.groupby(["task", "fold", "modality", "split"]).size().to_string())
+        if args.out:
+            table.to_csv(args.out, index=False)
+            print(f"wrote {args.out}")
+        return 0
+
+    parser.set_defaults(run=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser with every registered subcommand."""
     parser = argparse.ArgumentParser(prog="garnet-viz", description=__doc__)

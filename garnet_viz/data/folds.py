@@ -30,7 +30,9 @@ def make_folds(garment_ids: Sequence[str]) -> list[Fold]:
         raise ValueError(f"need at least two garments per shape for folds, got {sorted(ids)}")
     folds = []
     for train, test in LeaveOneGroupOut().split(ids, groups=groups):
-        folds.append(Fold(int(groups[test[0]]), tuple(ids[train]), tuple(ids[test])))
+        folds.append(
+            Fold(int(groups[test[0]]), tuple(ids[train].tolist()), tuple(ids[test].tolist()))
+        )
     return sorted(folds, key=lambda f: f.number)
 
 

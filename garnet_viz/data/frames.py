@@ -8,6 +8,7 @@ brought to the same representation by :func:`depth_to_uint8`, so both load alike
 from __future__ import annotations
 
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import cv2
@@ -68,4 +69,19 @@ def load_frames(paths: Sequence[str | Path], size: int | tuple[int, int]) -> np.
     out = np.empty((len(paths), height, width), np.uint8)
     for i, path in enumerate(paths):
         out[i] = load_frame(path, (width, height))
+    return out
+
+
+def load_frames_parallel(
+    paths: Sequence[str | Path], size: int | tuple[int, int], workers: int = 4
+) -> np.ndarray:
+    """:func:`load_frames` with decoding spread over threads (OpenCV releases the GIL)."""
+    width, height = _as_wh(size)
+    out = np.empty((len(paths), height, width), np.uint8)
+
+    def load(i: int) -> None:
+        out[i] = load_frame(paths[i], (width, height))
+
+    with ThreadPoolExecutor(workers) as pool:
+        list(pool.map(load, range(len(paths))))
     return out

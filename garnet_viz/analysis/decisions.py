@@ -1,0 +1,115 @@
+"""Decision points, per-frame votes, vote shares and the early stop of one video.
+
+A decision point (DP) is the running mean of a video's points; its vote is the class whose
+region holds it (the nearest centre when several do, none when none does: "unknown", which
+still counts in the denominator). The prediction is the first class whose vote share
+reaches the threshold (80%) from the minimum frame (20) on; "unknown" if none does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from garnet_viz.analysis.regions import ConfidenceRegions
+
+UNKNOWN = -1
+MIN_FRAME = 20
+THRESHOLD = 0.8
+
+
+def decision_points(points: np.ndarray) -> np.ndarray:
+    """Running mean of points (T, 2): the DP at frame t averages frames 1..t."""
+    points = np.asarray(points, np.float64)
+    return np.cumsum(points, axis=0) / np.arange(1, len(points) + 1)[:, None]
+
+
+def votes_from_membership(inside: np.ndarray, points: np.ndarray, centres: np.ndarray):
+    """Votes (T,) from membership (T, C): the only class, the nearest centre, or UNKNOWN."""
+    distance = ((points[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+    nearest_inside = np.where(inside, distance, np.inf).argmin(axis=1)
+    return np.where(inside.any(axis=1), nearest_inside, UNKNOWN)
+
+
+def vote(regions: ConfidenceRegions, points: np.ndarray) -> np.ndarray:
+    """The vote of each point (T, 2)."""
+    points = np.atleast_2d(np.asarray(points, np.float64))
+    return votes_from_membership(regions.contains(points), points, regions.centres)
+
+
+def vote_shares(votes: np.ndarray, n_classes: int) -> np.ndarray:
+    """(T, C) share of votes for each class among frames 1..t (unknown votes count in t)."""
+    onehot = np.zeros((len(votes), n_classes))
+    known = votes >= 0
+    onehot[np.flatnonzero(known), votes[known]] = 1
+    return np.cumsum(onehot, axis=0) / np.arange(1, len(votes) + 1)[:, None]
+
+
+def early_stop(shares: np.ndarray, min_frame: int = MIN_FRAME, threshold: float = THRESHOLD):
+    """(prediction, stop frame counted from 1) at the first frame >= min_frame where one
+    class's share reaches the threshold; (UNKNOWN, None) when that never happens."""
+    frames = np.arange(1, len(shares) + 1)
+    hit = (frames >= min_frame) & (shares.max(axis=1) >= threshold)
+    if not hit.any():
+        return UNKNOWN, None
+    t = int(np.argmax(hit))
+    return int(shares[t].argmax()), t + 1
+
+
+@dataclass
+class VideoDecision:
+    """Everything decided about one video, frame by frame."""
+
+    points: np.ndarray  # what voted: DPs (running mean) or the frames' own points (GSP)
+    votes: np.ndarray
+    shares: np.ndarray
+    prediction: int
+    stop_frame: int | None
+
+
+def decide_video(
+    regions: ConfidenceRegions,
+    points: np.ndarray,
+    running_mean: bool = True,
+    min_frame: int = MIN_FRAME,
+    threshold: float = THRESHOLD,
+) -> VideoDecision:
+    """Decide one video from its frames' points in order (``running_mean=False``: GSP)."""
+    voters = decision_points(points) if running_mean else np.asarray(points, np.float64)
+    votes = vote(regions, voters)
+    shares = vote_shares(votes, len(regions.classes))
+    prediction, stop = early_stop(shares, min_frame, threshold)
+    return VideoDecision(voters, votes, shares, prediction, stop)
+
+
+class OnlineDecider:
+    """The same rules one frame at a time, for a live stream: a point in, a vote out."""
+
+    def __init__(
+        self,
+        regions: ConfidenceRegions,
+        running_mean: bool = True,
+        min_frame: int = MIN_FRAME,
+        threshold: float = THRESHOLD,
+    ) -> None:
+        self.regions, self.running_mean = regions, running_mean
+        self.min_frame, self.threshold = min_frame, threshold
+        self.centres = regions.centres
+        self.total = np.zeros(2)
+        self.counts = np.zeros(len(regions.classes))
+        self.t = 0
+        self.prediction, self.stop_frame = UNKNOWN, None
+
+    def step(self, point: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
+        """Add one frame's point; returns (decision point, vote, shares so far)."""
+        self.t += 1
+        self.total += point
+        voter = (self.total / self.t if self.running_mean else np.asarray(point, float))[None]
+        v = int(votes_from_membership(self.regions.contains(voter), voter, self.centres)[0])
+        if v >= 0:
+            self.counts[v] += 1
+        shares = self.counts / self.t
+        if self.stop_frame is None and self.t >= self.min_frame and shares.max() >= self.threshold:
+            self.prediction, self.stop_frame = int(shares.argmax()), self.t
+        return voter[0], v, shares

@@ -1,0 +1,152 @@
+"""Evaluation over folds: per-video decisions, the paper's accuracy tables, confusion
+matrices, early-stop statistics and the bandwidth (region mass) ablation.
+
+Works on the embeddings table alone (sequence, frame, garment_id, fold, task, modality, x,
+y, split) and a map from garment to class index, so relabelling needs no network.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from garnet_viz.analysis.decisions import MIN_FRAME, THRESHOLD, UNKNOWN, decide_video
+from garnet_viz.analysis.regions import ConfidenceRegions, confidence_regions
+
+METHODS = {"DP": True, "GSP": False}  # method name -> running mean
+GarmentLabel = Callable[[str], int]
+
+
+@dataclass(frozen=True)
+class DecisionRules:
+    """The settings of regions and decisions, recorded with every result."""
+
+    mode: str = "exact"
+    mass: float = 0.95
+    min_frame: int = MIN_FRAME
+    threshold: float = THRESHOLD
+
+
+def fold_regions(
+    fold_points: pd.DataFrame,
+    classes: tuple[str, ...],
+    label_of: GarmentLabel,
+    rules: DecisionRules,
+) -> ConfidenceRegions:
+    """Regions from the training rows of one (task, fold, modality) slice of embeddings."""
+    train = fold_points[fold_points.split == "train"]
+    labels = train.garment_id.map(label_of).to_numpy()
+    return confidence_regions(train[["x", "y"]].to_numpy(), labels, classes, rules.mode, rules.mass)
+
+
+def decide_test_videos(
+    fold_points: pd.DataFrame,
+    regions: ConfidenceRegions,
+    label_of: GarmentLabel,
+    rules: DecisionRules,
+) -> pd.DataFrame:
+    """One row per test video and method: truth, prediction, stop frame, shares at stop."""
+    test = fold_points[fold_points.split == "test"].sort_values(["sequence", "frame"])
+    rows = []
+    classes = regions.classes
+    for sequence, frames in test.groupby("sequence", sort=True):
+        points = frames[["x", "y"]].to_numpy()
+        truth = label_of(frames.garment_id.iloc[0])
+        for method, running_mean in METHODS.items():
+            d = decide_video(regions, points, running_mean, rules.min_frame, rules.threshold)
+            at = (d.stop_frame or len(points)) - 1
+            rows.append(
+                {
+                    "sequence": sequence,
+                    "garment_id": frames.garment_id.iloc[0],
+                    "method": method,
+                    "truth": classes[truth],
+                    "prediction": classes[d.prediction] if d.prediction != UNKNOWN else "unknown",
+                    "correct": d.prediction == truth,
+                    "stop_frame": d.stop_frame,
+                    "n_frames": len(points),
+                    **{f"share_{c}": float(d.shares[at, k]) for k, c in enumerate(classes)},
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def evaluate(
+    embeddings: pd.DataFrame,
+    classes_of: Callable[[str], tuple[str, ...]],
+    label_of: Callable[[str], GarmentLabel],
+    rules: DecisionRules = DecisionRules(),
+) -> pd.DataFrame:
+    """Per-video results of every (task, fold, modality) in the embeddings table."""
+    results = []
+    for (task, fold, modality), part in embeddings.groupby(["task", "fold", "modality"]):
+        regions = fold_regions(part, classes_of(task), label_of(task), rules)
+        videos = decide_test_videos(part, regions, label_of(task), rules)
+        results.append(videos.assign(task=task, fold=fold, modality=modality))
+    table = pd.concat(results, ignore_index=True)
+    first = ["task", "modality", "fold", "method"]
+    return table[first + [c for c in table.columns if c not in first]]
+
+
+def accuracy_table(per_video: pd.DataFrame, task: str, classes: tuple[str, ...]) -> pd.DataFrame:
+    """Per-category accuracy (%) averaged over folds, with the category average, laid out
+    like the paper's Tables I and II: one column per modality and method."""
+    part = per_video[per_video.task == task]
+    by_fold = part.groupby(["modality", "method", "fold", "truth"]).correct.mean()
+    mean = by_fold.groupby(["modality", "method", "truth"]).mean().unstack(["modality", "method"])
+    mean = mean.reindex([c for c in classes if c in mean.index]) * 100
+    mean.loc["average"] = mean.mean()
+    mean.columns = [f"{m} {k}" for m, k in mean.columns]
+    return mean.round(1)
+
+
+def confusion(
+    per_video: pd.DataFrame, task: str, modality: str, method: str, classes: tuple[str, ...]
+) -> pd.DataFrame:
+    """Counts of truth (rows) against prediction (columns, with unknown), over all folds."""
+    part = per_video[
+        (per_video.task == task) & (per_video.modality == modality) & (per_video.method == method)
+    ]
+    table = pd.crosstab(part.truth, part.prediction)
+    return table.reindex(index=list(classes), columns=[*classes, "unknown"], fill_value=0)
+
+
+def stop_statistics(per_video: pd.DataFrame) -> pd.DataFrame:
+    """Mean early-stop frame (of the videos that stopped) and the share stopped early."""
+    grouped = per_video.groupby(["task", "modality", "method"])
+    return pd.DataFrame(
+        {
+            "mean_stop_frame": grouped.stop_frame.mean().round(1),
+            "stopped_before_last_frame": grouped.apply(
+                lambda g: float((g.stop_frame.notna() & (g.stop_frame < g.n_frames)).mean())
+            ).round(3),
+            "videos": grouped.size(),
+        }
+    )
+
+
+def mass_ablation(
+    embeddings: pd.DataFrame,
+    classes_of,
+    label_of,
+    masses: Iterable[float],
+    rules: DecisionRules = DecisionRules(),
+) -> pd.DataFrame:
+    """Average category accuracy (%) of each task, modality and method at each region mass."""
+    rows = []
+    for mass in masses:
+        per_video = evaluate(
+            embeddings,
+            classes_of,
+            label_of,
+            DecisionRules(rules.mode, mass, rules.min_frame, rules.threshold),
+        )
+        for task in per_video.task.unique():
+            average = accuracy_table(per_video, task, classes_of(task)).loc["average"]
+            rows += [
+                {"mass": mass, "task": task, "column": c, "accuracy": v} for c, v in average.items()
+            ]
+    return pd.DataFrame(rows)

@@ -1,0 +1,1 @@
+"""Model layer: the GarNet network, its training, checkpoints and embeddings."""

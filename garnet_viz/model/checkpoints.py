@@ -1,0 +1,70 @@
+"""Checkpoints: weights and their metadata in one file, loaded with ``weights_only=True``.
+
+A checkpoint knows the database and label set it was trained for; using it with others is
+refused with a message naming the difference.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from garnet_viz.data.atomic import write_bytes_atomic
+from garnet_viz.model.network import GarNet
+
+
+class CheckpointMismatch(ValueError):
+    """A checkpoint used with a database or label set it was not trained for."""
+
+
+def checkpoint_name(task: str, fold: int, config: str, modality: str) -> str:
+    """``shape_fold1_cpu_depth.pt``."""
+    return f"{task}_fold{fold}_{config}_{modality}.pt"
+
+
+def save_checkpoint(path: str | Path, model: GarNet, meta: dict[str, Any], **extra) -> None:
+    """Write weights, metadata and any extra state (optimiser, for resuming) atomically."""
+    import io
+
+    buffer = io.BytesIO()
+    torch.save({"state_dict": model.state_dict(), "meta": meta, **extra}, buffer)
+    write_bytes_atomic(path, buffer.getvalue())
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The raw checkpoint dictionary, safely (no pickle of arbitrary objects)."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    try:
+        return torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises several types for a corrupt file
+        raise ValueError(f"{path}: not a readable garnet_viz checkpoint ({err})") from err
+
+
+def load_checkpoint(path: str | Path) -> tuple[GarNet, dict[str, Any]]:
+    """The network in eval mode, and its metadata."""
+    state = read_checkpoint(path)
+    meta = state["meta"]
+    model = GarNet(meta["input_size"])
+    model.load_state_dict(state["state_dict"])
+    return model.eval(), meta
+
+
+def check_compatible(
+    meta: dict[str, Any], database_fingerprint: str, label_fingerprint: str | None
+) -> None:
+    """Refuse a checkpoint trained for another database or (weight task) label set."""
+    name = f"checkpoint {meta['task']} fold {meta['fold']} ({meta['config']}, {meta['modality']})"
+    if meta["database_fingerprint"] != database_fingerprint:
+        raise CheckpointMismatch(
+            f"{name} was trained on database {meta['database_fingerprint']}, "
+            f"not this one ({database_fingerprint}): retrain, or point at its database"
+        )
+    if meta["task"] == "weight" and meta["label_fingerprint"] != label_fingerprint:
+        raise CheckpointMismatch(
+            f"{name} was trained on weight labels {meta['label_fingerprint']}, "
+            f"not the current ones ({label_fingerprint}): retrain with --retrain"
+        )

@@ -1,0 +1,54 @@
+"""Training configurations by name: the authors' ``paper`` settings and a ``cpu`` one.
+
+``paper`` follows the original (random offline triplets, 256x256, 30 epochs, batch 28).
+``cpu`` is sized so that one task and fold trains on a 2-core CPU in about a minute and a
+half: 64x64 input, balanced batches of 16 frames per class and batch-all in-batch triplet
+mining with the same loss (squared distances, margin 1). See docs/training.md for why.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+# The authors' statistics of their masked depth folder.
+PAPER_MEAN, PAPER_STD = 0.00586554, 0.03234654
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Everything that decides how a network is trained."""
+
+    name: str
+    input_size: int
+    epochs: int
+    steps_per_epoch: int | None  # None: one pass over the training frames per epoch
+    batch: int  # triplets (paper) or frames per class (cpu, balanced batches)
+    mining: str  # "random-offline" or "batch-all"
+    lr: float = 1e-3
+    lr_step: int = 8
+    lr_gamma: float = 0.1
+    margin: float = 1.0
+    noise: float = 0.01
+    normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
+    seed: int = 42
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+CONFIGS: dict[str, TrainConfig] = {
+    "paper": TrainConfig("paper", 256, 30, None, 28, "random-offline"),
+    "cpu": TrainConfig("cpu", 64, 6, 25, 16, "batch-all", lr_step=4, normalisation="data"),
+}
+
+
+def get_config(name: str, epochs: int | None = None) -> TrainConfig:
+    """A named config, optionally with another number of epochs."""
+    if name not in CONFIGS:
+        raise ValueError(f"unknown config {name!r}: expected one of {sorted(CONFIGS)}")
+    config = CONFIGS[name]
+    if epochs is not None:
+        if epochs < 1:
+            raise ValueError(f"epochs {epochs}: expected at least 1")
+        config = TrainConfig(**{**config.as_dict(), "epochs": epochs})
+    return config

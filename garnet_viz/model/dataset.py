@@ -1,0 +1,62 @@
+"""The frames a fold trains, validates and tests on, loaded once at the network's size.
+
+Validation holds out whole videos of the training garments (the last video of each), never
+frames of one video on both sides as the original's random 20% split did. Frames are kept as
+uint8 at the input size: 9,000 frames are 37 MB at 64x64 and 590 MB at 256x256.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+
+from garnet_viz.data.folds import Fold
+from garnet_viz.data.frames import load_frames_parallel
+from garnet_viz.data.index import DatabaseIndex
+from garnet_viz.data.labels import LabelSet
+
+
+@dataclass
+class SplitFrames:
+    """Frames (N, H, W) uint8, their class labels, and one row per frame."""
+
+    frames: np.ndarray
+    labels: np.ndarray
+    table: pd.DataFrame
+
+
+def frame_table(index: DatabaseIndex, sequences, modality: str) -> pd.DataFrame:
+    """One row per frame of these sequences (sequence, frame, garment_id, path), in order."""
+    rows = index.frames[(index.frames.modality == modality) & index.frames.sequence.isin(sequences)]
+    if rows.empty:
+        raise ValueError(f"no {modality} frames for the requested sequences in {index.root}")
+    return rows.sort_values(["sequence", "frame"])[["sequence", "frame", "garment_id", "path"]]
+
+
+def split_sequences(index: DatabaseIndex, fold: Fold) -> dict[str, list[str]]:
+    """Train, validation (last video of each training garment) and test sequence keys."""
+    seqs = index.sequences
+    train = seqs[seqs.garment_id.isin(fold.train)]
+    last_video = train.groupby("garment_id").video.transform("max")
+    is_val = (train.video == last_video) & (
+        train.groupby("garment_id").video.transform("count") > 1
+    )
+    return {
+        "train": list(train.index[~is_val]),
+        "val": list(train.index[is_val]),
+        "test": list(seqs.index[seqs.garment_id.isin(fold.test)]),
+    }
+
+
+def load_split(
+    index: DatabaseIndex, sequences, modality: str, size: int, task: str, labels: LabelSet
+) -> SplitFrames:
+    """Frames and labels of these sequences, at ``size`` x ``size``."""
+    table = frame_table(index, sequences, modality).reset_index(drop=True)
+    frames = load_frames_parallel(list(table.path), size)
+    garment_labels = {g: labels.label(task, g) for g in table.garment_id.unique()}
+    return SplitFrames(
+        frames, table.garment_id.map(garment_labels).to_numpy(np.int64, copy=True), table
+    )

@@ -1,0 +1,101 @@
+"""Embeddings: the garment similarity point of every frame, batched and cached.
+
+The cache is a table (sequence, frame, fold, task, modality, x, y, split) per set of
+checkpoints and database, so that reopening a view does not run the network again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import torch
+
+from garnet_viz.data.frames import load_frames_parallel
+from garnet_viz.data.index import DatabaseIndex
+from garnet_viz.model.checkpoints import check_compatible, load_checkpoint
+
+
+@torch.inference_mode()
+def embed_frames(
+    model: torch.nn.Module,
+    frames: np.ndarray,
+    mean: float,
+    std: float,
+    device: str = "cpu",
+    batch: int = 256,
+) -> np.ndarray:
+    """Points (N, 2) float32 of uint8 frames (N, H, W) at the network's input size."""
+    was_training = model.training
+    model.eval()
+    out = np.empty((len(frames), 2), np.float32)
+    for start in range(0, len(frames), batch):
+        chunk = torch.from_numpy(frames[start : start + batch]).to(device, torch.float32)
+        x = (chunk.div_(255).unsqueeze(1) - mean) / std
+        out[start : start + batch] = model(x).float().cpu().numpy()
+    model.train(was_training)
+    return out
+
+
+def _cache_key(paths: Sequence[Path], database_fingerprint: str) -> str:
+    digest = hashlib.sha256(database_fingerprint.encode())
+    for path in sorted(paths):
+        digest.update(path.name.encode())
+        digest.update(hashlib.sha256(path.read_bytes()).digest())
+    return digest.hexdigest()[:16]
+
+
+def embed_database(
+    index: DatabaseIndex,
+    checkpoints: Sequence[str | Path],
+    label_fingerprint: str | None,
+    cache_dir: str | Path | None = None,
+) -> pd.DataFrame:
+    """Points of every frame of every sequence, for each checkpoint (task, fold, modality).
+
+    Frames are loaded once per modality and input size. With ``cache_dir`` the table is
+    read from, or written to, a parquet file named by the checkpoints' and database's hashes.
+    """
+    paths = [Path(p) for p in checkpoints]
+    if not paths:
+        raise ValueError("no checkpoints given to embed with")
+    cache = None
+    if cache_dir is not None:
+        cache = Path(cache_dir) / f"embeddings_{_cache_key(paths, index.fingerprint)}.parquet"
+        if cache.is_file():
+            return pd.read_parquet(cache)
+    tables, loaded = [], {}
+    for path in paths:
+        model, meta = load_checkpoint(path)
+        check_compatible(meta, index.fingerprint, label_fingerprint)
+        key = (meta["modality"], meta["input_size"])
+        if key not in loaded:
+            rows = index.frames[index.frames.modality == meta["modality"]]
+            rows = rows.sort_values(["sequence", "frame"]).reset_index(drop=True)
+            loaded[key] = rows, load_frames_parallel(list(rows.path), meta["input_size"])
+        rows, frames = loaded[key]
+        points = embed_frames(model, frames, meta["mean"], meta["std"])
+        train = set(meta["train_garments"])
+        tables.append(
+            pd.DataFrame(
+                {
+                    "sequence": rows.sequence,
+                    "frame": rows.frame,
+                    "garment_id": rows.garment_id,
+                    "fold": meta["fold"],
+                    "task": meta["task"],
+                    "modality": meta["modality"],
+                    "x": points[:, 0],
+                    "y": points[:, 1],
+                    "split": np.where(rows.garment_id.isin(train), "train", "test"),
+                }
+            )
+        )
+    table = pd.concat(tables, ignore_index=True)
+    if cache is not None:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        table.to_parquet(cache, index=False)
+    return table

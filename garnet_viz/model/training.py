@@ -1,0 +1,205 @@
+"""Train GarNet for one task, fold, config and modality; resumable, repeatable by seed."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from garnet_viz import __version__
+from garnet_viz.data.folds import Fold
+from garnet_viz.data.index import DatabaseIndex
+from garnet_viz.data.labels import LabelSet, class_names
+from garnet_viz.model.checkpoints import checkpoint_name, read_checkpoint, save_checkpoint
+from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, TrainConfig
+from garnet_viz.model.dataset import load_split, split_sequences
+from garnet_viz.model.embeddings import embed_frames
+from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
+from garnet_viz.model.triplets import (
+    batch_all_loss,
+    random_offline_triplets,
+    triplet_accuracy,
+    triplet_loss,
+)
+
+
+@dataclass(frozen=True)
+class TrainRequest:
+    """What to train: the task, fold, config and modality, and where to write it."""
+
+    task: str
+    fold: Fold
+    config: TrainConfig
+    modality: str = "depth"
+    device: str = "cpu"
+    out: Path = Path("checkpoints")
+    backbone_weights: Path | None = None
+    freeze: bool = False
+
+    @property
+    def path(self) -> Path:
+        return self.out / checkpoint_name(
+            self.task, self.fold.number, self.config.name, self.modality
+        )
+
+
+def _batches(labels: np.ndarray, config: TrainConfig, rng: np.random.Generator):
+    """Index arrays of one epoch: balanced batches (cpu) or shuffled random triplets (paper)."""
+    if config.mining == "batch-all":
+        members = [np.flatnonzero(labels == c) for c in np.unique(labels)]
+        for _ in range(config.steps_per_epoch):
+            yield np.concatenate(
+                [rng.choice(m, config.batch, replace=len(m) < config.batch) for m in members]
+            )
+    else:
+        triplets = random_offline_triplets(labels, rng)[rng.permutation(len(labels))]
+        steps = len(triplets) // config.batch
+        if config.steps_per_epoch:
+            steps = min(steps, config.steps_per_epoch)
+        for s in range(steps):
+            yield triplets[s * config.batch : (s + 1) * config.batch].T.ravel()
+
+
+def _inputs(frames: np.ndarray, mean: float, std: float, noise: float, rng, device) -> torch.Tensor:
+    x = torch.from_numpy(frames).to(device=device, dtype=torch.float32).div_(255).unsqueeze(1)
+    if noise:
+        generator = torch.Generator(device="cpu").manual_seed(int(rng.integers(2**31)))
+        x += noise * torch.rand(x.shape, generator=generator).to(device)
+    return (x - mean) / std
+
+
+def _step_loss(model, x, labels_t, config):
+    points = model(x)
+    if config.mining == "batch-all":
+        return batch_all_loss(points, labels_t, config.margin)
+    a, p, n = points.chunk(3)
+    loss = triplet_loss(a, p, n, config.margin)
+    accuracy = ((a - p).pow(2).sum(1) < (a - n).pow(2).sum(1)).float().mean()
+    return loss, accuracy
+
+
+def _new_model(request: TrainRequest) -> GarNet:
+    torch.manual_seed(request.config.seed)
+    model = GarNet(request.config.input_size)
+    if request.backbone_weights:
+        load_backbone_weights(model, request.backbone_weights)
+    if request.freeze:
+        freeze_backbone(model)
+    return model.to(request.device)
+
+
+def train(
+    index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool = True
+) -> Path:
+    """Train on the fold's training garments only; returns the checkpoint's path.
+
+    Each epoch writes a ``.partial`` checkpoint, from which an interrupted run resumes.
+    """
+    config = request.config
+    splits = split_sequences(index, request.fold)
+    load = lambda seqs: load_split(
+        index,
+        seqs,
+        request.modality,
+        config.input_size,  # noqa: E731
+        request.task,
+        labels,
+    )
+    train_data, val_data = load(splits["train"]), load(splits["val"])
+    if config.normalisation == "paper":
+        mean, std = PAPER_MEAN, PAPER_STD
+    else:
+        sample = train_data.frames[:: max(1, len(train_data.frames) // 500)] / 255.0
+        mean, std = float(sample.mean()), float(sample.std())
+    meta = {
+        "task": request.task,
+        "fold": request.fold.number,
+        "config": config.name,
+        "modality": request.modality,
+        "input_size": config.input_size,
+        "class_names": list(class_names(request.task)),
+        "label_fingerprint": labels.fingerprint if request.task == "weight" else None,
+        "label_source": labels.source,
+        "database_fingerprint": index.fingerprint,
+        "train_garments": list(request.fold.train),
+        "test_garments": list(request.fold.test),
+        "mean": mean,
+        "std": std,
+        "train_config": config.as_dict(),
+        "backbone_weights": str(request.backbone_weights or ""),
+        "frozen": request.freeze,
+        "version": __version__,
+    }
+    model = _new_model(request)
+    optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], config.lr)
+    scheduler = torch.optim.lr_scheduler.StepLR(optimiser, config.lr_step, config.lr_gamma)
+    partial = request.path.with_suffix(".partial.pt")
+    start_epoch, seconds, history = 0, 0.0, []
+    if partial.is_file():
+        state = read_checkpoint(partial)
+        if {
+            k: v
+            for k, v in state["meta"].items()
+            if k not in ("epochs", "train_seconds", "history")
+        } == meta:
+            model.load_state_dict(state["state_dict"])
+            optimiser.load_state_dict(state["optimiser"])
+            scheduler.load_state_dict(state["scheduler"])
+            start_epoch, seconds = state["meta"]["epochs"], state["meta"]["train_seconds"]
+            history = state["meta"]["history"]
+    labels_all = torch.as_tensor(train_data.labels.copy(), device=request.device)
+    name = f"{request.task} fold {request.fold.number}"
+    for epoch in range(start_epoch, config.epochs):
+        started = time.perf_counter()
+        rng = np.random.default_rng([config.seed, epoch])
+        model.train()
+        batches = list(_batches(train_data.labels, config, rng))
+        bar = tqdm(
+            batches,
+            desc=f"{name} epoch {epoch + 1}/{config.epochs}",
+            disable=not progress,
+            leave=False,
+        )
+        losses, accuracies = [], []
+        for idx in bar:
+            x = _inputs(train_data.frames[idx], mean, std, config.noise, rng, request.device)
+            loss, accuracy = _step_loss(model, x, labels_all[idx], config)
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            losses.append(loss.item())
+            accuracies.append(accuracy.item())
+            bar.set_postfix(loss=f"{np.mean(losses):.3f}", acc=f"{np.mean(accuracies):.3f}")
+        scheduler.step()
+        val_points = embed_frames(model, val_data.frames, mean, std, request.device)
+        val_accuracy = triplet_accuracy(val_points, val_data.labels)
+        seconds += time.perf_counter() - started
+        history.append(
+            {
+                "epoch": epoch + 1,
+                "loss": float(np.mean(losses)),
+                "train_triplet_accuracy": float(np.mean(accuracies)),
+                "val_triplet_accuracy": val_accuracy,
+            }
+        )
+        if progress:
+            print(
+                f"{name} epoch {epoch + 1}: loss {np.mean(losses):.3f}, "
+                f"val triplet accuracy {val_accuracy:.3f}"
+            )
+        epoch_meta = {**meta, "epochs": epoch + 1, "train_seconds": seconds, "history": history}
+        save_checkpoint(
+            partial,
+            model,
+            epoch_meta,
+            optimiser=optimiser.state_dict(),
+            scheduler=scheduler.state_dict(),
+        )
+    final = read_checkpoint(partial)
+    save_checkpoint(request.path, model, final["meta"])
+    partial.unlink()
+    return request.path

@@ -1,0 +1,104 @@
+"""The steps the commands and app.py share: open a database, train, embed, evaluate.
+
+Plain functions over the data, model and analysis layers, so that the CLI, app.py and a
+notebook run the same code and nothing is computed in two places.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from garnet_viz.data.folds import Fold, make_folds
+from garnet_viz.data.index import DatabaseIndex, index_database
+from garnet_viz.data.labels import LabelSet, default_label_set
+from garnet_viz.model.checkpoints import read_checkpoint
+from garnet_viz.model.configs import get_config
+from garnet_viz.model.embeddings import embed_database
+from garnet_viz.model.training import TrainRequest, train
+
+
+@dataclass
+class Database:
+    """An indexed database with its current labels and folds."""
+
+    index: DatabaseIndex
+    labels: LabelSet
+    folds: list[Fold]
+
+    def fold(self, number: int) -> Fold:
+        for fold in self.folds:
+            if fold.number == number:
+                return fold
+        raise ValueError(f"no fold {number}: folds are {[f.number for f in self.folds]}")
+
+
+def open_database(root: str | Path, labels: LabelSet | None = None) -> Database:
+    """Index ``root`` and attach its label set (or the one given) and its folds."""
+    index = index_database(root)
+    garment_ids = list(index.garments.index)
+    return Database(index, labels or default_label_set(root, garment_ids), make_folds(garment_ids))
+
+
+def train_many(
+    root,
+    tasks: Sequence[str],
+    folds: Sequence[int] | None,
+    config: str = "cpu",
+    modality: str = "depth",
+    epochs: int | None = None,
+    device: str = "cpu",
+    out: Path = Path("checkpoints"),
+    backbone_weights: Path | None = None,
+    freeze: bool = False,
+    progress: bool = True,
+) -> list[Path]:
+    """Train each task on each fold (None: all folds); returns the checkpoint paths."""
+    db = open_database(root)
+    out.mkdir(parents=True, exist_ok=True)
+    numbers = folds or [f.number for f in db.folds]
+    paths = []
+    for task in tasks:
+        for number in numbers:
+            request = TrainRequest(
+                task,
+                db.fold(number),
+                get_config(config, epochs),
+                modality,
+                device,
+                Path(out),
+                backbone_weights,
+                freeze,
+            )
+            paths.append(train(db.index, db.labels, request, progress))
+    return paths
+
+
+def checkpoint_paths(folder: str | Path) -> list[Path]:
+    """The finished checkpoints in a folder (not the ``.partial`` ones)."""
+    folder = Path(folder)
+    paths = sorted(p for p in folder.glob("*.pt") if not p.name.endswith(".partial.pt"))
+    if not paths:
+        raise FileNotFoundError(f"no checkpoint (*.pt) in {folder}: run garnet-viz train first")
+    return paths
+
+
+def usable_checkpoints(db: Database, folder: str | Path) -> list[Path]:
+    """Checkpoints in ``folder`` trained on this database (others are left alone)."""
+    return [
+        p
+        for p in checkpoint_paths(folder)
+        if read_checkpoint(p)["meta"]["database_fingerprint"] == db.index.fingerprint
+    ]
+
+
+def load_embeddings(root, checkpoints: str | Path, db: Database | None = None) -> pd.DataFrame:
+    """Points of every frame for every usable checkpoint, cached beside the checkpoints."""
+    db = db or open_database(root)
+    paths = usable_checkpoints(db, checkpoints)
+    if not paths:
+        raise FileNotFoundError(f"no checkpoint in {checkpoints} was trained on {db.index.root}")
+    return embed_database(db.index, paths, db.labels.fingerprint, Path(checkpoints) / "embeddings")

@@ -1,0 +1,151 @@
+"""Regions, votes, early stop and evaluation on hand-made embeddings with known answers."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from garnet_viz.analysis.decisions import (
+    UNKNOWN,
+    OnlineDecider,
+    decide_video,
+    decision_points,
+    early_stop,
+    vote_shares,
+    votes_from_membership,
+)
+from garnet_viz.analysis.evaluation import DecisionRules, accuracy_table, evaluate
+from garnet_viz.analysis.regions import confidence_regions
+
+RNG = np.random.default_rng(0)
+
+
+def blobs(centres, n=400, spread=0.3, rng=RNG):
+    points = np.concatenate([rng.normal(c, spread, (n, 2)) for c in centres])
+    labels = np.repeat(np.arange(len(centres)), n)
+    return points, labels
+
+
+def test_overlap_goes_to_nearest_centre_and_unknown_counts_in_denominator():
+    inside = np.array([[True, True], [False, False], [True, False]])
+    points = np.array([[0.9, 0.0], [5.0, 5.0], [0.0, 0.0]])
+    centres = np.array([[0.0, 0.0], [1.0, 0.0]])
+    votes = votes_from_membership(inside, points, centres)
+    assert list(votes) == [1, UNKNOWN, 0]
+    shares = vote_shares(votes, 2)
+    assert shares[-1].tolist() == pytest.approx([1 / 3, 1 / 3])  # unknown frame counted
+
+
+def test_nothing_stops_before_the_minimum_frame():
+    shares = np.tile([1.0, 0.0], (30, 1))
+    assert early_stop(shares, min_frame=20) == (0, 20)
+    shares[:25] = [0.5, 0.5]
+    assert early_stop(shares, min_frame=20) == (0, 26)
+    assert early_stop(np.full((19, 2), [1.0, 0.0]), min_frame=20) == (UNKNOWN, None)
+
+
+def test_decision_points_are_running_means():
+    points = np.array([[0.0, 0.0], [2.0, 2.0], [4.0, -2.0]])
+    assert decision_points(points).tolist() == [[0, 0], [1, 1], [2, 0]]
+
+
+def test_two_blob_region_kept_whole_in_exact_mode_and_split_in_paper_mode():
+    rng = np.random.default_rng(1)
+    two = np.concatenate([rng.normal((-3, 0), 0.3, (300, 2)), rng.normal((3, 0), 0.3, (300, 2))])
+    labels = np.zeros(600, int)
+    exact = confidence_regions(two, labels, ("a",), "exact")
+    paper = confidence_regions(two, labels, ("a",), "paper")
+    probes = np.array([[-3.0, 0.0], [3.0, 0.0]])
+    assert exact.contains(probes)[:, 0].all()
+    assert len(exact.regions[0].contours) == 2
+    assert paper.contains(probes)[:, 0].sum() == 1  # the first contour path only
+
+
+def test_exact_95_level_holds_95_percent_of_a_known_gaussian():
+    rng = np.random.default_rng(2)
+    train = rng.normal(0, 1, (2000, 2))
+    regions = confidence_regions(train, np.zeros(2000, int), ("g",), "exact", mass=0.95)
+    fresh = rng.normal(0, 1, (20000, 2))
+    held = regions.contains(fresh)[:, 0].mean()
+    assert held == pytest.approx(0.95, abs=0.02)
+    kde_fresh = regions.regions[0].kde.resample(20000, seed=3).T
+    assert regions.contains(kde_fresh)[:, 0].mean() == pytest.approx(0.95, abs=0.01)
+
+
+def test_paper_and_exact_agree_on_well_separated_clusters():
+    points, labels = blobs([(-4, 0), (0, 4), (4, 0)])
+    probes, truth = blobs([(-4, 0), (0, 4), (4, 0)], n=100, rng=np.random.default_rng(5))
+    modes = {}
+    for mode in ("paper", "exact"):
+        regions = confidence_regions(points, labels, ("a", "b", "c"), mode)
+        inside = regions.contains(probes)
+        modes[mode] = votes_from_membership(inside, probes, regions.centres)
+    agree = (modes["paper"] == modes["exact"]).mean()
+    assert agree > 0.97
+    assert (modes["exact"] == truth).mean() > 0.9
+
+
+def test_online_decider_matches_offline_decisions():
+    points, labels = blobs([(-4, 0), (4, 0)])
+    regions = confidence_regions(points, labels, ("a", "b"), "exact")
+    video = np.random.default_rng(7).normal((4, 0), 0.5, (40, 2))
+    offline = decide_video(regions, video)
+    online = OnlineDecider(regions)
+    steps = [online.step(p) for p in video]
+    assert [v for _, v, _ in steps] == offline.votes.tolist()
+    assert np.allclose(steps[-1][2], offline.shares[-1])
+    assert (online.prediction, online.stop_frame) == (offline.prediction, offline.stop_frame)
+    assert offline.prediction == 1 and offline.stop_frame == 20
+
+
+def fake_embeddings():
+    """Two folds of a 2-class task: garments 1 and 2 of classes a and b."""
+    rng = np.random.default_rng(11)
+    rows = []
+    centre = {"a": (-3.0, 0.0), "b": (3.0, 0.0)}
+    for fold in (1, 2):
+        for cls in ("a", "b"):
+            for garment in (1, 2):
+                for video in (1, 2):
+                    split = "test" if garment == fold else "train"
+                    # fold 2's test garment b drifts into a's region: a known error
+                    shift = (-6.0, 0.0) if (fold == 2 and cls == "b" and split == "test") else 0
+                    for frame in range(1, 31):
+                        x, y = np.add(centre[cls], shift) + rng.normal(0, 0.4, 2)
+                        rows.append(
+                            (
+                                f"{cls}_{garment}_video_{video:02d}",
+                                frame,
+                                f"{cls}_{garment}",
+                                fold,
+                                "shape",
+                                "depth",
+                                x,
+                                y,
+                                split,
+                            )
+                        )
+    return pd.DataFrame(
+        rows,
+        columns=["sequence", "frame", "garment_id", "fold", "task", "modality", "x", "y", "split"],
+    )
+
+
+def test_evaluation_tables_on_a_known_answer():
+    table = fake_embeddings()
+    classes = ("a", "b")
+    per_video = evaluate(
+        table,
+        lambda task: classes,
+        lambda task: lambda gid: classes.index(gid.split("_")[0]),
+        DecisionRules(),
+    )
+    assert len(per_video) == 2 * 2 * 2 * 2  # folds x classes x videos x methods
+    dp = per_video[per_video.method == "DP"]
+    wrong = dp[~dp.correct]
+    assert set(wrong.sequence) == {"b_2_video_01", "b_2_video_02"}
+    assert set(wrong.prediction) == {"a"}
+    assert dp.stop_frame.min() >= 20
+    acc = accuracy_table(per_video, "shape", classes)
+    assert acc.loc["a", "depth DP"] == 100.0
+    assert acc.loc["b", "depth DP"] == 50.0
+    assert acc.loc["average", "depth DP"] == 75.0
