@@ -151,6 +151,34 @@ def _embed(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(run=run)
 
 
+@command("evaluate", "accuracy tables, confusions, early stops and the region-mass ablation")
+def _evaluate(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("root", type=Path)
+    parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
+    parser.add_argument("--mode", choices=("paper", "exact"), default="exact",
+                        help="paper: the authors' regions; exact: true mass, all components")
+    parser.add_argument("--level", type=float, default=95.0, help="region mass, percent")
+    parser.add_argument("--out", type=Path, default=Path("results"))
+
+    def run(args: argparse.Namespace) -> int:
+        from garnet_viz.analysis.evaluation import DecisionRules
+        from garnet_viz.analysis.report import evaluation_report, format_report, write_report
+        from garnet_viz.workflow import evaluation_meta, label_functions, run_evaluation
+
+        rules = DecisionRules(args.mode, args.level / 100)
+        db, embeddings, per_video = run_evaluation(args.root, args.checkpoints, rules)
+        tables = evaluation_report(per_video, embeddings, *label_functions(db), rules)
+        meta = evaluation_meta(db, rules)
+        data = "SIMULATED data" if meta["simulated"] else "real data"
+        print(format_report(tables, f"GarNet evaluation on {data} ({db.index.root}), "
+                                    f"{args.mode} regions at {args.level:g}%, labels "
+                                    f"{db.labels.source}; paper columns: the authors' real data"))
+        print(f"wrote {write_report(tables, per_video, meta, args.out)}")
+        return 0
+
+    parser.set_defaults(run=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser with every registered subcommand."""
     parser = argparse.ArgumentParser(prog="garnet-viz", description=__doc__)

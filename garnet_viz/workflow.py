@@ -12,9 +12,11 @@ from pathlib import Path
 
 import pandas as pd
 
+from garnet_viz.analysis.evaluation import DecisionRules, evaluate
 from garnet_viz.data.folds import Fold, make_folds
 from garnet_viz.data.index import DatabaseIndex, index_database
-from garnet_viz.data.labels import LabelSet, default_label_set
+from garnet_viz.data.labels import LabelSet, class_names, default_label_set
+from garnet_viz.data.synth.database import is_simulated
 from garnet_viz.model.checkpoints import read_checkpoint
 from garnet_viz.model.configs import get_config
 from garnet_viz.model.embeddings import embed_database
@@ -102,3 +104,32 @@ def load_embeddings(root, checkpoints: str | Path, db: Database | None = None) -
     if not paths:
         raise FileNotFoundError(f"no checkpoint in {checkpoints} was trained on {db.index.root}")
     return embed_database(db.index, paths, db.labels.fingerprint, Path(checkpoints) / "embeddings")
+
+
+def label_functions(db: Database):
+    """(classes_of(task), label_of(task)(garment_id)) for the database's current labels."""
+
+    def label_of(task: str):
+        return lambda gid: db.labels.label(task, gid)
+
+    return class_names, label_of
+
+
+def run_evaluation(
+    root, checkpoints: str | Path, rules: DecisionRules = DecisionRules(),
+    db: Database | None = None,
+) -> tuple[Database, pd.DataFrame, pd.DataFrame]:
+    """(database, embeddings, per-video results) for every usable checkpoint."""
+    db = db or open_database(root)
+    embeddings = load_embeddings(root, checkpoints, db)
+    classes_of, label_of = label_functions(db)
+    return db, embeddings, evaluate(embeddings, classes_of, label_of, rules)
+
+
+def evaluation_meta(db: Database, rules: DecisionRules) -> dict:
+    """What a set of results was computed from: data, labels, rules."""
+    return {
+        "root": str(db.index.root), "simulated": is_simulated(db.index.root),
+        "database_fingerprint": db.index.fingerprint, "labels": db.labels.source,
+        "label_fingerprint": db.labels.fingerprint, **rules.__dict__,
+    }

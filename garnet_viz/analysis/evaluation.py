@@ -10,7 +10,6 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
-import numpy as np
 import pandas as pd
 
 from garnet_viz.analysis.decisions import MIN_FRAME, THRESHOLD, UNKNOWN, decide_video

@@ -92,6 +92,66 @@ def _new_model(request: TrainRequest) -> GarNet:
     return model.to(request.device)
 
 
+def _normalisation(config: TrainConfig, frames: np.ndarray) -> tuple[float, float]:
+    """The authors' constants, or the mean and std of (a sample of) the fold's frames."""
+    if config.normalisation == "paper":
+        return PAPER_MEAN, PAPER_STD
+    sample = frames[:: max(1, len(frames) // 500)] / 255.0
+    return float(sample.mean()), float(sample.std())
+
+
+def _metadata(request: TrainRequest, index: DatabaseIndex, labels: LabelSet, mean, std) -> dict:
+    config = request.config
+    return {
+        "task": request.task, "fold": request.fold.number, "config": config.name,
+        "modality": request.modality, "input_size": config.input_size,
+        "class_names": list(class_names(request.task)),
+        "label_fingerprint": labels.fingerprint if request.task == "weight" else None,
+        "label_source": labels.source, "database_fingerprint": index.fingerprint,
+        "train_garments": list(request.fold.train), "test_garments": list(request.fold.test),
+        "mean": mean, "std": std, "train_config": config.as_dict(),
+        "backbone_weights": str(request.backbone_weights or ""), "frozen": request.freeze,
+        "version": __version__,
+    }
+
+
+_PROGRESS_KEYS = ("epochs", "train_seconds", "history")
+
+
+def _resume(partial: Path, meta: dict, model, optimiser, scheduler) -> tuple[int, float, list]:
+    """Restore an interrupted run of the same request; (next epoch, seconds, history)."""
+    if not partial.is_file():
+        return 0, 0.0, []
+    state = read_checkpoint(partial)
+    saved = {k: v for k, v in state["meta"].items() if k not in _PROGRESS_KEYS}
+    if saved != meta:
+        return 0, 0.0, []
+    model.load_state_dict(state["state_dict"])
+    optimiser.load_state_dict(state["optimiser"])
+    scheduler.load_state_dict(state["scheduler"])
+    done = state["meta"]
+    return done["epochs"], done["train_seconds"], done["history"]
+
+
+def _train_epoch(model, optimiser, data, labels_t, config, rng, mean, std, device, bar_desc,
+                 progress) -> tuple[float, float]:
+    """One epoch of steps; (mean loss, mean in-batch triplet accuracy)."""
+    model.train()
+    batches = list(_batches(data.labels, config, rng))
+    bar = tqdm(batches, desc=bar_desc, disable=not progress, leave=False)
+    losses, accuracies = [], []
+    for idx in bar:
+        x = _inputs(data.frames[idx], mean, std, config.noise, rng, device)
+        loss, accuracy = _step_loss(model, x, labels_t[idx], config)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        losses.append(loss.item())
+        accuracies.append(accuracy.item())
+        bar.set_postfix(loss=f"{np.mean(losses):.3f}", acc=f"{np.mean(accuracies):.3f}")
+    return float(np.mean(losses)), float(np.mean(accuracies))
+
+
 def train(
     index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool = True
 ) -> Path:
@@ -101,104 +161,36 @@ def train(
     """
     config = request.config
     splits = split_sequences(index, request.fold)
-    load = lambda seqs: load_split(
-        index,
-        seqs,
-        request.modality,
-        config.input_size,  # noqa: E731
-        request.task,
-        labels,
+    train_data, val_data = (
+        load_split(index, splits[s], request.modality, config.input_size, request.task, labels)
+        for s in ("train", "val")
     )
-    train_data, val_data = load(splits["train"]), load(splits["val"])
-    if config.normalisation == "paper":
-        mean, std = PAPER_MEAN, PAPER_STD
-    else:
-        sample = train_data.frames[:: max(1, len(train_data.frames) // 500)] / 255.0
-        mean, std = float(sample.mean()), float(sample.std())
-    meta = {
-        "task": request.task,
-        "fold": request.fold.number,
-        "config": config.name,
-        "modality": request.modality,
-        "input_size": config.input_size,
-        "class_names": list(class_names(request.task)),
-        "label_fingerprint": labels.fingerprint if request.task == "weight" else None,
-        "label_source": labels.source,
-        "database_fingerprint": index.fingerprint,
-        "train_garments": list(request.fold.train),
-        "test_garments": list(request.fold.test),
-        "mean": mean,
-        "std": std,
-        "train_config": config.as_dict(),
-        "backbone_weights": str(request.backbone_weights or ""),
-        "frozen": request.freeze,
-        "version": __version__,
-    }
+    mean, std = _normalisation(config, train_data.frames)
+    meta = _metadata(request, index, labels, mean, std)
     model = _new_model(request)
     optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], config.lr)
     scheduler = torch.optim.lr_scheduler.StepLR(optimiser, config.lr_step, config.lr_gamma)
     partial = request.path.with_suffix(".partial.pt")
-    start_epoch, seconds, history = 0, 0.0, []
-    if partial.is_file():
-        state = read_checkpoint(partial)
-        if {
-            k: v
-            for k, v in state["meta"].items()
-            if k not in ("epochs", "train_seconds", "history")
-        } == meta:
-            model.load_state_dict(state["state_dict"])
-            optimiser.load_state_dict(state["optimiser"])
-            scheduler.load_state_dict(state["scheduler"])
-            start_epoch, seconds = state["meta"]["epochs"], state["meta"]["train_seconds"]
-            history = state["meta"]["history"]
-    labels_all = torch.as_tensor(train_data.labels.copy(), device=request.device)
+    start, seconds, history = _resume(partial, meta, model, optimiser, scheduler)
+    labels_t = torch.as_tensor(train_data.labels.copy(), device=request.device)
     name = f"{request.task} fold {request.fold.number}"
-    for epoch in range(start_epoch, config.epochs):
+    for epoch in range(start, config.epochs):
         started = time.perf_counter()
         rng = np.random.default_rng([config.seed, epoch])
-        model.train()
-        batches = list(_batches(train_data.labels, config, rng))
-        bar = tqdm(
-            batches,
-            desc=f"{name} epoch {epoch + 1}/{config.epochs}",
-            disable=not progress,
-            leave=False,
-        )
-        losses, accuracies = [], []
-        for idx in bar:
-            x = _inputs(train_data.frames[idx], mean, std, config.noise, rng, request.device)
-            loss, accuracy = _step_loss(model, x, labels_all[idx], config)
-            optimiser.zero_grad()
-            loss.backward()
-            optimiser.step()
-            losses.append(loss.item())
-            accuracies.append(accuracy.item())
-            bar.set_postfix(loss=f"{np.mean(losses):.3f}", acc=f"{np.mean(accuracies):.3f}")
+        loss, accuracy = _train_epoch(model, optimiser, train_data, labels_t, config, rng, mean,
+                                      std, request.device, f"{name} epoch {epoch + 1}", progress)
         scheduler.step()
         val_points = embed_frames(model, val_data.frames, mean, std, request.device)
         val_accuracy = triplet_accuracy(val_points, val_data.labels)
         seconds += time.perf_counter() - started
-        history.append(
-            {
-                "epoch": epoch + 1,
-                "loss": float(np.mean(losses)),
-                "train_triplet_accuracy": float(np.mean(accuracies)),
-                "val_triplet_accuracy": val_accuracy,
-            }
-        )
+        history.append({"epoch": epoch + 1, "loss": loss, "train_triplet_accuracy": accuracy,
+                        "val_triplet_accuracy": val_accuracy})
         if progress:
-            print(
-                f"{name} epoch {epoch + 1}: loss {np.mean(losses):.3f}, "
-                f"val triplet accuracy {val_accuracy:.3f}"
-            )
+            print(f"{name} epoch {epoch + 1}/{config.epochs}: loss {loss:.3f}, "
+                  f"val triplet accuracy {val_accuracy:.3f}")
         epoch_meta = {**meta, "epochs": epoch + 1, "train_seconds": seconds, "history": history}
-        save_checkpoint(
-            partial,
-            model,
-            epoch_meta,
-            optimiser=optimiser.state_dict(),
-            scheduler=scheduler.state_dict(),
-        )
+        save_checkpoint(partial, model, epoch_meta, optimiser=optimiser.state_dict(),
+                        scheduler=scheduler.state_dict())
     final = read_checkpoint(partial)
     save_checkpoint(request.path, model, final["meta"])
     partial.unlink()

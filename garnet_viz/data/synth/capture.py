@@ -24,8 +24,8 @@ LIFT_HEIGHT = 1.0
 # The camera stands in front of the table like the paper's Xtion, slightly above and
 # looking a little down, so that the garment on the table and hanging from 1 m fit the view.
 CAMERA_POS = (0.0, -1.0, 0.6)
-CAMERA_TARGET = (0.0, 0.0, 0.5)
-CAMERA_FOVY = 58.0
+CAMERA_TARGET = (0.0, 0.0, 0.52)
+CAMERA_FOVY = 60.0
 
 
 @dataclass(frozen=True)
@@ -148,6 +148,7 @@ def simulate_capture(
     model = mujoco.MjModel.from_xml_string(scene_xml(garment, start, triangles, size))
     data = mujoco.MjData(model)
     model.eq_obj2id[0] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"cloth_{grasp}")
+    model.eq_data[0, :6] = 0  # anchors at the gripper's and the grasped vertex's origins
     n = len(points)
     vertex_area = garment.area_m2 * garment.layers / n
     drag = garment.drag * vertex_area

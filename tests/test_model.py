@@ -1,0 +1,161 @@
+"""The network, the loss, training on a tiny database, checkpoints and embeddings."""
+
+import numpy as np
+import pytest
+import torch
+from fake_database import make_fake_database
+
+from garnet_viz.data.labels import LabelSet
+from garnet_viz.model.checkpoints import CheckpointMismatch, check_compatible, load_checkpoint
+from garnet_viz.model.configs import get_config
+from garnet_viz.model.dataset import split_sequences
+from garnet_viz.model.embeddings import embed_database
+from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
+from garnet_viz.model.training import TrainRequest, train
+from garnet_viz.model.triplets import batch_all_loss, random_offline_triplets, triplet_loss
+from garnet_viz.workflow import open_database
+
+
+def test_backbone_parameter_count_and_forward_backward():
+    model = GarNet(64)
+    assert sum(p.numel() for p in model.backbone.parameters()) == 11_170_240
+    assert model.head[1].in_features == 512 * 2 * 2
+    assert GarNet(256).head[1].in_features == 512 * 8 * 8  # the authors' head
+    out = model(torch.randn(4, 1, 64, 64))
+    assert out.shape == (4, 2)
+    out.pow(2).sum().backward()
+    assert model.backbone.conv1.weight.grad is not None
+
+
+def test_loss_on_hand_computed_triplets():
+    a = torch.tensor([[0.0, 0.0], [0.0, 0.0]])
+    p = torch.tensor([[1.0, 0.0], [0.0, 0.5]])  # d(a,p) = 1 and 0.25
+    n = torch.tensor([[0.0, 1.5], [3.0, 0.0]])  # d(a,n) = 2.25 and 9
+    # max(0, 1 - 2.25 + 1) = 0 and max(0, 0.25 - 9 + 1) = 0
+    assert triplet_loss(a, p, n).item() == pytest.approx(0.0)
+    n = torch.tensor([[0.0, 1.0], [0.0, 0.0]])  # d(a,n) = 1 and 0
+    assert triplet_loss(a, p, n).item() == pytest.approx(((1 - 1 + 1) + (0.25 - 0 + 1)) / 2)
+
+
+def test_batch_all_loss_counts_only_violating_triplets():
+    points = torch.tensor([[0.0, 0.0], [0.1, 0.0], [5.0, 0.0], [5.1, 0.0]])
+    labels = torch.tensor([0, 0, 1, 1])
+    loss, accuracy = batch_all_loss(points, labels)
+    assert loss.item() == 0.0 and accuracy.item() == 1.0
+    loss, accuracy = batch_all_loss(points, torch.tensor([0, 1, 0, 1]))
+    # 8 triplets, 2 satisfied; the 6 violating ones lose 25.99 (x4) and 1.99 (x2)
+    assert accuracy.item() == pytest.approx(0.25)
+    assert loss.item() == pytest.approx((4 * 25.99 + 2 * 1.99) / 6, rel=1e-4)
+
+
+def test_random_offline_triplets_follow_the_rules():
+    labels = np.array([0, 0, 0, 1, 1, 2, 2, 2])
+    triplets = random_offline_triplets(labels, np.random.default_rng(0))
+    assert (triplets[:, 0] == np.arange(len(labels))).all()
+    assert (labels[triplets[:, 1]] == labels).all() and (triplets[:, 1] != triplets[:, 0]).all()
+    assert (labels[triplets[:, 2]] != labels).all()
+
+
+def test_torchvision_format_weights_load_and_freeze(tmp_path):
+    source = GarNet(64).backbone.state_dict()
+    state = {k: v.clone() for k, v in source.items()}
+    state["conv1.weight"] = torch.randn(64, 3, 7, 7)  # torchvision's RGB stem
+    state["fc.weight"], state["fc.bias"] = torch.randn(1000, 512), torch.randn(1000)
+    torch.save(state, tmp_path / "resnet18.pth")
+    model = GarNet(64)
+    load_backbone_weights(model, tmp_path / "resnet18.pth")
+    assert torch.allclose(model.backbone.conv1.weight, state["conv1.weight"].sum(1, keepdim=True))
+    assert torch.equal(model.backbone.layer3[1].bn2.running_var, state["layer3.1.bn2.running_var"])
+    freeze_backbone(model)
+    trainable = {n for n, p in model.named_parameters() if p.requires_grad}
+    assert "backbone.conv1.weight" in trainable and "backbone.layer1.0.conv1.weight" not in trainable
+    assert "head.1.weight" in trainable
+    torch.save({"conv1.weight": torch.randn(64, 3, 7, 7)}, tmp_path / "bad.pth")
+    with pytest.raises(ValueError, match="not a ResNet-18 state dict"):
+        load_backbone_weights(GarNet(64), tmp_path / "bad.pth")
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    root = make_fake_database(tmp_path_factory.mktemp("db"), shapes=("jeans", "towels"),
+                              garments=2, videos=3, frames=6, size=(32, 24), rgb=False)
+    db = open_database(root)
+    config = get_config("cpu", epochs=2)
+    config = type(config)(**{**config.as_dict(), "steps_per_epoch": 2, "batch": 4,
+                             "input_size": 32})
+    out = tmp_path_factory.mktemp("ck")
+    request = TrainRequest("weight", db.fold(1), config, out=out)
+    return db, request, train(db.index, db.labels, request, progress=False)
+
+
+def test_fold_isolation_no_test_garment_reaches_training(trained):
+    db, request, _ = trained
+    splits = split_sequences(db.index, request.fold)
+    garments = db.index.sequences.garment_id
+    assert set(garments[splits["train"]]) | set(garments[splits["val"]]) == set(request.fold.train)
+    assert not set(garments[splits["train"]]) & set(request.fold.test)
+    assert set(db.index.sequences.loc[splits["val"]].video) == {3}  # whole held-out videos
+    assert not set(splits["train"]) & set(splits["val"])
+
+
+def test_checkpoint_round_trip_and_mismatch_refusal(trained):
+    db, request, path = trained
+    model, meta = load_checkpoint(path)
+    assert meta["task"] == "weight" and meta["fold"] == 1 and meta["epochs"] == 2
+    assert meta["class_names"] == ["light", "medium", "heavy"]
+    assert meta["train_garments"] == list(request.fold.train)
+    raw = torch.load(path, weights_only=True)
+    reloaded = GarNet(32)
+    reloaded.load_state_dict(raw["state_dict"])
+    x = torch.rand(2, 1, 32, 32)
+    assert torch.equal(model(x), reloaded.eval()(x))
+    check_compatible(meta, db.index.fingerprint, db.labels.fingerprint)
+    with pytest.raises(CheckpointMismatch, match="trained on database"):
+        check_compatible(meta, "0123456789abcdef", db.labels.fingerprint)
+    relabelled = LabelSet({**db.labels.weight, "jeans_1": "light"}, "edit")
+    with pytest.raises(CheckpointMismatch, match="weight labels"):
+        check_compatible(meta, db.index.fingerprint, relabelled.fingerprint)
+
+
+def test_interrupted_training_resumes_to_the_same_weights(trained, tmp_path, monkeypatch):
+    import garnet_viz.model.training as training
+
+    db, request, path = trained
+    again = TrainRequest(request.task, request.fold, request.config, out=tmp_path)
+    real_epoch, calls = training._train_epoch, []
+
+    def crash_on_second_epoch(*args, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+        return real_epoch(*args, **kwargs)
+
+    monkeypatch.setattr(training, "_train_epoch", crash_on_second_epoch)
+    with pytest.raises(KeyboardInterrupt):
+        train(db.index, db.labels, again, progress=False)
+    partial = again.path.with_suffix(".partial.pt")
+    assert torch.load(partial, weights_only=True)["meta"]["epochs"] == 1
+    monkeypatch.setattr(training, "_train_epoch", real_epoch)
+    resumed = torch.load(train(db.index, db.labels, again, progress=False), weights_only=True)
+    assert not partial.exists() and resumed["meta"]["epochs"] == 2
+    first = torch.load(path, weights_only=True)  # the same request, never interrupted
+    for key, value in first["state_dict"].items():
+        assert torch.allclose(value.float(), resumed["state_dict"][key].float()), key
+
+
+def test_embedding_cache_hit_and_miss(trained, tmp_path):
+    db, _, path = trained
+    table = embed_database(db.index, [path], db.labels.fingerprint, tmp_path)
+    assert set(table.columns) >= {"sequence", "frame", "fold", "task", "x", "y", "split"}
+    assert len(table) == len(db.index.frames)
+    assert set(table[table.split == "test"].garment_id) == {"jeans_1", "towels_1"}
+    cached = list(tmp_path.glob("embeddings_*.parquet"))
+    assert len(cached) == 1
+    mtime = cached[0].stat().st_mtime_ns
+    again = embed_database(db.index, [path], db.labels.fingerprint, tmp_path)
+    assert cached[0].stat().st_mtime_ns == mtime  # a hit: nothing recomputed or rewritten
+    assert np.allclose(again[["x", "y"]], table[["x", "y"]])
+    other = tmp_path / "other.pt"
+    other.write_bytes(path.read_bytes() + b"")
+    embed_database(db.index, [other], db.labels.fingerprint, tmp_path)
+    assert len(list(tmp_path.glob("embeddings_*.parquet"))) == 2  # another key: a miss
