@@ -155,8 +155,12 @@ def _embed(parser: argparse.ArgumentParser) -> None:
 def _evaluate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("root", type=Path)
     parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
-    parser.add_argument("--mode", choices=("paper", "exact"), default="exact",
-                        help="paper: the authors' regions; exact: true mass, all components")
+    parser.add_argument(
+        "--mode",
+        choices=("paper", "exact"),
+        default="exact",
+        help="paper: the authors' regions; exact: true mass, all components",
+    )
     parser.add_argument("--level", type=float, default=95.0, help="region mass, percent")
     parser.add_argument("--out", type=Path, default=Path("results"))
 
@@ -170,10 +174,76 @@ def _evaluate(parser: argparse.ArgumentParser) -> None:
         tables = evaluation_report(per_video, embeddings, *label_functions(db), rules)
         meta = evaluation_meta(db, rules)
         data = "SIMULATED data" if meta["simulated"] else "real data"
-        print(format_report(tables, f"GarNet evaluation on {data} ({db.index.root}), "
-                                    f"{args.mode} regions at {args.level:g}%, labels "
-                                    f"{db.labels.source}; paper columns: the authors' real data"))
+        print(
+            format_report(
+                tables,
+                f"GarNet evaluation on {data} ({db.index.root}), "
+                f"{args.mode} regions at {args.level:g}%, labels "
+                f"{db.labels.source}; paper columns: the authors' real data",
+            )
+        )
         print(f"wrote {write_report(tables, per_video, meta, args.out)}")
+        return 0
+
+    parser.set_defaults(run=run)
+
+
+def _view_args(parser: argparse.ArgumentParser, task_default: str) -> None:
+    from garnet_viz.viz.sinks import add_output_args
+
+    parser.add_argument("root", type=Path)
+    parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
+    parser.add_argument("--task", choices=("shape", "weight", "both"), default=task_default)
+    parser.add_argument("--modality", choices=("depth", "rgb"), default="depth")
+    parser.add_argument("--mode", choices=("paper", "exact"), default="exact")
+    parser.add_argument("--level", type=float, default=95.0, help="region mass, percent")
+    add_output_args(parser)
+
+
+@command("view", "one sequence frame by frame: frames, maps, decision points, votes")
+def _view(parser: argparse.ArgumentParser) -> None:
+    _view_args(parser, "both")
+    parser.add_argument("--sequence", required=True, help="e.g. shirts_2_video_03")
+    parser.add_argument(
+        "--fold",
+        type=int,
+        default=None,
+        help="the fold whose map to use (default: the one testing it)",
+    )
+
+    def run(args: argparse.Namespace) -> int:
+        from garnet_viz.analysis.evaluation import DecisionRules
+        from garnet_viz.views import show_sequence
+
+        rules = DecisionRules(args.mode, args.level / 100)
+        show_sequence(
+            args.root,
+            args.checkpoints,
+            args.sequence,
+            _tasks(args.task),
+            args.fold,
+            args.modality,
+            rules,
+            args,
+        )
+        return 0
+
+    parser.set_defaults(run=run)
+
+
+@command("folds", "the folds' maps side by side, with their test videos' decisions")
+def _folds(parser: argparse.ArgumentParser) -> None:
+    _view_args(parser, "shape")
+    parser.add_argument("--sequence", default=None, help="also show this sequence's view")
+
+    def run(args: argparse.Namespace) -> int:
+        from garnet_viz.analysis.evaluation import DecisionRules
+        from garnet_viz.views import show_folds
+
+        if args.task == "both":
+            raise ValueError("folds shows one task at a time: --task shape or --task weight")
+        rules = DecisionRules(args.mode, args.level / 100)
+        show_folds(args.root, args.checkpoints, args.task, args.modality, rules, args)
         return 0
 
     parser.set_defaults(run=run)

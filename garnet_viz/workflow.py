@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pandas as pd
 
-from garnet_viz.analysis.evaluation import DecisionRules, evaluate
+from garnet_viz.analysis.evaluation import DecisionRules, FoldMap, evaluate, fold_map
 from garnet_viz.data.folds import Fold, make_folds
 from garnet_viz.data.index import DatabaseIndex, index_database
 from garnet_viz.data.labels import LabelSet, class_names, default_label_set
@@ -116,7 +116,9 @@ def label_functions(db: Database):
 
 
 def run_evaluation(
-    root, checkpoints: str | Path, rules: DecisionRules = DecisionRules(),
+    root,
+    checkpoints: str | Path,
+    rules: DecisionRules = DecisionRules(),
     db: Database | None = None,
 ) -> tuple[Database, pd.DataFrame, pd.DataFrame]:
     """(database, embeddings, per-video results) for every usable checkpoint."""
@@ -129,7 +131,44 @@ def run_evaluation(
 def evaluation_meta(db: Database, rules: DecisionRules) -> dict:
     """What a set of results was computed from: data, labels, rules."""
     return {
-        "root": str(db.index.root), "simulated": is_simulated(db.index.root),
-        "database_fingerprint": db.index.fingerprint, "labels": db.labels.source,
-        "label_fingerprint": db.labels.fingerprint, **rules.__dict__,
+        "root": str(db.index.root),
+        "simulated": is_simulated(db.index.root),
+        "database_fingerprint": db.index.fingerprint,
+        "labels": db.labels.source,
+        "label_fingerprint": db.labels.fingerprint,
+        **rules.__dict__,
     }
+
+
+def fold_of_sequence(db: Database, sequence: str) -> int:
+    """The fold that tests this sequence's garment (its out-of-fold map)."""
+    if sequence not in db.index.sequences.index:
+        raise KeyError(f"no sequence {sequence!r} in {db.index.root}")
+    garment = db.index.sequences.loc[sequence, "garment_id"]
+    return next(f.number for f in db.folds if garment in f.test)
+
+
+def view_maps(
+    db: Database,
+    embeddings: pd.DataFrame,
+    tasks: Sequence[str],
+    fold: int,
+    modality: str,
+    rules: DecisionRules,
+) -> dict[str, FoldMap]:
+    """Each task's map on one fold, refusing tasks or folds that were not trained."""
+    classes_of, label_of = label_functions(db)
+    maps = {}
+    for task in tasks:
+        part = embeddings[
+            (embeddings.task == task)
+            & (embeddings.fold == fold)
+            & (embeddings.modality == modality)
+        ]
+        if part.empty:
+            raise FileNotFoundError(
+                f"no {modality} checkpoint for {task}, fold {fold}: "
+                f"train it with garnet-viz train --task {task} --fold {fold}"
+            )
+        maps[task] = fold_map(part, classes_of(task), label_of(task), rules)
+    return maps

@@ -68,7 +68,8 @@ def test_torchvision_format_weights_load_and_freeze(tmp_path):
     assert torch.equal(model.backbone.layer3[1].bn2.running_var, state["layer3.1.bn2.running_var"])
     freeze_backbone(model)
     trainable = {n for n, p in model.named_parameters() if p.requires_grad}
-    assert "backbone.conv1.weight" in trainable and "backbone.layer1.0.conv1.weight" not in trainable
+    assert "backbone.conv1.weight" in trainable
+    assert "backbone.layer1.0.conv1.weight" not in trainable
     assert "head.1.weight" in trainable
     torch.save({"conv1.weight": torch.randn(64, 3, 7, 7)}, tmp_path / "bad.pth")
     with pytest.raises(ValueError, match="not a ResNet-18 state dict"):
@@ -77,12 +78,20 @@ def test_torchvision_format_weights_load_and_freeze(tmp_path):
 
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
-    root = make_fake_database(tmp_path_factory.mktemp("db"), shapes=("jeans", "towels"),
-                              garments=2, videos=3, frames=6, size=(32, 24), rgb=False)
+    root = make_fake_database(
+        tmp_path_factory.mktemp("db"),
+        shapes=("jeans", "towels"),
+        garments=2,
+        videos=3,
+        frames=6,
+        size=(32, 24),
+        rgb=False,
+    )
     db = open_database(root)
     config = get_config("cpu", epochs=2)
-    config = type(config)(**{**config.as_dict(), "steps_per_epoch": 2, "batch": 4,
-                             "input_size": 32})
+    config = type(config)(
+        **{**config.as_dict(), "steps_per_epoch": 2, "batch": 4, "input_size": 32}
+    )
     out = tmp_path_factory.mktemp("ck")
     request = TrainRequest("weight", db.fold(1), config, out=out)
     return db, request, train(db.index, db.labels, request, progress=False)

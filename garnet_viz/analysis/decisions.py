@@ -27,7 +27,9 @@ def decision_points(points: np.ndarray) -> np.ndarray:
 
 def votes_from_membership(inside: np.ndarray, points: np.ndarray, centres: np.ndarray):
     """Votes (T,) from membership (T, C): the only class, the nearest centre, or UNKNOWN."""
-    distance = ((points[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2)
+    distance = np.nan_to_num(
+        ((points[:, None, :] - centres[None, :, :]) ** 2).sum(axis=2), nan=np.inf
+    )
     nearest_inside = np.where(inside, distance, np.inf).argmin(axis=1)
     return np.where(inside.any(axis=1), nearest_inside, UNKNOWN)
 

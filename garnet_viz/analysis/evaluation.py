@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
+import numpy as np
 import pandas as pd
 
 from garnet_viz.analysis.decisions import MIN_FRAME, THRESHOLD, UNKNOWN, decide_video
@@ -29,33 +30,68 @@ class DecisionRules:
     threshold: float = THRESHOLD
 
 
-def fold_regions(
+@dataclass
+class FoldMap:
+    """One task's similarity map on one fold: training points, regions, test frames."""
+
+    task: str
+    fold: int
+    modality: str
+    regions: ConfidenceRegions
+    train: pd.DataFrame  # training frames with their class index in "label"
+    test: pd.DataFrame  # test frames in (sequence, frame) order, with "label"
+
+    @property
+    def classes(self) -> tuple[str, ...]:
+        return self.regions.classes
+
+    def test_points(self, sequence: str) -> np.ndarray:
+        """The points (T, 2) of one test sequence, in frame order."""
+        rows = self.test[self.test.sequence == sequence]
+        if rows.empty:
+            raise KeyError(f"{sequence} is not a test sequence of fold {self.fold}")
+        return rows[["x", "y"]].to_numpy()
+
+
+def fold_map(
     fold_points: pd.DataFrame,
     classes: tuple[str, ...],
     label_of: GarmentLabel,
     rules: DecisionRules,
-) -> ConfidenceRegions:
+) -> FoldMap:
     """Regions from the training rows of one (task, fold, modality) slice of embeddings."""
-    train = fold_points[fold_points.split == "train"]
-    labels = train.garment_id.map(label_of).to_numpy()
-    return confidence_regions(train[["x", "y"]].to_numpy(), labels, classes, rules.mode, rules.mass)
+    labelled = fold_points.assign(label=fold_points.garment_id.map(label_of))
+    train = labelled[labelled.split == "train"]
+    test = labelled[labelled.split == "test"].sort_values(["sequence", "frame"])
+    regions = confidence_regions(
+        train[["x", "y"]].to_numpy(), train.label.to_numpy(), classes, rules.mode, rules.mass
+    )
+    first = fold_points.iloc[0]
+    return FoldMap(first.task, int(first.fold), first.modality, regions, train, test)
 
 
-def decide_test_videos(
-    fold_points: pd.DataFrame,
-    regions: ConfidenceRegions,
-    label_of: GarmentLabel,
-    rules: DecisionRules,
-) -> pd.DataFrame:
+def fold_maps(
+    embeddings: pd.DataFrame,
+    classes_of: Callable[[str], tuple[str, ...]],
+    label_of: Callable[[str], GarmentLabel],
+    rules: DecisionRules = DecisionRules(),
+) -> dict[tuple[str, int, str], FoldMap]:
+    """The map of every (task, fold, modality) in an embeddings table."""
+    return {
+        key: fold_map(part, classes_of(key[0]), label_of(key[0]), rules)
+        for key, part in embeddings.groupby(["task", "fold", "modality"])
+    }
+
+
+def decide_test_videos(fold: FoldMap, rules: DecisionRules) -> pd.DataFrame:
     """One row per test video and method: truth, prediction, stop frame, shares at stop."""
-    test = fold_points[fold_points.split == "test"].sort_values(["sequence", "frame"])
     rows = []
-    classes = regions.classes
-    for sequence, frames in test.groupby("sequence", sort=True):
+    classes = fold.classes
+    for sequence, frames in fold.test.groupby("sequence", sort=True):
         points = frames[["x", "y"]].to_numpy()
-        truth = label_of(frames.garment_id.iloc[0])
+        truth = int(frames.label.iloc[0])
         for method, running_mean in METHODS.items():
-            d = decide_video(regions, points, running_mean, rules.min_frame, rules.threshold)
+            d = decide_video(fold.regions, points, running_mean, rules.min_frame, rules.threshold)
             at = (d.stop_frame or len(points)) - 1
             rows.append(
                 {
@@ -73,6 +109,17 @@ def decide_test_videos(
     return pd.DataFrame(rows)
 
 
+def evaluate_maps(maps: dict[tuple[str, int, str], FoldMap], rules: DecisionRules) -> pd.DataFrame:
+    """Per-video results of every fold map."""
+    results = [
+        decide_test_videos(m, rules).assign(task=m.task, fold=m.fold, modality=m.modality)
+        for m in maps.values()
+    ]
+    table = pd.concat(results, ignore_index=True)
+    first = ["task", "modality", "fold", "method"]
+    return table[first + [c for c in table.columns if c not in first]]
+
+
 def evaluate(
     embeddings: pd.DataFrame,
     classes_of: Callable[[str], tuple[str, ...]],
@@ -80,14 +127,7 @@ def evaluate(
     rules: DecisionRules = DecisionRules(),
 ) -> pd.DataFrame:
     """Per-video results of every (task, fold, modality) in the embeddings table."""
-    results = []
-    for (task, fold, modality), part in embeddings.groupby(["task", "fold", "modality"]):
-        regions = fold_regions(part, classes_of(task), label_of(task), rules)
-        videos = decide_test_videos(part, regions, label_of(task), rules)
-        results.append(videos.assign(task=task, fold=fold, modality=modality))
-    table = pd.concat(results, ignore_index=True)
-    first = ["task", "modality", "fold", "method"]
-    return table[first + [c for c in table.columns if c not in first]]
+    return evaluate_maps(fold_maps(embeddings, classes_of, label_of, rules), rules)
 
 
 def accuracy_table(per_video: pd.DataFrame, task: str, classes: tuple[str, ...]) -> pd.DataFrame:

@@ -50,9 +50,18 @@ class ClassRegion:
     centre: np.ndarray
     level: float
     contours: list[np.ndarray]
-    kde: gaussian_kde = field(repr=False)
+    kde: gaussian_kde | None = field(repr=False)
     grid: DensityGrid | None = field(default=None, repr=False)  # exact mode
     polygon: np.ndarray | None = field(default=None, repr=False)  # paper mode, x10 units
+
+    @classmethod
+    def empty(cls, name: str) -> ClassRegion:
+        """The region of a class with no training points: it holds nothing."""
+        return cls(name, np.full(2, np.nan), np.inf, [], None, polygon=np.zeros((0, 2)))
+
+    @property
+    def is_empty(self) -> bool:
+        return self.kde is None
 
     def contains(self, points: np.ndarray) -> np.ndarray:
         """Whether each point (N, 2) lies in the region."""
@@ -170,9 +179,11 @@ def confidence_regions(
     regions = []
     for k, name in enumerate(classes):
         members = points[labels == k]
-        if len(members) < 3:
+        if len(members) == 0:
+            regions.append(ClassRegion.empty(name))  # a class this database does not have
+        elif len(members) < 3:
             raise ValueError(f"class {name!r} has {len(members)} training point(s): need 3")
-        if mode == "paper":
+        elif mode == "paper":
             regions.append(_paper_region(name, members, mass, seed + k))
         else:
             regions.append(_exact_region(name, members, mass))

@@ -21,8 +21,12 @@ ABLATION_MASSES = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99)
 
 
 def evaluation_report(
-    per_video: pd.DataFrame, embeddings: pd.DataFrame, classes_of: Callable,
-    label_of: Callable, rules: DecisionRules, masses: Sequence[float] = ABLATION_MASSES,
+    per_video: pd.DataFrame,
+    embeddings: pd.DataFrame,
+    classes_of: Callable,
+    label_of: Callable,
+    rules: DecisionRules,
+    masses: Sequence[float] = ABLATION_MASSES,
 ) -> dict[str, pd.DataFrame]:
     """Accuracy tables per task (ours beside the paper's), confusions, stops, ablation."""
     tables: dict[str, pd.DataFrame] = {}
@@ -34,11 +38,12 @@ def evaluation_report(
         part = per_video[per_video.task == task]
         for (modality, method), _ in part.groupby(["modality", "method"]):
             tables[f"confusion_{task}_{modality}_{method}"] = confusion(
-                per_video, task, modality, method, classes)
+                per_video, task, modality, method, classes
+            )
     tables["early_stop"] = stop_statistics(per_video)
-    tables["mass_ablation"] = mass_ablation(embeddings, classes_of, label_of, masses, rules
-                                            ).pivot_table(index=["task", "column"],
-                                                          columns="mass", values="accuracy")
+    tables["mass_ablation"] = mass_ablation(
+        embeddings, classes_of, label_of, masses, rules
+    ).pivot_table(index=["task", "column"], columns="mass", values="accuracy")
     return tables
 
 
@@ -50,8 +55,9 @@ def format_report(tables: dict[str, pd.DataFrame], header: str) -> str:
     return "\n".join(parts)
 
 
-def write_report(tables: dict[str, pd.DataFrame], per_video: pd.DataFrame, meta: dict,
-                 out: str | Path) -> Path:
+def write_report(
+    tables: dict[str, pd.DataFrame], per_video: pd.DataFrame, meta: dict, out: str | Path
+) -> Path:
     """CSV per table, per-video CSV, and one JSON document with everything."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -60,8 +66,9 @@ def write_report(tables: dict[str, pd.DataFrame], per_video: pd.DataFrame, meta:
     per_video.to_csv(out / "per_video.csv", index=False)
     document = {
         "meta": meta,
-        "tables": {n: json.loads(t.reset_index().to_json(orient="records"))
-                   for n, t in tables.items()},
+        "tables": {
+            n: json.loads(t.reset_index().to_json(orient="records")) for n, t in tables.items()
+        },
         "per_video": json.loads(per_video.to_json(orient="records")),
     }
     (out / "evaluation.json").write_text(json.dumps(document, indent=1))

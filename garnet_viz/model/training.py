@@ -103,14 +103,22 @@ def _normalisation(config: TrainConfig, frames: np.ndarray) -> tuple[float, floa
 def _metadata(request: TrainRequest, index: DatabaseIndex, labels: LabelSet, mean, std) -> dict:
     config = request.config
     return {
-        "task": request.task, "fold": request.fold.number, "config": config.name,
-        "modality": request.modality, "input_size": config.input_size,
+        "task": request.task,
+        "fold": request.fold.number,
+        "config": config.name,
+        "modality": request.modality,
+        "input_size": config.input_size,
         "class_names": list(class_names(request.task)),
         "label_fingerprint": labels.fingerprint if request.task == "weight" else None,
-        "label_source": labels.source, "database_fingerprint": index.fingerprint,
-        "train_garments": list(request.fold.train), "test_garments": list(request.fold.test),
-        "mean": mean, "std": std, "train_config": config.as_dict(),
-        "backbone_weights": str(request.backbone_weights or ""), "frozen": request.freeze,
+        "label_source": labels.source,
+        "database_fingerprint": index.fingerprint,
+        "train_garments": list(request.fold.train),
+        "test_garments": list(request.fold.test),
+        "mean": mean,
+        "std": std,
+        "train_config": config.as_dict(),
+        "backbone_weights": str(request.backbone_weights or ""),
+        "frozen": request.freeze,
         "version": __version__,
     }
 
@@ -133,8 +141,9 @@ def _resume(partial: Path, meta: dict, model, optimiser, scheduler) -> tuple[int
     return done["epochs"], done["train_seconds"], done["history"]
 
 
-def _train_epoch(model, optimiser, data, labels_t, config, rng, mean, std, device, bar_desc,
-                 progress) -> tuple[float, float]:
+def _train_epoch(
+    model, optimiser, data, labels_t, config, rng, mean, std, device, bar_desc, progress
+) -> tuple[float, float]:
     """One epoch of steps; (mean loss, mean in-batch triplet accuracy)."""
     model.train()
     batches = list(_batches(data.labels, config, rng))
@@ -160,6 +169,7 @@ def train(
     Each epoch writes a ``.partial`` checkpoint, from which an interrupted run resumes.
     """
     config = request.config
+    request.out.mkdir(parents=True, exist_ok=True)
     splits = split_sequences(index, request.fold)
     train_data, val_data = (
         load_split(index, splits[s], request.modality, config.input_size, request.task, labels)
@@ -177,20 +187,44 @@ def train(
     for epoch in range(start, config.epochs):
         started = time.perf_counter()
         rng = np.random.default_rng([config.seed, epoch])
-        loss, accuracy = _train_epoch(model, optimiser, train_data, labels_t, config, rng, mean,
-                                      std, request.device, f"{name} epoch {epoch + 1}", progress)
+        loss, accuracy = _train_epoch(
+            model,
+            optimiser,
+            train_data,
+            labels_t,
+            config,
+            rng,
+            mean,
+            std,
+            request.device,
+            f"{name} epoch {epoch + 1}",
+            progress,
+        )
         scheduler.step()
         val_points = embed_frames(model, val_data.frames, mean, std, request.device)
         val_accuracy = triplet_accuracy(val_points, val_data.labels)
         seconds += time.perf_counter() - started
-        history.append({"epoch": epoch + 1, "loss": loss, "train_triplet_accuracy": accuracy,
-                        "val_triplet_accuracy": val_accuracy})
+        history.append(
+            {
+                "epoch": epoch + 1,
+                "loss": loss,
+                "train_triplet_accuracy": accuracy,
+                "val_triplet_accuracy": val_accuracy,
+            }
+        )
         if progress:
-            print(f"{name} epoch {epoch + 1}/{config.epochs}: loss {loss:.3f}, "
-                  f"val triplet accuracy {val_accuracy:.3f}")
+            print(
+                f"{name} epoch {epoch + 1}/{config.epochs}: loss {loss:.3f}, "
+                f"val triplet accuracy {val_accuracy:.3f}"
+            )
         epoch_meta = {**meta, "epochs": epoch + 1, "train_seconds": seconds, "history": history}
-        save_checkpoint(partial, model, epoch_meta, optimiser=optimiser.state_dict(),
-                        scheduler=scheduler.state_dict())
+        save_checkpoint(
+            partial,
+            model,
+            epoch_meta,
+            optimiser=optimiser.state_dict(),
+            scheduler=scheduler.state_dict(),
+        )
     final = read_checkpoint(partial)
     save_checkpoint(request.path, model, final["meta"])
     partial.unlink()

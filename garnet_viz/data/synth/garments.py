@@ -18,11 +18,11 @@ from garnet_viz.data.layout import SHAPES, garment_id
 # Densities are fabric weights of real garments: shirting 100-140, jersey 140-220,
 # knitwear 250-450, denim 300-460, terry towelling 300-600 g/m^2.
 _RANGES: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float], int]] = {
-    "jeans": ((0.34, 0.46), (0.70, 1.00), (300.0, 520.0), 2),
-    "shirts": ((0.44, 0.58), (0.64, 0.82), (100.0, 170.0), 2),
-    "sweaters": ((0.44, 0.58), (0.56, 0.72), (260.0, 480.0), 2),
-    "towels": ((0.30, 0.70), (0.30, 1.00), (330.0, 620.0), 1),
-    "t-shirts": ((0.38, 0.56), (0.56, 0.76), (140.0, 240.0), 2),
+    "jeans": ((0.36, 0.42), (0.88, 1.00), (280.0, 520.0), 2),
+    "shirts": ((0.50, 0.56), (0.72, 0.80), (100.0, 190.0), 2),
+    "sweaters": ((0.50, 0.56), (0.60, 0.68), (240.0, 480.0), 2),
+    "towels": ((0.40, 0.62), (0.60, 0.95), (250.0, 620.0), 1),
+    "t-shirts": ((0.44, 0.50), (0.64, 0.72), (130.0, 250.0), 2),
 }
 _TARGET_CELLS = 110  # about 130-180 vertices: fast enough for 200 captures in minutes
 
@@ -61,7 +61,7 @@ class Garment:
 
     @property
     def grams(self) -> float:
-        return round(self.area_m2 * self.layers * self.density_gsm, 1)
+        return round(float(self.area_m2 * self.layers * self.density_gsm), 1)
 
     def row(self) -> dict:
         """The garment's row in ``garments.csv``."""

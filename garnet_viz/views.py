@@ -1,0 +1,142 @@
+"""The views as the commands and app.py open them: compute with the lower layers, then log.
+
+Kept apart from ``garnet_viz.viz`` (which only logs what it is given) so that the
+visualisation layer never imports the model.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+
+from garnet_viz.analysis.evaluation import DecisionRules
+from garnet_viz.data.frames import load_frames
+from garnet_viz.data.synth.database import is_simulated
+from garnet_viz.viz.blueprints import bounds, folds_blueprint, sequence_blueprint
+from garnet_viz.viz.recordings import SequenceInput, log_fold_grid, log_sequence_view
+from garnet_viz.viz.sinks import deliver
+from garnet_viz.workflow import (
+    Database,
+    fold_of_sequence,
+    load_embeddings,
+    open_database,
+    view_maps,
+)
+
+APP_ID = "garnet_viz"
+
+
+def info_markdown(db: Database, sequence: str, decisions: dict, maps: dict) -> str:
+    """The sequence view's text panel: garment, grams, bins, truth, predictions, data kind."""
+    row = db.index.sequences.loc[sequence]
+    gid = row.garment_id
+    grams = db.labels.grams.get(gid)
+    simulated = is_simulated(db.index.root)
+    lines = [
+        f"## {sequence}",
+        f"**Data: {'SIMULATED (MuJoCo cloth)' if simulated else 'real'}** ({db.index.root})",
+        "",
+        f"- garment: {gid}"
+        + (f", {grams:g} g" if grams else "")
+        + f", weight bin {db.labels.bin_of(gid)}",
+        f"- labels: {db.labels.source} (version {db.labels.fingerprint})",
+    ]
+    for task, decision in decisions.items():
+        fold = maps[task]
+        truth = fold.classes[db.labels.label(task, gid)]
+        predicted = fold.classes[decision.prediction] if decision.prediction >= 0 else "unknown"
+        stop = f"frame {decision.stop_frame}" if decision.stop_frame else "no early stop"
+        lines.append(
+            f"- {task} (fold {fold.fold}, {fold.regions.mode} regions at "
+            f"{fold.regions.mass:.0%}): truth **{truth}**, predicted **{predicted}**, "
+            f"{stop}"
+        )
+    return "\n".join(lines)
+
+
+def sequence_input(db: Database, sequence: str, decisions: dict, maps: dict) -> SequenceInput:
+    """Frames at their stored size (both modalities where present) and the info text."""
+    frames = {}
+    for modality in ("depth", "rgb"):
+        rows = db.index.frames[
+            (db.index.frames.sequence == sequence) & (db.index.frames.modality == modality)
+        ]
+        if not rows.empty:
+            row = db.index.sequences.loc[sequence]
+            frames[modality] = load_frames(
+                list(rows.sort_values("frame").path), (int(row.width), int(row.height))
+            )
+    return SequenceInput(
+        sequence,
+        frames.get("depth"),
+        frames.get("rgb"),
+        info_markdown(db, sequence, decisions, maps),
+    )
+
+
+def show_sequence(
+    root,
+    checkpoints: Path,
+    sequence: str,
+    tasks: Sequence[str],
+    fold: int | None,
+    modality: str,
+    rules: DecisionRules,
+    args: argparse.Namespace,
+    db: Database | None = None,
+) -> Path | None:
+    """Log the sequence view to the sink chosen in ``args``; returns the .rrd if one."""
+    db = db or open_database(root)
+    fold = fold or fold_of_sequence(db, sequence)
+    embeddings = load_embeddings(root, checkpoints, db)
+    maps = view_maps(db, embeddings, tasks, fold, modality, rules)
+    has_rgb = "rgb" in db.index.sequences.loc[sequence, "modalities"]
+    rec = rr.RecordingStream(APP_ID, recording_id=f"{sequence}-fold{fold}")
+
+    def log(rec: rr.RecordingStream) -> None:
+        from garnet_viz.analysis.decisions import decide_video
+
+        decisions = {
+            t: decide_video(
+                m.regions, m.test_points(sequence), True, rules.min_frame, rules.threshold
+            )
+            for t, m in maps.items()
+        }
+        log_sequence_view(rec, sequence_input(db, sequence, decisions, maps), maps, rules)
+
+    return deliver(rec, args, sequence_blueprint(tasks, has_rgb), log)
+
+
+def show_folds(
+    root,
+    checkpoints: Path,
+    task: str,
+    modality: str,
+    rules: DecisionRules,
+    args: argparse.Namespace,
+    db: Database | None = None,
+) -> Path | None:
+    """Log every trained fold's map of one task side by side, on one shared scale."""
+    db = db or open_database(root)
+    embeddings = load_embeddings(root, checkpoints, db)
+    folds = sorted(
+        embeddings[(embeddings.task == task) & (embeddings.modality == modality)].fold.unique()
+    )
+    if not folds:
+        raise FileNotFoundError(f"no {modality} {task} checkpoint in {checkpoints}")
+    maps = [view_maps(db, embeddings, [task], int(k), modality, rules)[task] for k in folds]
+    points = np.concatenate([m.train[["x", "y"]].to_numpy() for m in maps])
+    data = "SIMULATED (MuJoCo cloth)" if is_simulated(db.index.root) else "real"
+    info = (
+        f"**{task}** maps of folds {', '.join(map(str, folds))} on **{data}** data "
+        f"({db.index.root}); {rules.mode} regions at {rules.mass:.0%}; labels "
+        f"{db.labels.source} (version {db.labels.fingerprint}). Curves: share of each "
+        "class's test videos whose decision point votes right, frame by frame."
+    )
+    rec = rr.RecordingStream(APP_ID, recording_id=f"folds-{task}")
+    blueprint = folds_blueprint([int(k) for k in folds], task, bounds(points))
+    return deliver(rec, args, blueprint, lambda rec: log_fold_grid(rec, maps, rules, info))

@@ -1,0 +1,1 @@
+"""Visualisation layer: Rerun logging of maps, decisions and frames, and their blueprints."""

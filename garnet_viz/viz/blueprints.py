@@ -1,0 +1,86 @@
+"""Default layouts: everything visible at once, one time cursor driving every view."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import rerun.blueprint as rrb
+
+from garnet_viz.viz.logging import TIMELINE
+
+# Show every frame's point up to the cursor: a cumulative scatter.
+UP_TO_CURSOR = rrb.VisibleTimeRange(
+    TIMELINE, start=rrb.TimeRangeBoundary.infinite(), end=rrb.TimeRangeBoundary.cursor_relative()
+)
+
+
+def bounds(points: np.ndarray, pad: float = 0.1) -> rrb.VisualBounds2D:
+    """A shared 2-D scale around these points."""
+    low, high = points.min(0), points.max(0)
+    margin = (high - low) * pad + 1e-6
+    return rrb.VisualBounds2D(
+        x_range=(low[0] - margin[0], high[0] + margin[0]),
+        y_range=(low[1] - margin[1], high[1] + margin[1]),
+    )
+
+
+def map_view(origin: str, name: str, view_bounds: rrb.VisualBounds2D | None = None):
+    """The similarity map of one task: training points, contours, the sequence so far."""
+    return rrb.Spatial2DView(
+        origin=origin, name=name, visual_bounds=view_bounds, time_ranges=[UP_TO_CURSOR]
+    )
+
+
+def sequence_blueprint(tasks: Sequence[str], has_rgb: bool) -> rrb.Blueprint:
+    """Frames and info on the left; per task a map above its vote curves."""
+    frames = [rrb.Spatial2DView(origin="/camera/depth", name="depth")]
+    if has_rgb:
+        frames.append(rrb.Spatial2DView(origin="/camera/rgb", name="rgb (grey)"))
+    left = rrb.Vertical(
+        *frames,
+        rrb.TextDocumentView(origin="/info", name="sequence"),
+        row_shares=[2] * len(frames) + [2],
+    )
+    columns = [
+        rrb.Vertical(
+            map_view(f"/{task}/map", f"{task} similarity map"),
+            rrb.TimeSeriesView(
+                origin=f"/{task}/votes",
+                name=f"{task} vote shares",
+                axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
+            ),
+            rrb.TextLogView(origin=f"/{task}/votes/leading", name=f"{task} leading class"),
+            row_shares=[4, 2, 1],
+        )
+        for task in tasks
+    ]
+    return rrb.Blueprint(
+        rrb.Horizontal(left, *columns, column_shares=[2] + [3] * len(tasks)),
+        rrb.TimePanel(timeline=TIMELINE, fps=10.0),
+        collapse_panels=False,
+    )
+
+
+def folds_blueprint(folds: Sequence[int], task: str, view_bounds: rrb.VisualBounds2D):
+    """One column per fold: its map (shared scale) above its per-class accuracy curves."""
+    columns = [
+        rrb.Vertical(
+            map_view(f"/fold{k}/{task}/map", f"fold {k} {task} map", view_bounds),
+            rrb.TimeSeriesView(
+                origin=f"/fold{k}/{task}/correct",
+                name=f"fold {k} correct votes",
+                axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
+            ),
+            row_shares=[3, 2],
+        )
+        for k in folds
+    ]
+    return rrb.Blueprint(
+        rrb.Vertical(
+            rrb.Horizontal(*columns),
+            rrb.TextDocumentView(origin="/info", name="about"),
+            row_shares=[8, 1],
+        ),
+        rrb.TimePanel(timeline=TIMELINE, fps=10.0),
+    )

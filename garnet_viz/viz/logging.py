@@ -1,0 +1,146 @@
+"""Logging GarNet's similarity maps, decisions and frames into a Rerun recording.
+
+Static data (training points, contours, class names) is logged once; per-frame history
+(points, decision points, vote shares) goes through ``send_columns`` in one call per entity.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import rerun as rr
+
+from garnet_viz.analysis.decisions import UNKNOWN, VideoDecision
+from garnet_viz.analysis.evaluation import FoldMap
+from garnet_viz.viz.style import annotation_context, class_colour
+
+TIMELINE = "frame"
+
+
+def _frames(n: int) -> list[rr.TimeColumn]:
+    return [rr.TimeColumn(TIMELINE, sequence=np.arange(1, n + 1))]
+
+
+def log_map(rec: rr.RecordingStream, path: str, fold: FoldMap) -> None:
+    """Static: class names and colours, the training points, every region's contours."""
+    rec.log(path, annotation_context(fold.classes), static=True)
+    train = fold.train
+    rec.log(
+        f"{path}/train",
+        rr.Points2D(
+            train[["x", "y"]].to_numpy(), class_ids=train.label, radii=0.02, show_labels=False
+        ),
+        static=True,
+    )
+    for k, region in enumerate(fold.regions.regions):
+        if region.is_empty:
+            continue
+        rec.log(
+            f"{path}/regions/{region.name}",
+            rr.LineStrips2D(
+                region.contours,
+                class_ids=[k] * len(region.contours),
+                radii=0.015,
+                show_labels=False,
+            ),
+            static=True,
+        )
+        rec.log(
+            f"{path}/centres/{region.name}",
+            rr.Points2D([region.centre], class_ids=[k], radii=0.06, labels=[region.name]),
+            static=True,
+        )
+
+
+def log_decisions(
+    rec: rr.RecordingStream,
+    path: str,
+    points: np.ndarray,
+    decision: VideoDecision,
+    classes: Sequence[str],
+    truth: int,
+) -> None:
+    """Per frame: the frame's own point, the decision point and its trail, votes, shares."""
+    n = len(points)
+    time = _frames(n)
+    rec.send_columns(
+        f"{path}/points",
+        time,
+        rr.Points2D.columns(positions=points, class_ids=np.full(n, truth), radii=np.full(n, 0.04)),
+    )
+    dp = decision.points
+    vote_ids = np.where(decision.votes == UNKNOWN, 255, decision.votes)
+    rec.send_columns(
+        f"{path}/decision_point",
+        time,
+        rr.Points2D.columns(positions=dp, class_ids=vote_ids, radii=np.full(n, 0.09)),
+    )
+    trails = [dp[: t + 1] for t in range(n)]
+    rec.send_columns(
+        f"{path}/decision_trail",
+        time,
+        rr.LineStrips2D.columns(strips=trails, radii=np.full(n, 0.01)),
+    )
+
+
+def log_vote_curves(
+    rec: rr.RecordingStream,
+    path: str,
+    decision: VideoDecision,
+    classes: Sequence[str],
+    threshold: float,
+) -> None:
+    """Per-class vote-share curves, the threshold line, the stop marker, the leading class."""
+    n = len(decision.votes)
+    time = _frames(n)
+    for k, name in enumerate(classes):
+        rec.log(
+            f"{path}/{name}",
+            rr.SeriesLines(colors=[class_colour(k)], names=[name], widths=[2.0]),
+            static=True,
+        )
+        rec.send_columns(f"{path}/{name}", time, rr.Scalars.columns(scalars=decision.shares[:, k]))
+    rec.log(
+        f"{path}/threshold", rr.SeriesLines(colors=[(200, 200, 200)], names=["80%"]), static=True
+    )
+    rec.send_columns(f"{path}/threshold", time, rr.Scalars.columns(scalars=np.full(n, threshold)))
+    if decision.stop_frame is not None:
+        rec.log(
+            f"{path}/stop",
+            rr.SeriesPoints(
+                colors=[class_colour(decision.prediction)], names=["early stop"], marker_sizes=[8.0]
+            ),
+            static=True,
+        )
+        rec.set_time(TIMELINE, sequence=decision.stop_frame)
+        rec.log(f"{path}/stop", rr.Scalars(decision.shares[decision.stop_frame - 1].max()))
+    leading = decision.shares.argmax(axis=1)
+    changes = [0] + [t for t in range(1, n) if leading[t] != leading[t - 1]]
+    for t in changes:
+        rec.set_time(TIMELINE, sequence=t + 1)
+        rec.log(
+            f"{path}/leading",
+            rr.TextLog(f"{classes[leading[t]]} leads ({decision.shares[t, leading[t]]:.0%})"),
+        )
+
+
+def log_depth_frames(rec: rr.RecordingStream, path: str, frames: np.ndarray) -> None:
+    """The sequence's 8-bit frames (background 0) as depth images with a fixed range."""
+    for t, frame in enumerate(frames):
+        rec.set_time(TIMELINE, sequence=t + 1)
+        rec.log(path, rr.DepthImage(frame, meter=255.0, depth_range=(1.0, 255.0), colormap="turbo"))
+    rec.reset_time()
+
+
+def log_grey_frames(rec: rr.RecordingStream, path: str, frames: np.ndarray) -> None:
+    """The sequence's grey (RGB-converted) frames."""
+    for t, frame in enumerate(frames):
+        rec.set_time(TIMELINE, sequence=t + 1)
+        rec.log(path, rr.Image(frame, color_model="L"))
+    rec.reset_time()
+
+
+def log_text(rec: rr.RecordingStream, path: str, markdown: str) -> None:
+    """A static markdown panel."""
+    rec.log(path, rr.TextDocument(markdown, media_type="text/markdown"), static=True)

@@ -1,0 +1,116 @@
+"""The Rerun views, read back from the .rrd they write."""
+
+import argparse
+
+import numpy as np
+import pytest
+import rerun as rr
+from trained_fixture import make_trained
+
+from garnet_viz.cli import main
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    base = tmp_path_factory.mktemp("views")
+    root = make_trained(base / "db", base / "ck")
+    return root, base / "ck"
+
+
+def read_rrd(path):
+    """The recording as a DataFrame with one row per frame and one column per component."""
+    return rr.chunk.RrdReader(path).stream().collect().reader(index="frame").to_pandas()
+
+
+def values(table, column):
+    """The non-null cells of a column, each as a numpy array (points as (n, 2))."""
+    return [np.array([np.asarray(x).tolist() for x in v]) for v in table[column].dropna()]
+
+
+def test_sequence_view_logs_frames_maps_decisions_and_votes(trained, tmp_path):
+    root, checkpoints = trained
+    out = tmp_path / "seq.rrd"
+    assert (
+        main(
+            [
+                "view",
+                str(root),
+                "--checkpoints",
+                str(checkpoints),
+                "--sequence",
+                "towels_2_video_02",
+                "--save",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    table = read_rrd(out)
+    assert table.frame.tolist() == list(range(1, 25))
+    assert len(values(table, "/camera/depth:DepthImage:buffer")) == 24
+    assert len(values(table, "/camera/rgb:Image:buffer")) == 24
+    # fold 2 trains on the *_1 garments: jeans_1 heavy, towels_1 and t-shirts_1 light
+    for task, classes in (("shape", {0, 3, 4}), ("weight", {0, 2})):
+        train_ids = set(np.concatenate(values(table, f"/{task}/map/train:Points2D:class_ids")))
+        assert train_ids == classes
+        contours = [
+            c
+            for c in table.columns
+            if c.startswith(f"/{task}/map/regions/") and c.endswith(":strips")
+        ]
+        assert len(contours) == len(classes)
+        dps = values(table, f"/{task}/map/sequence/decision_point:Points2D:positions")
+        points = values(table, f"/{task}/map/sequence/points:Points2D:positions")
+        assert len(dps) == 24 and len(points) == 24
+        running_mean = np.concatenate(points).mean(axis=0)
+        assert np.allclose(dps[-1][0], running_mean, atol=1e-5)
+        shares = [
+            c
+            for c in table.columns
+            if c.startswith(f"/{task}/votes/") and c.endswith(":Scalars:scalars")
+        ]
+        assert len(shares) >= len(classes) + 1  # every class and the 80% line
+    text = " ".join(str(v) for v in table["/info:TextDocument:text"].dropna())
+    assert "towels_2_video_02" in text and "**Data: real**" in text and "weight bin heavy" in text
+
+
+def test_fold_grid_logs_each_fold_on_one_recording(trained, tmp_path):
+    root, checkpoints = trained
+    out = tmp_path / "folds.rrd"
+    assert (
+        main(
+            [
+                "folds",
+                str(root),
+                "--checkpoints",
+                str(checkpoints),
+                "--task",
+                "shape",
+                "--save",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    table = read_rrd(out)
+    for k in (1, 2):
+        positions = values(table, f"/fold{k}/shape/map/test_decision_points:Points2D:positions")
+        assert len(positions) == 24
+        assert positions[0].shape == (3 * 3, 2)  # 3 test garments x 3 videos
+        assert any(c.startswith(f"/fold{k}/shape/map/regions/") for c in table.columns)
+        curves = [
+            c
+            for c in table.columns
+            if c.startswith(f"/fold{k}/shape/correct/") and c.endswith(":scalars")
+        ]
+        assert len(curves) == 3
+
+
+def test_serve_binds_loopback_by_default():
+    from garnet_viz.viz.sinks import add_output_args, resolve_output, viewer_url
+
+    parser = argparse.ArgumentParser()
+    add_output_args(parser)
+    args = parser.parse_args(["--serve"])
+    assert args.bind == "127.0.0.1" and resolve_output(args) == "serve"
+    assert viewer_url(args.bind, 9090, 9876).startswith("http://127.0.0.1:9090/")

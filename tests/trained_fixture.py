@@ -1,0 +1,44 @@
+"""A tiny database with tiny trained networks (both tasks, two folds), made in seconds."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fake_database import make_fake_database
+
+from garnet_viz.model.configs import TrainConfig, get_config
+from garnet_viz.model.training import TrainRequest, train
+from garnet_viz.workflow import open_database
+
+
+def tiny_config() -> TrainConfig:
+    """The cpu config shrunk to 32x32 inputs and two steps of two epochs."""
+    config = get_config("cpu", epochs=2)
+    return TrainConfig(**{**config.as_dict(), "steps_per_epoch": 2, "batch": 4, "input_size": 32})
+
+
+def make_trained(root: Path, checkpoints: Path, folds=(1, 2), videos=3, frames=24) -> Path:
+    """Write the database and train shape and weight networks for ``folds``."""
+    make_fake_database(
+        root,
+        shapes=("jeans", "towels", "t-shirts"),
+        garments=2,
+        videos=videos,
+        frames=frames,
+        size=(32, 24),
+    )
+    (root / "garments.csv").write_text(
+        "shape,garment,grams,weight_bin\n"
+        "jeans,1,400,heavy\njeans,2,250,medium\ntowels,1,90,light\ntowels,2,320,heavy\n"
+        "t-shirts,1,150,light\nt-shirts,2,200,medium\n"
+    )
+    db = open_database(root)
+    for task in ("shape", "weight"):
+        for k in folds:
+            train(
+                db.index,
+                db.labels,
+                TrainRequest(task, db.fold(k), tiny_config(), out=checkpoints),
+                progress=False,
+            )
+    return root
