@@ -13,10 +13,11 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
+from garnet_viz.analysis.decisions import decide_video
 from garnet_viz.analysis.evaluation import DecisionRules
 from garnet_viz.data.frames import load_frames
 from garnet_viz.data.synth.database import is_simulated
-from garnet_viz.viz.blueprints import bounds, folds_blueprint, sequence_blueprint
+from garnet_viz.viz.blueprints import blueprint, bounds, folds_layout, sequence_layout
 from garnet_viz.viz.recordings import SequenceInput, log_fold_grid, log_sequence_view
 from garnet_viz.viz.sinks import deliver
 from garnet_viz.workflow import (
@@ -78,6 +79,62 @@ def sequence_input(db: Database, sequence: str, decisions: dict, maps: dict) -> 
     )
 
 
+def sequence_logger(
+    db: Database,
+    embeddings,
+    sequence: str,
+    tasks: Sequence[str],
+    fold: int | None,
+    modality: str,
+    rules: DecisionRules,
+):
+    """(layout, log function) of the sequence view, computed from the embeddings."""
+    fold = fold or fold_of_sequence(db, sequence)
+    maps = view_maps(db, embeddings, tasks, fold, modality, rules)
+    has_rgb = "rgb" in db.index.sequences.loc[sequence, "modalities"]
+
+    def log(rec: rr.RecordingStream) -> None:
+        decisions = {
+            t: decide_video(
+                m.regions, m.test_points(sequence), True, rules.min_frame, rules.threshold
+            )
+            for t, m in maps.items()
+        }
+        log_sequence_view(rec, sequence_input(db, sequence, decisions, maps), maps, rules)
+
+    return sequence_layout(tasks, has_rgb), log
+
+
+def folds_logger(db: Database, embeddings, task: str, modality: str, rules: DecisionRules):
+    """(layout, log function) of the fold grid of one task."""
+    chosen = embeddings[(embeddings.task == task) & (embeddings.modality == modality)]
+    folds = sorted(int(k) for k in chosen.fold.unique())
+    if not folds:
+        raise FileNotFoundError(f"no {modality} {task} checkpoint was found to show")
+    maps = [view_maps(db, embeddings, [task], k, modality, rules)[task] for k in folds]
+    points = np.concatenate([m.train[["x", "y"]].to_numpy() for m in maps])
+    data = "SIMULATED (MuJoCo cloth)" if is_simulated(db.index.root) else "real"
+    info = (
+        f"**{task}** maps of folds {', '.join(map(str, folds))} on **{data}** data "
+        f"({db.index.root}); {rules.mode} regions at {rules.mass:.0%}; labels "
+        f"{db.labels.source} (version {db.labels.fingerprint}). Curves: share of each "
+        "class's test videos whose decision point votes right, frame by frame."
+    )
+    layout = folds_layout(folds, task, bounds(points))
+    return layout, lambda rec: log_fold_grid(rec, maps, rules, info)
+
+
+def show(db: Database, loggers: Sequence[tuple], args: argparse.Namespace, name: str):
+    """Log the views into one recording (tabs when several) and deliver it."""
+    rec = rr.RecordingStream(APP_ID, recording_id=name)
+
+    def log_all(rec: rr.RecordingStream) -> None:
+        for _, log in loggers:
+            log(rec)
+
+    return deliver(rec, args, blueprint(*(layout for layout, _ in loggers)), log_all)
+
+
 def show_sequence(
     root,
     checkpoints: Path,
@@ -87,28 +144,12 @@ def show_sequence(
     modality: str,
     rules: DecisionRules,
     args: argparse.Namespace,
-    db: Database | None = None,
 ) -> Path | None:
-    """Log the sequence view to the sink chosen in ``args``; returns the .rrd if one."""
-    db = db or open_database(root)
-    fold = fold or fold_of_sequence(db, sequence)
+    """The sequence view, to the sink chosen in ``args``; returns the .rrd if one."""
+    db = open_database(root)
     embeddings = load_embeddings(root, checkpoints, db)
-    maps = view_maps(db, embeddings, tasks, fold, modality, rules)
-    has_rgb = "rgb" in db.index.sequences.loc[sequence, "modalities"]
-    rec = rr.RecordingStream(APP_ID, recording_id=f"{sequence}-fold{fold}")
-
-    def log(rec: rr.RecordingStream) -> None:
-        from garnet_viz.analysis.decisions import decide_video
-
-        decisions = {
-            t: decide_video(
-                m.regions, m.test_points(sequence), True, rules.min_frame, rules.threshold
-            )
-            for t, m in maps.items()
-        }
-        log_sequence_view(rec, sequence_input(db, sequence, decisions, maps), maps, rules)
-
-    return deliver(rec, args, sequence_blueprint(tasks, has_rgb), log)
+    logger = sequence_logger(db, embeddings, sequence, tasks, fold, modality, rules)
+    return show(db, [logger], args, sequence)
 
 
 def show_folds(
@@ -118,25 +159,8 @@ def show_folds(
     modality: str,
     rules: DecisionRules,
     args: argparse.Namespace,
-    db: Database | None = None,
 ) -> Path | None:
-    """Log every trained fold's map of one task side by side, on one shared scale."""
-    db = db or open_database(root)
+    """Every trained fold's map of one task side by side, on one shared scale."""
+    db = open_database(root)
     embeddings = load_embeddings(root, checkpoints, db)
-    folds = sorted(
-        embeddings[(embeddings.task == task) & (embeddings.modality == modality)].fold.unique()
-    )
-    if not folds:
-        raise FileNotFoundError(f"no {modality} {task} checkpoint in {checkpoints}")
-    maps = [view_maps(db, embeddings, [task], int(k), modality, rules)[task] for k in folds]
-    points = np.concatenate([m.train[["x", "y"]].to_numpy() for m in maps])
-    data = "SIMULATED (MuJoCo cloth)" if is_simulated(db.index.root) else "real"
-    info = (
-        f"**{task}** maps of folds {', '.join(map(str, folds))} on **{data}** data "
-        f"({db.index.root}); {rules.mode} regions at {rules.mass:.0%}; labels "
-        f"{db.labels.source} (version {db.labels.fingerprint}). Curves: share of each "
-        "class's test videos whose decision point votes right, frame by frame."
-    )
-    rec = rr.RecordingStream(APP_ID, recording_id=f"folds-{task}")
-    blueprint = folds_blueprint([int(k) for k in folds], task, bounds(points))
-    return deliver(rec, args, blueprint, lambda rec: log_fold_grid(rec, maps, rules, info))
+    return show(db, [folds_logger(db, embeddings, task, modality, rules)], args, f"folds-{task}")

@@ -70,7 +70,7 @@ def test_sequence_view_logs_frames_maps_decisions_and_votes(trained, tmp_path):
             if c.startswith(f"/{task}/votes/") and c.endswith(":Scalars:scalars")
         ]
         assert len(shares) >= len(classes) + 1  # every class and the 80% line
-    text = " ".join(str(v) for v in table["/info:TextDocument:text"].dropna())
+    text = " ".join(str(v) for v in table["/info/sequence:TextDocument:text"].dropna())
     assert "towels_2_video_02" in text and "**Data: real**" in text and "weight bin heavy" in text
 
 

@@ -32,14 +32,14 @@ def map_view(origin: str, name: str, view_bounds: rrb.VisualBounds2D | None = No
     )
 
 
-def sequence_blueprint(tasks: Sequence[str], has_rgb: bool) -> rrb.Blueprint:
+def sequence_layout(tasks: Sequence[str], has_rgb: bool) -> rrb.Horizontal:
     """Frames and info on the left; per task a map above its vote curves."""
     frames = [rrb.Spatial2DView(origin="/camera/depth", name="depth")]
     if has_rgb:
         frames.append(rrb.Spatial2DView(origin="/camera/rgb", name="rgb (grey)"))
     left = rrb.Vertical(
         *frames,
-        rrb.TextDocumentView(origin="/info", name="sequence"),
+        rrb.TextDocumentView(origin="/info/sequence", name="sequence"),
         row_shares=[2] * len(frames) + [2],
     )
     columns = [
@@ -55,14 +55,10 @@ def sequence_blueprint(tasks: Sequence[str], has_rgb: bool) -> rrb.Blueprint:
         )
         for task in tasks
     ]
-    return rrb.Blueprint(
-        rrb.Horizontal(left, *columns, column_shares=[2] + [3] * len(tasks)),
-        rrb.TimePanel(timeline=TIMELINE, fps=10.0),
-        collapse_panels=False,
-    )
+    return rrb.Horizontal(left, *columns, column_shares=[2] + [3] * len(tasks), name="sequence")
 
 
-def folds_blueprint(folds: Sequence[int], task: str, view_bounds: rrb.VisualBounds2D):
+def folds_layout(folds: Sequence[int], task: str, view_bounds: rrb.VisualBounds2D):
     """One column per fold: its map (shared scale) above its per-class accuracy curves."""
     columns = [
         rrb.Vertical(
@@ -76,11 +72,15 @@ def folds_blueprint(folds: Sequence[int], task: str, view_bounds: rrb.VisualBoun
         )
         for k in folds
     ]
-    return rrb.Blueprint(
-        rrb.Vertical(
-            rrb.Horizontal(*columns),
-            rrb.TextDocumentView(origin="/info", name="about"),
-            row_shares=[8, 1],
-        ),
-        rrb.TimePanel(timeline=TIMELINE, fps=10.0),
+    return rrb.Vertical(
+        rrb.Horizontal(*columns),
+        rrb.TextDocumentView(origin="/info/folds", name="about"),
+        row_shares=[8, 1],
+        name=f"{task}: folds side by side",
     )
+
+
+def blueprint(*layouts) -> rrb.Blueprint:
+    """Layouts as tabs (or one layout), with the time panel on the 10 Hz frame timeline."""
+    root = layouts[0] if len(layouts) == 1 else rrb.Tabs(*layouts)
+    return rrb.Blueprint(root, rrb.TimePanel(timeline=TIMELINE, fps=10.0), collapse_panels=False)

@@ -52,7 +52,7 @@ def log_sequence_view(
         log_decisions(rec, f"/{task}/map/sequence", points, decision, fold.classes, truth)
         log_vote_curves(rec, f"/{task}/votes", decision, fold.classes, rules.threshold)
         decisions[task] = decision
-    log_text(rec, "/info", seq.info)
+    log_text(rec, "/info/sequence", seq.info)
     return decisions
 
 
@@ -98,4 +98,4 @@ def log_fold_grid(
                 [rr.TimeColumn(TIMELINE, sequence=np.arange(1, n + 1))],
                 rr.Scalars.columns(scalars=correct),
             )
-    log_text(rec, "/info", info)
+    log_text(rec, "/info/folds", info)

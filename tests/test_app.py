@@ -1,0 +1,39 @@
+"""app.py end to end on a tiny database: evaluate, log the views, reuse on a second run."""
+
+import json
+
+from trained_fixture import make_trained
+
+from garnet_viz.app import main
+
+
+def test_app_runs_end_to_end_and_reuses_everything(tmp_path, capsys):
+    root = make_trained(tmp_path / "db", tmp_path / "ck", folds=(1,))
+    checkpoints = sorted((tmp_path / "ck").glob("*.pt"))
+    mtimes = [p.stat().st_mtime_ns for p in checkpoints]
+    args = ["--root", str(root), "--checkpoints", str(tmp_path / "ck"),
+            "--results", str(tmp_path / "results"), "--save", str(tmp_path / "app.rrd")]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "data: real (not simulated)" in out
+    assert "training" not in out  # the fold's checkpoints were reused
+    assert "accuracy shape" in out and "paper depth DP" in out
+    assert (tmp_path / "app.rrd").stat().st_size > 0
+    report = json.loads((tmp_path / "results" / "evaluation.json").read_text())
+    assert report["meta"]["simulated"] is False and report["meta"]["mode"] == "exact"
+    assert {r["task"] for r in report["per_video"]} == {"shape", "weight"}
+    caches = list((tmp_path / "ck" / "embeddings").glob("*.parquet"))
+    assert len(caches) == 1
+    cache_mtime = caches[0].stat().st_mtime_ns
+    assert main(args) == 0  # the second run
+    assert [p.stat().st_mtime_ns for p in checkpoints] == mtimes
+    assert caches[0].stat().st_mtime_ns == cache_mtime
+
+
+def test_app_help_names_the_real_database_option(capsys):
+    import pytest
+
+    with pytest.raises(SystemExit):
+        main(["--help"])
+    text = capsys.readouterr().out
+    assert "--root" in text and "real Database" in text and "--all-folds" in text
