@@ -11,8 +11,16 @@ def test_app_runs_end_to_end_and_reuses_everything(tmp_path, capsys):
     root = make_trained(tmp_path / "db", tmp_path / "ck", folds=(1,))
     checkpoints = sorted((tmp_path / "ck").glob("*.pt"))
     mtimes = [p.stat().st_mtime_ns for p in checkpoints]
-    args = ["--root", str(root), "--checkpoints", str(tmp_path / "ck"),
-            "--results", str(tmp_path / "results"), "--save", str(tmp_path / "app.rrd")]
+    args = [
+        "--root",
+        str(root),
+        "--checkpoints",
+        str(tmp_path / "ck"),
+        "--results",
+        str(tmp_path / "results"),
+        "--save",
+        str(tmp_path / "app.rrd"),
+    ]
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "data: real (not simulated)" in out

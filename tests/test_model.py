@@ -168,3 +168,20 @@ def test_embedding_cache_hit_and_miss(trained, tmp_path):
     other.write_bytes(path.read_bytes() + b"")
     embed_database(db.index, [other], db.labels.fingerprint, tmp_path)
     assert len(list(tmp_path.glob("embeddings_*.parquet"))) == 2  # another key: a miss
+
+
+def test_fused_inference_gives_the_same_points():
+    from garnet_viz.model.embeddings import embed_frames
+
+    torch.manual_seed(0)
+    model = GarNet(64)
+    model.train()
+    for _ in range(3):  # give BatchNorm non-trivial running statistics
+        model(torch.rand(8, 1, 64, 64) * 3)
+    frames = (np.random.default_rng(0).random((10, 64, 64)) * 255).astype(np.uint8)
+    fast = embed_frames(model, frames, 0.1, 0.2)
+    assert model.training  # the caller's model is untouched
+    with torch.no_grad():
+        x = (torch.from_numpy(frames).float().div(255).unsqueeze(1) - 0.1) / 0.2
+        eager = model.eval()(x).numpy()
+    assert np.allclose(fast, eager, rtol=1e-4, atol=1e-4)
