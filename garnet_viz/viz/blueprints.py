@@ -83,4 +83,9 @@ def folds_layout(folds: Sequence[int], task: str, view_bounds: rrb.VisualBounds2
 def blueprint(*layouts) -> rrb.Blueprint:
     """Layouts as tabs (or one layout), with the time panel on the 10 Hz frame timeline."""
     root = layouts[0] if len(layouts) == 1 else rrb.Tabs(*layouts)
-    return rrb.Blueprint(root, rrb.TimePanel(timeline=TIMELINE, fps=10.0), collapse_panels=False)
+    return rrb.Blueprint(
+        root,
+        rrb.TimePanel(timeline=TIMELINE, fps=10.0, state="collapsed"),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+    )

@@ -16,6 +16,9 @@ from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.viz.style import annotation_context, class_colour
 
 TIMELINE = "frame"
+# Negative radii are screen pixels in Rerun: sizes stay readable at any map scale.
+TRAIN_RADIUS, POINT_RADIUS, DP_RADIUS, CENTRE_RADIUS = -1.5, -3.0, -6.0, -5.0
+LINE_RADIUS, TRAIL_RADIUS = -1.5, -1.0
 
 
 def _frames(n: int) -> list[rr.TimeColumn]:
@@ -29,7 +32,10 @@ def log_map(rec: rr.RecordingStream, path: str, fold: FoldMap) -> None:
     rec.log(
         f"{path}/train",
         rr.Points2D(
-            train[["x", "y"]].to_numpy(), class_ids=train.label, radii=0.02, show_labels=False
+            train[["x", "y"]].to_numpy(),
+            class_ids=train.label,
+            radii=TRAIN_RADIUS,
+            show_labels=False,
         ),
         static=True,
     )
@@ -41,14 +47,14 @@ def log_map(rec: rr.RecordingStream, path: str, fold: FoldMap) -> None:
             rr.LineStrips2D(
                 region.contours,
                 class_ids=[k] * len(region.contours),
-                radii=0.015,
+                radii=LINE_RADIUS,
                 show_labels=False,
             ),
             static=True,
         )
         rec.log(
             f"{path}/centres/{region.name}",
-            rr.Points2D([region.centre], class_ids=[k], radii=0.06, labels=[region.name]),
+            rr.Points2D([region.centre], class_ids=[k], radii=CENTRE_RADIUS, labels=[region.name]),
             static=True,
         )
 
@@ -67,20 +73,22 @@ def log_decisions(
     rec.send_columns(
         f"{path}/points",
         time,
-        rr.Points2D.columns(positions=points, class_ids=np.full(n, truth), radii=np.full(n, 0.04)),
+        rr.Points2D.columns(
+            positions=points, class_ids=np.full(n, truth), radii=np.full(n, POINT_RADIUS)
+        ),
     )
     dp = decision.points
     vote_ids = np.where(decision.votes == UNKNOWN, 255, decision.votes)
     rec.send_columns(
         f"{path}/decision_point",
         time,
-        rr.Points2D.columns(positions=dp, class_ids=vote_ids, radii=np.full(n, 0.09)),
+        rr.Points2D.columns(positions=dp, class_ids=vote_ids, radii=np.full(n, DP_RADIUS)),
     )
     trails = [dp[: t + 1] for t in range(n)]
     rec.send_columns(
         f"{path}/decision_trail",
         time,
-        rr.LineStrips2D.columns(strips=trails, radii=np.full(n, 0.01)),
+        rr.LineStrips2D.columns(strips=trails, radii=np.full(n, TRAIL_RADIUS)),
     )
 
 

@@ -11,6 +11,7 @@ import rerun as rr
 from garnet_viz.analysis.decisions import decide_video, vote
 from garnet_viz.analysis.evaluation import DecisionRules, FoldMap
 from garnet_viz.viz.logging import (
+    POINT_RADIUS,
     TIMELINE,
     log_decisions,
     log_depth_frames,
@@ -81,7 +82,7 @@ def log_fold_grid(
             rr.Points2D.columns(
                 positions=dps.reshape(-1, 2),
                 class_ids=np.tile(truths, n),
-                radii=np.full(dps.size // 2, 0.06),
+                radii=np.full(dps.size // 2, POINT_RADIUS),
             ).partition(np.full(n, len(groups))),
         )
         for k, name in enumerate(fold.classes):

@@ -1,0 +1,74 @@
+"""Screenshots of the web viewer in headless Chromium, to check what a person would see.
+
+Chromium renders Rerun's web viewer with WebGL2 on SwiftShader; a one-shot
+``--screenshot`` catches only the loading screen, so the page is driven with Playwright
+(Debian's chromium binary, no browser download) and given time to load the recording.
+"""
+
+from __future__ import annotations
+
+import shutil
+import socket
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from garnet_viz.viz.sinks import serve_file, viewer_url
+
+CHROMIUM_FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+]
+
+
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 now."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def chromium_path() -> str | None:
+    """Debian's chromium, if installed."""
+    return shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def screenshot_recording(
+    rrd: Path, out: Path, wait_s: float = 15.0, size: tuple[int, int] = (1600, 900)
+) -> Path:
+    """Serve ``rrd`` on 127.0.0.1, open it in headless Chromium, save a PNG of the page."""
+    from playwright.sync_api import sync_playwright
+
+    web_port, grpc_port = free_port(), free_port()
+    server = serve_file(rrd, "127.0.0.1", web_port, grpc_port)
+    try:
+        time.sleep(2.0)
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(
+                executable_path=chromium_path(), args=CHROMIUM_FLAGS
+            )
+            page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+            page.goto(viewer_url("127.0.0.1", web_port, grpc_port))
+            time.sleep(wait_s)
+            page.screenshot(path=str(out))
+            browser.close()
+    finally:
+        server.terminate()
+        server.wait(timeout=10)
+    return out
+
+
+def colour_share(png: Path, colour: tuple[int, int, int], tolerance: int = 12) -> float:
+    """Share of the picture's pixels within ``tolerance`` of an RGB colour."""
+    image = cv2.imread(str(png))[:, :, ::-1].astype(int)
+    return float((np.abs(image - np.array(colour)).max(axis=2) <= tolerance).mean())
