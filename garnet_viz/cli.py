@@ -249,6 +249,26 @@ def _folds(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(run=run)
 
 
+@command("bench", "measure the project's speed figures and write them as JSON")
+def _bench(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quick", action="store_true", help="small inputs, about a minute")
+    parser.add_argument("--out", type=Path, default=Path("bench.json"))
+
+    def run(args: argparse.Namespace) -> int:
+        from garnet_viz.bench import write_benchmarks
+
+        document = write_benchmarks(args.out, args.quick)
+        for f in document["figures"]:
+            print(
+                f"{f['name']:40s} {f['median']:12.4g} {f['unit']} (min {f['min']:.4g}, "
+                f"max {f['max']:.4g}, n={f['repeats']})"
+            )
+        print(f"wrote {args.out}")
+        return 0
+
+    parser.set_defaults(run=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser with every registered subcommand."""
     parser = argparse.ArgumentParser(prog="garnet-viz", description=__doc__)

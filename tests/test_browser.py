@@ -7,16 +7,30 @@ from garnet_viz.cli import main
 from garnet_viz.viz.browser import chromium_path, colour_share, screenshot_recording
 from garnet_viz.viz.style import PALETTE
 
-pytestmark = pytest.mark.skipif(chromium_path() is None,
-                                reason="Debian's chromium is not installed (see README)")
+pytestmark = pytest.mark.skipif(
+    chromium_path() is None, reason="Debian's chromium is not installed (see README)"
+)
 
 
 def test_served_sequence_view_renders_data(tmp_path):
     pytest.importorskip("playwright")
     root = make_trained(tmp_path / "db", tmp_path / "ck", folds=(1,))
     rrd = tmp_path / "seq.rrd"
-    assert main(["view", str(root), "--checkpoints", str(tmp_path / "ck"), "--sequence",
-                 "towels_1_video_01", "--save", str(rrd)]) == 0
+    assert (
+        main(
+            [
+                "view",
+                str(root),
+                "--checkpoints",
+                str(tmp_path / "ck"),
+                "--sequence",
+                "towels_1_video_01",
+                "--save",
+                str(rrd),
+            ]
+        )
+        == 0
+    )
     png = screenshot_recording(rrd, tmp_path / "seq.png", wait_s=15)
     # The loading screen has none of the class colours; the rendered maps, contours and
     # legends draw them. Turbo-coloured depth pixels show the frame view rendered too.

@@ -1,0 +1,235 @@
+"""``garnet-viz bench``: the project's speed figures, measured in one run, written as JSON.
+
+Each figure records its unit, median, min, max, repeats and input sizes; the document
+records the machine and versions. Timings belong here, never in unit tests.
+"""
+
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import platform
+import statistics
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import rerun as rr
+import torch
+
+from garnet_viz import __version__
+from garnet_viz.analysis.decisions import OnlineDecider, decide_video
+from garnet_viz.analysis.evaluation import DecisionRules, fold_map
+from garnet_viz.analysis.regions import confidence_regions
+from garnet_viz.data.synth.database import SynthConfig, synthesise_database
+from garnet_viz.model.configs import get_config
+from garnet_viz.model.inference import fused_for_inference
+from garnet_viz.model.network import GarNet
+from garnet_viz.model.triplets import batch_all_loss, triplet_loss
+from garnet_viz.viz.recordings import log_fold_grid
+
+
+def machine() -> dict:
+    """CPU model, cores and versions."""
+    model = platform.processor()
+    cpuinfo = Path("/proc/cpuinfo")
+    if cpuinfo.is_file():
+        for line in cpuinfo.read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    return {
+        "cpu": model,
+        "cores": os.cpu_count(),
+        "torch": torch.__version__,
+        "torch_threads": torch.get_num_threads(),
+        "rerun": rr.__version__,
+        "python": platform.python_version(),
+        "garnet_viz": __version__,
+    }
+
+
+def seconds(fn: Callable[[], object], repeats: int) -> list[float]:
+    """Wall-clock seconds of each of ``repeats`` calls (their results are dropped)."""
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - start)
+    return samples
+
+
+def figure(name: str, unit: str, samples: list[float], **inputs) -> dict:
+    """One figure of the document."""
+    return {
+        "name": name,
+        "unit": unit,
+        "median": statistics.median(samples),
+        "min": min(samples),
+        "max": max(samples),
+        "repeats": len(samples),
+        "inputs": inputs,
+    }
+
+
+def _blobs(n_per_class: int, classes: int = 5, seed: int = 0):
+    rng = np.random.default_rng(seed)
+    centres = rng.uniform(-5, 5, (classes, 2))
+    points = np.concatenate([rng.normal(c, 0.6, (n_per_class, 2)) for c in centres])
+    return points, np.repeat(np.arange(classes), n_per_class), centres
+
+
+def bench_synth(quick: bool) -> dict:
+    config = SynthConfig(2, 1, 12, (32, 24)) if quick else SynthConfig(2, 2, 60, (160, 120))
+    frames = 5 * config.garments_per_shape * config.captures * config.frames
+
+    def run() -> None:
+        with tempfile.TemporaryDirectory() as folder:
+            synthesise_database(folder, config, workers=None, progress=False)
+
+    rates = [frames / s for s in seconds(run, 1)]
+    return figure(
+        "synth_frames_per_s",
+        "frames/s",
+        rates,
+        frames=frames,
+        size=list(config.size),
+        workers=os.cpu_count(),
+    )
+
+
+@torch.inference_mode()
+def bench_inference(size: int, batch: int, repeats: int) -> list[dict]:
+    model = fused_for_inference(GarNet(size))
+    x = torch.rand(batch, 1, size, size).contiguous(memory_format=torch.channels_last)
+    one = x[:1].contiguous(memory_format=torch.channels_last)
+    model(x)  # warm-up
+    batch_rate = [batch / s for s in seconds(lambda: model(x), repeats)]
+    single = [1000 * s for s in seconds(lambda: model(one), repeats * 5)]
+    return [
+        figure(
+            f"inference_{size}_batch_frames_per_s",
+            "frames/s",
+            batch_rate,
+            input_size=size,
+            batch=batch,
+        ),
+        figure(f"inference_{size}_single_frame_ms", "ms", single, input_size=size),
+    ]
+
+
+def bench_training(config_name: str, steps: int, batch: int | None = None) -> dict:
+    config = get_config(config_name)
+    model = GarNet(config.input_size)
+    optimiser = torch.optim.Adam(model.parameters(), config.lr)
+    images = (batch or config.batch) * (5 if config.mining == "batch-all" else 3)
+    x = torch.rand(images, 1, config.input_size, config.input_size)
+    labels = torch.arange(images) % 5
+
+    def step() -> None:
+        points = model(x)
+        if config.mining == "batch-all":
+            loss, _ = batch_all_loss(points, labels)
+        else:
+            loss = triplet_loss(*points.chunk(3))
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+
+    step()  # warm-up (oneDNN picks its kernels on the first call)
+    rates = [images / s for s in seconds(step, steps)]
+    return figure(
+        f"training_{config_name}_frames_per_s",
+        "frames/s",
+        rates,
+        input_size=config.input_size,
+        images_per_step=images,
+    )
+
+
+def bench_analysis(repeats: int) -> list[dict]:
+    points, labels, centres = _blobs(1800)
+    classes = tuple("abcde")
+    build = seconds(lambda: confidence_regions(points, labels, classes, "exact"), repeats)
+    regions = confidence_regions(points, labels, classes, "exact")
+    rng = np.random.default_rng(1)
+    videos = [rng.normal(centres[k % 5], 0.8, (60, 2)) for k in range(50)]
+    decide = seconds(lambda: [decide_video(regions, v) for v in videos], repeats)
+    decider = OnlineDecider(regions)
+    step = [1e6 * s for s in seconds(lambda: decider.step(videos[0][0]), repeats * 200)]
+    return [
+        figure(
+            "regions_contours_one_fold_s", "s", build, points=len(points), classes=5, mode="exact"
+        ),
+        figure("decisions_50_videos_s", "s", decide, videos=50, frames=60),
+        figure("online_step_us", "us", step, classes=5),
+    ]
+
+
+def bench_log_fold(repeats: int) -> dict:
+    import pandas as pd
+
+    points, labels, _ = _blobs(1800)
+    rows = []
+    for i, (p, k) in enumerate(zip(points, labels, strict=True)):
+        split = "test" if i % 3 == 0 else "train"
+        rows.append((f"s{k}_{(i // 3) % 10}", i, f"g{k}", 1, "shape", "depth", *p, split, k))
+    table = pd.DataFrame(
+        rows,
+        columns=[
+            "sequence",
+            "frame",
+            "garment_id",
+            "fold",
+            "task",
+            "modality",
+            "x",
+            "y",
+            "split",
+            "label",
+        ],
+    )
+    fold = fold_map(table, tuple("abcde"), lambda g: int(g[1]), DecisionRules())
+
+    def run() -> None:
+        with tempfile.TemporaryDirectory() as folder:
+            rec = rr.RecordingStream("garnet_viz_bench")
+            rec.save(Path(folder) / "fold.rrd")
+            log_fold_grid(rec, [fold], DecisionRules(), "bench")
+            rec.flush()
+
+    return figure(
+        "log_fold_to_rrd_s",
+        "s",
+        seconds(run, repeats),
+        points=len(table),
+        test_videos=int(table[table.split == "test"].sequence.nunique()),
+    )
+
+
+def run_benchmarks(quick: bool = False) -> dict:
+    """Every figure; ``quick`` shrinks inputs and repeats to finish in about a minute."""
+    repeats = 3 if quick else 7
+    figures = [bench_synth(quick)]
+    figures += bench_inference(64, 256, repeats)
+    figures += bench_inference(256, 32 if not quick else 8, repeats)
+    figures.append(bench_training("cpu", 2 if quick else 5))
+    figures.append(bench_training("paper", 1 if quick else 3, 4 if quick else None))
+    figures += bench_analysis(repeats)
+    figures.append(bench_log_fold(repeats))
+    return {
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "quick": quick,
+        "machine": machine(),
+        "figures": figures,
+    }
+
+
+def write_benchmarks(out: str | Path, quick: bool = False) -> dict:
+    """Run and write the JSON document; returns it."""
+    document = run_benchmarks(quick)
+    Path(out).write_text(json.dumps(document, indent=2))
+    return document
