@@ -1,6 +1,6 @@
 """Screenshots of the views for the README, from the web viewer in headless Chromium.
 
-    python docs/make_screenshots.py datasets/garnet-sim --checkpoints checkpoints
+python docs/make_screenshots.py datasets/garnet-sim --checkpoints checkpoints
 """
 
 import argparse
@@ -20,12 +20,12 @@ def main() -> None:
     args = parser.parse_args()
     folder = Path(tempfile.mkdtemp())
     common = [str(args.root), "--checkpoints", str(args.checkpoints)]
-    garnet_viz(["view", *common, "--sequence", args.sequence, "--save",
-                str(folder / "sequence.rrd")])
+    garnet_viz(
+        ["view", *common, "--sequence", args.sequence, "--save", str(folder / "sequence.rrd")]
+    )
     garnet_viz(["folds", *common, "--task", "shape", "--save", str(folder / "folds.rrd")])
     for name in ("sequence", "folds"):
-        out = screenshot_recording(folder / f"{name}.rrd", args.out / f"view_{name}.png",
-                                   wait_s=20)
+        out = screenshot_recording(folder / f"{name}.rrd", args.out / f"view_{name}.png", wait_s=20)
         print(f"wrote {out}")
 
 

@@ -135,7 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(f"[4/4] opening the views: {sequence} frame by frame, and the folds side by side")
     loggers = [sequence_logger(db, embeddings, sequence, TASKS, None, "depth", rules)]
     loggers += [folds_logger(db, embeddings, task, "depth", rules) for task in TASKS]
-    path = show(db, loggers, args, "garnet_viz")
+    path = show(loggers, args, "garnet_viz")
     if args.save:
         print(f"      saved {path}; open it with: rerun {path}")
     return 0

@@ -124,7 +124,7 @@ def folds_logger(db: Database, embeddings, task: str, modality: str, rules: Deci
     return layout, lambda rec: log_fold_grid(rec, maps, rules, info)
 
 
-def show(db: Database, loggers: Sequence[tuple], args: argparse.Namespace, name: str):
+def show(loggers: Sequence[tuple], args: argparse.Namespace, name: str):
     """Log the views into one recording (tabs when several) and deliver it."""
     rec = rr.RecordingStream(APP_ID, recording_id=name)
 
@@ -149,7 +149,7 @@ def show_sequence(
     db = open_database(root)
     embeddings = load_embeddings(root, checkpoints, db)
     logger = sequence_logger(db, embeddings, sequence, tasks, fold, modality, rules)
-    return show(db, [logger], args, sequence)
+    return show([logger], args, sequence)
 
 
 def show_folds(
@@ -163,4 +163,4 @@ def show_folds(
     """Every trained fold's map of one task side by side, on one shared scale."""
     db = open_database(root)
     embeddings = load_embeddings(root, checkpoints, db)
-    return show(db, [folds_logger(db, embeddings, task, modality, rules)], args, f"folds-{task}")
+    return show([folds_logger(db, embeddings, task, modality, rules)], args, f"folds-{task}")
