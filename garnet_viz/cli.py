@@ -269,6 +269,38 @@ def _bench(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(run=run)
 
 
+@command("relabel", "edit weight bins as new label versions and recompute the clusters")
+def _relabel(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("root", type=Path)
+    action = parser.add_mutually_exclusive_group(required=True)
+    action.add_argument("--thresholds", help="new gram thresholds, e.g. 175,300")
+    action.add_argument(
+        "--set", nargs="+", metavar="GARMENT=BIN", help="bins by hand, e.g. towels_3=medium"
+    )
+    action.add_argument(
+        "--from",
+        dest="from_table",
+        type=Path,
+        help="a garments table (shape,garment,grams,weight_bin)",
+    )
+    action.add_argument("--list", action="store_true", help="every version")
+    action.add_argument("--show", type=int, metavar="V", help="the labels of version V")
+    action.add_argument("--diff", type=int, nargs=2, metavar=("V1", "V2"))
+    action.add_argument("--revert", type=int, metavar="V", help="a new version equal to V")
+    parser.add_argument("--note", default="", help="why (kept with the version)")
+    parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
+    parser.add_argument("--mode", choices=("paper", "exact"), default="exact")
+    parser.add_argument("--level", type=float, default=95.0)
+    parser.add_argument("--no-recompute", action="store_true")
+
+    def run(args: argparse.Namespace) -> int:
+        from garnet_viz.relabel_cli import relabel_command
+
+        return relabel_command(args)
+
+    parser.set_defaults(run=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser with every registered subcommand."""
     parser = argparse.ArgumentParser(prog="garnet-viz", description=__doc__)

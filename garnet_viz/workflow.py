@@ -15,6 +15,7 @@ import pandas as pd
 from garnet_viz.analysis.evaluation import DecisionRules, FoldMap, evaluate, fold_map
 from garnet_viz.data.folds import Fold, make_folds
 from garnet_viz.data.index import DatabaseIndex, index_database
+from garnet_viz.data.label_store import LabelStore
 from garnet_viz.data.labels import LabelSet, class_names, default_label_set
 from garnet_viz.data.synth.database import is_simulated
 from garnet_viz.model.checkpoints import read_checkpoint
@@ -38,11 +39,24 @@ class Database:
         raise ValueError(f"no fold {number}: folds are {[f.number for f in self.folds]}")
 
 
+def label_store(root: str | Path) -> LabelStore:
+    """The versioned weight labels of a database (``ROOT/labels/``)."""
+    return LabelStore(Path(root) / "labels")
+
+
+def current_labels(root: str | Path, garment_ids: Sequence[str]) -> LabelSet:
+    """The current stored version, else the database's own labels."""
+    store = label_store(root)
+    if store.head() is not None:
+        return store.current().labels
+    return default_label_set(root, garment_ids)
+
+
 def open_database(root: str | Path, labels: LabelSet | None = None) -> Database:
     """Index ``root`` and attach its label set (or the one given) and its folds."""
     index = index_database(root)
     garment_ids = list(index.garments.index)
-    return Database(index, labels or default_label_set(root, garment_ids), make_folds(garment_ids))
+    return Database(index, labels or current_labels(root, garment_ids), make_folds(garment_ids))
 
 
 def train_many(
@@ -97,13 +111,19 @@ def usable_checkpoints(db: Database, folder: str | Path) -> list[Path]:
     ]
 
 
-def load_embeddings(root, checkpoints: str | Path, db: Database | None = None) -> pd.DataFrame:
-    """Points of every frame for every usable checkpoint, cached beside the checkpoints."""
+def load_embeddings(
+    root, checkpoints: str | Path, db: Database | None = None, check_labels: bool = True
+) -> pd.DataFrame:
+    """Points of every frame for every usable checkpoint, cached beside the checkpoints.
+
+    ``check_labels=False`` accepts weight networks trained on other labels (relabelling).
+    """
     db = db or open_database(root)
     paths = usable_checkpoints(db, checkpoints)
     if not paths:
         raise FileNotFoundError(f"no checkpoint in {checkpoints} was trained on {db.index.root}")
-    return embed_database(db.index, paths, db.labels.fingerprint, Path(checkpoints) / "embeddings")
+    fingerprint = db.labels.fingerprint if check_labels else None
+    return embed_database(db.index, paths, fingerprint, Path(checkpoints) / "embeddings")
 
 
 def label_functions(db: Database):

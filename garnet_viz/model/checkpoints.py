@@ -54,7 +54,10 @@ def load_checkpoint(path: str | Path) -> tuple[GarNet, dict[str, Any]]:
 
 
 def check_compatible(
-    meta: dict[str, Any], database_fingerprint: str, label_fingerprint: str | None
+    meta: dict[str, Any],
+    database_fingerprint: str,
+    label_fingerprint: str | None,
+    check_labels: bool = True,
 ) -> None:
     """Refuse a checkpoint trained for another database or (weight task) label set."""
     name = f"checkpoint {meta['task']} fold {meta['fold']} ({meta['config']}, {meta['modality']})"
@@ -63,7 +66,7 @@ def check_compatible(
             f"{name} was trained on database {meta['database_fingerprint']}, "
             f"not this one ({database_fingerprint}): retrain, or point at its database"
         )
-    if meta["task"] == "weight" and meta["label_fingerprint"] != label_fingerprint:
+    if check_labels and meta["task"] == "weight" and meta["label_fingerprint"] != label_fingerprint:
         raise CheckpointMismatch(
             f"{name} was trained on weight labels {meta['label_fingerprint']}, "
             f"not the current ones ({label_fingerprint}): retrain with --retrain"

@@ -64,6 +64,8 @@ def embed_database(
 
     Frames are loaded once per modality and input size. With ``cache_dir`` the table is
     read from, or written to, a parquet file named by the checkpoints' and database's hashes.
+    ``label_fingerprint=None`` skips the weight-label check: for recomputing clusters of
+    new labels on the points of networks trained on old ones, deliberately.
     """
     paths = [Path(p) for p in checkpoints]
     if not paths:
@@ -76,7 +78,9 @@ def embed_database(
     tables, loaded = [], {}
     for path in paths:
         model, meta = load_checkpoint(path)
-        check_compatible(meta, index.fingerprint, label_fingerprint)
+        check_compatible(
+            meta, index.fingerprint, label_fingerprint, check_labels=label_fingerprint is not None
+        )
         key = (meta["modality"], meta["input_size"])
         if key not in loaded:
             rows = index.frames[index.frames.modality == meta["modality"]]

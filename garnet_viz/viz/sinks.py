@@ -59,7 +59,16 @@ def resolve_output(args: argparse.Namespace) -> str:
 
 
 def rerun_command() -> list[str]:
-    """The viewer CLI that came with rerun-sdk."""
+    """The viewer binary that came with rerun-sdk.
+
+    ``bin/rerun`` is a Python wrapper that starts the binary as a child; running the binary
+    itself lets ``terminate()`` stop the server it starts.
+    """
+    import rerun_cli
+
+    binary = Path(rerun_cli.__file__).parent / "rerun"
+    if binary.is_file():
+        return [str(binary)]
     found = shutil.which("rerun", path=str(Path(sys.executable).parent)) or shutil.which("rerun")
     return [found] if found else [sys.executable, "-m", "rerun_cli"]
 

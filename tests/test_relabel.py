@@ -1,0 +1,141 @@
+"""Versioned weight labels: atomic history, revert, refusals, and exact recomputation."""
+
+import numpy as np
+import pandas as pd
+import pytest
+from trained_fixture import make_trained
+
+from garnet_viz.analysis.evaluation import DecisionRules, fold_map
+from garnet_viz.cli import main
+from garnet_viz.data.label_store import LabelStore, labels_payload, with_overrides, with_thresholds
+from garnet_viz.data.labels import LabelSet
+from garnet_viz.data.problems import LabelError
+
+LABELS = LabelSet(
+    {
+        "jeans_1": "heavy",
+        "jeans_2": "medium",
+        "towels_1": "light",
+        "towels_2": "heavy",
+        "shirts_1": "light",
+        "shirts_2": "medium",
+    },
+    "grams",
+    (175.0, 300.0),
+    {
+        "jeans_1": 400,
+        "jeans_2": 250,
+        "towels_1": 90,
+        "towels_2": 320,
+        "shirts_1": 150,
+        "shirts_2": 200,
+    },
+)
+
+
+def test_every_edit_is_a_version_and_revert_is_byte_identical(tmp_path):
+    store = LabelStore(tmp_path / "labels")
+    first = store.commit(LABELS, "initial")
+    second = store.commit(with_overrides(LABELS, {"towels_1": "medium"}), "towel is thick")
+    assert store.head() == 2 and second.parent == 1
+    assert store.diff(1, 2) == [("towels_1", "light", "medium")]
+    third = store.revert(1)
+    assert third.number == 3 and third.parent == 2 and store.numbers() == [1, 2, 3]
+    assert labels_payload(third.labels) == labels_payload(first.labels)
+    assert third.labels.fingerprint == first.labels.fingerprint
+    assert store.read(2).note == "towel is thick"  # nothing lost
+
+
+def test_a_crash_while_writing_leaves_the_previous_version_current(tmp_path, monkeypatch):
+    import garnet_viz.data.atomic as atomic
+
+    store = LabelStore(tmp_path / "labels")
+    store.commit(LABELS, "initial")
+    before = (tmp_path / "labels" / "v0001.json").read_bytes()
+
+    def crash(*args, **kwargs):
+        raise OSError("disk pulled out")
+
+    monkeypatch.setattr(atomic.os, "replace", crash)
+    with pytest.raises(OSError, match="disk pulled out"):
+        store.commit(with_overrides(LABELS, {"jeans_2": "heavy"}), "lost edit")
+    monkeypatch.undo()
+    assert store.head() == 1 and store.numbers() == [1]
+    assert (tmp_path / "labels" / "v0001.json").read_bytes() == before
+    assert not list((tmp_path / "labels").glob("*.tmp"))
+
+
+def test_empty_bins_and_bad_thresholds_are_refused(tmp_path):
+    store = LabelStore(tmp_path / "labels")
+    store.commit(LABELS, "initial")
+    with pytest.raises(LabelError, match="weight bin\\(s\\) light would hold no garment"):
+        store.commit(with_overrides(LABELS, {"towels_1": "medium", "shirts_1": "medium"}), "x")
+    with pytest.raises(LabelError, match="not increasing"):
+        with_thresholds(LABELS, (300, 175))
+    with pytest.raises(LabelError, match="unknown garment 'hats_1'"):
+        with_overrides(LABELS, {"hats_1": "light"})
+    assert store.numbers() == [1]
+
+
+def fake_weight_embeddings():
+    """One fold (garment 2 tested), points clustered by garment."""
+    rng = np.random.default_rng(3)
+    centre = {
+        "jeans_1": (4, 4),
+        "towels_1": (-4, 0),
+        "shirts_1": (-4, -1),
+        "jeans_2": (4, 3),
+        "towels_2": (4, 5),
+        "shirts_2": (0, -4),
+    }
+    rows = []
+    for gid, c in centre.items():
+        split = "test" if gid.endswith("_2") else "train"
+        for frame in range(1, 31):
+            x, y = np.add(c, rng.normal(0, 0.3, 2))
+            rows.append((f"{gid}_video_01", frame, gid, 1, "weight", "depth", x, y, split))
+    return pd.DataFrame(
+        rows,
+        columns=["sequence", "frame", "garment_id", "fold", "task", "modality", "x", "y", "split"],
+    )
+
+
+def test_moving_one_garment_changes_exactly_its_clusters():
+    table = fake_weight_embeddings()
+    classes = ("light", "medium", "heavy")
+    moved = with_overrides(LABELS, {"shirts_1": "medium"})  # a training garment
+    maps = [
+        fold_map(table, classes, lambda g, lab=lab: classes.index(lab.bin_of(g)), DecisionRules())
+        for lab in (LABELS, moved)
+    ]
+    before, after = (m.regions.regions for m in maps)
+    heavy = classes.index("heavy")
+    assert before[heavy].level == after[heavy].level  # the untouched bin is the same
+    assert np.array_equal(before[heavy].centre, after[heavy].centre)
+    light, medium = classes.index("light"), classes.index("medium")
+    assert not np.allclose(before[light].centre, after[light].centre)
+    assert before[medium].is_empty and not after[medium].is_empty
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    base = tmp_path_factory.mktemp("relabel")
+    return make_trained(base / "db", base / "ck", folds=(1, 2)), base / "ck"
+
+
+def test_relabel_command_versions_and_reports(trained, capsys):
+    root, checkpoints = trained
+    common = [str(root), "--checkpoints", str(checkpoints)]
+    assert main(["relabel", *common, "--set", "towels_1=medium", "--note", "thick"]) == 0
+    out = capsys.readouterr().out
+    assert "wrote label version 2 (parent 1)" in out
+    assert "towels_1" in out and "1 garment(s) moved bin" in out
+    assert "weight accuracy (%) per bin, before and after" in out
+    assert main(["relabel", *common, "--list"]) == 0
+    listing = capsys.readouterr().out
+    assert "v1" in listing and "* v2" in listing and "thick" in listing
+    assert main(["relabel", *common, "--revert", "1", "--no-recompute"]) == 0
+    assert main(["relabel", *common, "--diff", "1", "3"]) == 0
+    assert "0 garment(s) differ" in capsys.readouterr().out
+    assert main(["relabel", *common, "--thresholds", "300,175"]) == 2
+    assert "not increasing" in capsys.readouterr().err
