@@ -26,7 +26,7 @@ from garnet_viz.analysis.evaluation import DecisionRules, fold_map
 from garnet_viz.analysis.regions import confidence_regions
 from garnet_viz.data.synth.database import SynthConfig, synthesise_database
 from garnet_viz.model.configs import get_config
-from garnet_viz.model.inference import fused_for_inference
+from garnet_viz.model.inference import inference_model
 from garnet_viz.model.network import GarNet
 from garnet_viz.model.triplets import batch_all_loss, triplet_loss
 from garnet_viz.viz.recordings import log_fold_grid
@@ -103,9 +103,9 @@ def bench_synth(quick: bool) -> dict:
 
 @torch.inference_mode()
 def bench_inference(size: int, batch: int, repeats: int) -> list[dict]:
-    model = fused_for_inference(GarNet(size))
-    x = torch.rand(batch, 1, size, size).contiguous(memory_format=torch.channels_last)
-    one = x[:1].contiguous(memory_format=torch.channels_last)
+    model = inference_model(GarNet(size), batch)
+    x = torch.rand(batch, 1, size, size)
+    one = x[:1]
     model(x)  # warm-up
     batch_rate = [batch / s for s in seconds(lambda: model(x), repeats)]
     single = [1000 * s for s in seconds(lambda: model(one), repeats * 5)]
@@ -210,6 +210,73 @@ def bench_log_fold(repeats: int) -> dict:
     )
 
 
+def _database_sized_embeddings(folds: int = 4, videos: int = 10, frames: int = 60):
+    """A weight embeddings table the size of the default database (20 garments)."""
+    import pandas as pd
+
+    from garnet_viz.data.layout import SHAPES
+
+    rng = np.random.default_rng(2)
+    garments = [f"{s}_{g}" for s in SHAPES for g in range(1, folds + 1)]
+    centres = {g: rng.uniform(-5, 5, 2) for g in garments}
+    tables = []
+    for fold in range(1, folds + 1):
+        for gid in garments:
+            points = rng.normal(centres[gid], 0.7, (videos * frames, 2))
+            tables.append(
+                pd.DataFrame(
+                    {
+                        "sequence": [
+                            f"{gid}_video_{v:02d}"
+                            for v in range(1, videos + 1)
+                            for _ in range(frames)
+                        ],
+                        "frame": np.tile(np.arange(1, frames + 1), videos),
+                        "garment_id": gid,
+                        "fold": fold,
+                        "task": "weight",
+                        "modality": "depth",
+                        "x": points[:, 0],
+                        "y": points[:, 1],
+                        "split": "test" if gid.endswith(f"_{fold}") else "train",
+                    }
+                )
+            )
+    return pd.concat(tables, ignore_index=True), garments
+
+
+def bench_relabel(repeats: int) -> dict:
+    """Move one garment's bin, recompute the weight results of every fold, re-log them."""
+    from garnet_viz.analysis.evaluation import fold_maps
+    from garnet_viz.data.labels import LabelSet, class_names
+    from garnet_viz.relabel import compare
+
+    table, garments = _database_sized_embeddings()
+    bins = ("light", "medium", "heavy")
+    old = LabelSet({g: bins[i % 3] for i, g in enumerate(garments)}, "bench")
+    new = LabelSet({**old.weight, garments[0]: "heavy"}, "bench")
+    rules = DecisionRules()
+
+    def label_of(task: str):
+        return lambda gid: new.label(task, gid)
+
+    def run() -> None:
+        compare(table, old, new, rules)
+        maps = fold_maps(table, class_names, label_of, rules)
+        rec = rr.RecordingStream("garnet_viz_bench")
+        rec.memory_recording()
+        log_fold_grid(rec, list(maps.values()), rules, "bench")
+
+    return figure(
+        "relabel_recompute_relog_s",
+        "s",
+        seconds(run, repeats),
+        frames=len(table) // 4,
+        folds=4,
+        garments=len(garments),
+    )
+
+
 def run_benchmarks(quick: bool = False) -> dict:
     """Every figure; ``quick`` shrinks inputs and repeats to finish in about a minute."""
     repeats = 3 if quick else 7
@@ -220,6 +287,7 @@ def run_benchmarks(quick: bool = False) -> dict:
     figures.append(bench_training("paper", 1 if quick else 3, 4 if quick else None))
     figures += bench_analysis(repeats)
     figures.append(bench_log_fold(repeats))
+    figures.append(bench_relabel(1 if quick else 3))
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "quick": quick,

@@ -14,7 +14,7 @@ import pandas as pd
 from garnet_viz.analysis.evaluation import DecisionRules, accuracy_table, evaluate
 from garnet_viz.data.label_store import Version
 from garnet_viz.data.labels import LabelSet, class_names
-from garnet_viz.workflow import Database, load_embeddings, open_database
+from garnet_viz.workflow import load_embeddings, open_database
 
 
 @dataclass
@@ -29,7 +29,7 @@ class RelabelReport:
 
 
 def weight_results(
-    db: Database, embeddings: pd.DataFrame, labels: LabelSet, rules: DecisionRules
+    embeddings: pd.DataFrame, labels: LabelSet, rules: DecisionRules
 ) -> pd.DataFrame:
     """Per-video weight results of these labels on these embeddings."""
     weight = embeddings[embeddings.task == "weight"]
@@ -39,7 +39,7 @@ def weight_results(
 
 
 def compare(
-    db: Database, embeddings: pd.DataFrame, old: LabelSet, new: LabelSet, rules: DecisionRules
+    embeddings: pd.DataFrame, old: LabelSet, new: LabelSet, rules: DecisionRules
 ) -> RelabelReport:
     """Recompute the weight results for both label sets and say what changed."""
     moved = pd.DataFrame(
@@ -50,8 +50,8 @@ def compare(
         ],
         columns=["garment", "before", "after"],
     )
-    before = weight_results(db, embeddings, old, rules)
-    after = weight_results(db, embeddings, new, rules)
+    before = weight_results(embeddings, old, rules)
+    after = weight_results(embeddings, new, rules)
     classes = class_names("weight")
     accuracy = (
         accuracy_table(before, "weight", classes)
@@ -73,4 +73,4 @@ def recompute(
     """The report of moving from version ``old`` to ``new`` on the cached embeddings."""
     db = open_database(root, new.labels)
     embeddings = load_embeddings(root, checkpoints, db, check_labels=False)
-    return compare(db, embeddings, old.labels, new.labels, rules)
+    return compare(embeddings, old.labels, new.labels, rules)

@@ -23,12 +23,20 @@ from garnet_viz.viz.sinks import deliver
 from garnet_viz.workflow import (
     Database,
     fold_of_sequence,
+    label_store,
     load_embeddings,
     open_database,
     view_maps,
 )
 
 APP_ID = "garnet_viz"
+
+
+def label_version(db: Database) -> str:
+    """Which labels a view was computed with: the stored version, source and fingerprint."""
+    head = label_store(db.index.root).head()
+    stored = f"version v{head}" if head is not None else "not versioned yet"
+    return f"{db.labels.source}, {stored}, fingerprint {db.labels.fingerprint}"
 
 
 def info_markdown(db: Database, sequence: str, decisions: dict, maps: dict) -> str:
@@ -44,7 +52,7 @@ def info_markdown(db: Database, sequence: str, decisions: dict, maps: dict) -> s
         f"- garment: {gid}"
         + (f", {grams:g} g" if grams else "")
         + f", weight bin {db.labels.bin_of(gid)}",
-        f"- labels: {db.labels.source} (version {db.labels.fingerprint})",
+        f"- labels: {label_version(db)}",
     ]
     for task, decision in decisions.items():
         fold = maps[task]
@@ -117,7 +125,7 @@ def folds_logger(db: Database, embeddings, task: str, modality: str, rules: Deci
     info = (
         f"**{task}** maps of folds {', '.join(map(str, folds))} on **{data}** data "
         f"({db.index.root}); {rules.mode} regions at {rules.mass:.0%}; labels "
-        f"{db.labels.source} (version {db.labels.fingerprint}). Curves: share of each "
+        f"{label_version(db)}. Curves: share of each "
         "class's test videos whose decision point votes right, frame by frame."
     )
     layout = folds_layout(folds, task, bounds(points))

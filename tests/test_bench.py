@@ -16,6 +16,7 @@ FIGURES = {
     "decisions_50_videos_s",
     "online_step_us",
     "log_fold_to_rrd_s",
+    "relabel_recompute_relog_s",
 }
 
 

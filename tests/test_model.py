@@ -170,7 +170,7 @@ def test_embedding_cache_hit_and_miss(trained, tmp_path):
     assert len(list(tmp_path.glob("embeddings_*.parquet"))) == 2  # another key: a miss
 
 
-def test_fused_inference_gives_the_same_points():
+def test_fast_inference_gives_the_same_points():
     from garnet_viz.model.embeddings import embed_frames
 
     torch.manual_seed(0)

@@ -17,7 +17,7 @@ import torch
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.index import DatabaseIndex
 from garnet_viz.model.checkpoints import check_compatible, load_checkpoint
-from garnet_viz.model.inference import fused_for_inference
+from garnet_viz.model.inference import inference_model
 from garnet_viz.model.network import GarNet
 
 
@@ -32,16 +32,14 @@ def embed_frames(
 ) -> np.ndarray:
     """Points (N, 2) float32 of uint8 frames (N, H, W) at the network's input size.
 
-    Runs a BatchNorm-folded, channels-last copy of the network (the same points to float
+    Runs a frozen, inference-optimised trace of the network (the same points to float
     tolerance, faster on CPU); the model passed in is left as it was.
     """
-    fast = fused_for_inference(model).to(device)
+    fast = inference_model(model)
     out = np.empty((len(frames), 2), np.float32)
     for start in range(0, len(frames), batch):
         chunk = torch.from_numpy(frames[start : start + batch]).to(device, torch.float32)
-        x = ((chunk.div_(255).unsqueeze(1) - mean) / std).contiguous(
-            memory_format=torch.channels_last
-        )
+        x = (chunk.div_(255).unsqueeze(1) - mean) / std
         out[start : start + batch] = fast(x).float().cpu().numpy()
     return out
 
