@@ -25,6 +25,11 @@ def _frames(n: int) -> list[rr.TimeColumn]:
     return [rr.TimeColumn(TIMELINE, sequence=np.arange(1, n + 1))]
 
 
+def hide_labels(rec: rr.RecordingStream, path: str) -> None:
+    """Class-coloured points draw their class name by default, which buries a scatter."""
+    rec.log(path, rr.Points2D.from_fields(show_labels=False), static=True)
+
+
 def log_map(rec: rr.RecordingStream, path: str, fold: FoldMap) -> None:
     """Static: class names and colours, the training points, every region's contours."""
     rec.log(path, annotation_context(fold.classes), static=True)
@@ -70,6 +75,8 @@ def log_decisions(
     """Per frame: the frame's own point, the decision point and its trail, votes, shares."""
     n = len(points)
     time = _frames(n)
+    for entity in ("points", "decision_point"):
+        hide_labels(rec, f"{path}/{entity}")
     rec.send_columns(
         f"{path}/points",
         time,

@@ -13,6 +13,7 @@ from garnet_viz.analysis.evaluation import DecisionRules, FoldMap
 from garnet_viz.viz.logging import (
     POINT_RADIUS,
     TIMELINE,
+    hide_labels,
     log_decisions,
     log_depth_frames,
     log_grey_frames,
@@ -76,6 +77,7 @@ def log_fold_grid(
         )  # (T, V, 2)
         truths = np.array([int(g.label.iloc[0]) for g in groups])
         votes = vote(fold.regions, dps.reshape(-1, 2)).reshape(n, len(groups))
+        hide_labels(rec, f"{prefix}/map/test_decision_points")
         rec.send_columns(
             f"{prefix}/map/test_decision_points",
             [rr.TimeColumn(TIMELINE, sequence=np.arange(1, n + 1))],
