@@ -264,7 +264,7 @@ def bench_relabel(repeats: int) -> dict:
         compare(table, old, new, rules)
         maps = fold_maps(table, class_names, label_of, rules)
         rec = rr.RecordingStream("garnet_viz_bench")
-        rec.memory_recording()
+        storage = rec.memory_recording()  # keep the sink alive while logging
         log_fold_grid(rec, list(maps.values()), rules, "bench")
 
     return figure(
