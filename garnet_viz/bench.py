@@ -266,6 +266,8 @@ def bench_relabel(repeats: int) -> dict:
         rec = rr.RecordingStream("garnet_viz_bench")
         storage = rec.memory_recording()  # keep the sink alive while logging
         log_fold_grid(rec, list(maps.values()), rules, "bench")
+        rec.flush()
+        storage.drain_as_bytes()
 
     return figure(
         "relabel_recompute_relog_s",
@@ -275,6 +277,21 @@ def bench_relabel(repeats: int) -> dict:
         folds=4,
         garments=len(garments),
     )
+
+
+def bench_app_second_start(repeats: int) -> dict | None:
+    """``python app.py`` with everything already made, to the views saved; None when the
+    default database and its checkpoints are not there (run ``python app.py`` once)."""
+    from garnet_viz import app
+
+    root, checkpoints = app.DEFAULT_ROOT, Path("checkpoints")
+    if not (root / "simulation.json").is_file() or not list(checkpoints.glob("*_cpu_depth.pt")):
+        return None
+    with tempfile.TemporaryDirectory() as folder:
+        args = ["--save", str(Path(folder) / "app.rrd"), "--results", str(Path(folder))]
+        app.main(args)  # makes sure the embedding cache is warm
+        samples = seconds(lambda: app.main(args), repeats)
+    return figure("app_second_start_s", "s", samples, root=str(root), views="saved .rrd")
 
 
 def run_benchmarks(quick: bool = False) -> dict:
@@ -288,6 +305,9 @@ def run_benchmarks(quick: bool = False) -> dict:
     figures += bench_analysis(repeats)
     figures.append(bench_log_fold(repeats))
     figures.append(bench_relabel(1 if quick else 3))
+    second_start = None if quick else bench_app_second_start(3)
+    if second_start:
+        figures.append(second_start)
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "quick": quick,
