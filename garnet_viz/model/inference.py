@@ -8,6 +8,8 @@ frames/s and moved points by 1e-2, so it is not used).
 
 from __future__ import annotations
 
+import warnings
+
 import torch
 
 from garnet_viz.model.network import GarNet
@@ -24,6 +26,11 @@ def inference_model(model: GarNet, batch: int = 8) -> torch.jit.ScriptModule:
     model.eval()
     device = next(model.parameters()).device
     example = torch.zeros(batch, 1, model.input_size, model.input_size, device=device)
-    traced = torch.jit.optimize_for_inference(torch.jit.freeze(torch.jit.trace(model, example)))
+    with warnings.catch_warnings():
+        # torch 2.13 marks TorchScript deprecated; it is the fastest path measured here
+        # (torch.compile and ONNX Runtime were not tried yet).
+        warnings.filterwarnings("ignore", category=DeprecationWarning, module="torch.jit")
+        traced = torch.jit.freeze(torch.jit.trace(model, example))
+        traced = torch.jit.optimize_for_inference(traced)
     model.train(was_training)
     return traced
