@@ -287,11 +287,24 @@ def _relabel(parser: argparse.ArgumentParser) -> None:
     action.add_argument("--show", type=int, metavar="V", help="the labels of version V")
     action.add_argument("--diff", type=int, nargs=2, metavar=("V1", "V2"))
     action.add_argument("--revert", type=int, metavar="V", help="a new version equal to V")
+    action.add_argument(
+        "--suggest",
+        action="store_true",
+        help="garments whose held-out votes disagree most with their bin",
+    )
     parser.add_argument("--note", default="", help="why (kept with the version)")
     parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
     parser.add_argument("--mode", choices=("paper", "exact"), default="exact")
     parser.add_argument("--level", type=float, default=95.0)
     parser.add_argument("--no-recompute", action="store_true")
+    parser.add_argument(
+        "--retrain",
+        action="store_true",
+        help="also retrain the weight networks for the new labels (minutes)",
+    )
+    from garnet_viz.viz.sinks import add_output_args
+
+    add_output_args(parser)
 
     def run(args: argparse.Namespace) -> int:
         from garnet_viz.relabel_cli import relabel_command

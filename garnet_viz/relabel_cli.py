@@ -12,7 +12,7 @@ from garnet_viz.data.label_store import (
     with_overrides,
     with_thresholds,
 )
-from garnet_viz.data.labels import label_set_from_table, read_garments_table
+from garnet_viz.data.labels import class_names, label_set_from_table, read_garments_table
 from garnet_viz.relabel import recompute
 from garnet_viz.workflow import label_store, open_database
 
@@ -78,6 +78,10 @@ def relabel_command(args: argparse.Namespace) -> int:
         for gid, a, b in rows:
             print(f"  {gid:14s} {a} -> {b}")
         return 0
+    rules = DecisionRules(args.mode, args.level / 100)
+    if args.suggest:
+        _print_suggestions(args, store.current(), rules)
+        return 0
     old = store.current()
     new = store.revert(args.revert) if args.revert is not None else _edit(store, args)
     print(f"wrote label version {new.number} (parent {new.parent}): {new.note}")
@@ -96,4 +100,38 @@ def relabel_command(args: argparse.Namespace) -> int:
     print(f"{len(report.changed_videos)} video result(s) changed")
     if len(report.changed_videos):
         print(report.changed_videos.to_string(index=False))
+    if args.save or args.connect or args.serve or args.spawn:
+        from garnet_viz.views import show_relabel
+
+        show_relabel(args.root, args.checkpoints, old.labels, new.labels, rules, args)
+    if args.retrain:
+        _retrain(args, report)
     return 0
+
+
+def _retrain(args: argparse.Namespace, report) -> None:
+    from garnet_viz.workflow import train_many
+
+    folds = sorted(int(k) for k in report.after.fold.unique())
+    print(
+        f"retraining the weight networks of folds {folds} for the new labels "
+        "(cpu config: a few minutes per fold) ..."
+    )
+    for path in train_many(args.root, ["weight"], folds, out=args.checkpoints):
+        print(f"wrote {path}")
+
+
+def _print_suggestions(args: argparse.Namespace, current: Version, rules) -> None:
+    from garnet_viz.analysis.label_quality import relabel_suggestions
+    from garnet_viz.relabel import weight_results
+    from garnet_viz.workflow import load_embeddings
+
+    db = open_database(args.root, current.labels)
+    embeddings = load_embeddings(args.root, args.checkpoints, db, check_labels=False)
+    per_video = weight_results(embeddings, current.labels, rules)
+    table = relabel_suggestions(per_video, current.labels.weight, class_names("weight"))
+    print(
+        f"labels v{current.number}: garments ranked by how much their held-out decision "
+        "votes favour another bin (mean vote share at the stop; a hint, not a verdict)"
+    )
+    print(table.to_string(index=False))

@@ -7,6 +7,7 @@ visualisation layer never imports the model.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -16,6 +17,7 @@ import rerun as rr
 from garnet_viz.analysis.decisions import decide_video
 from garnet_viz.analysis.evaluation import DecisionRules
 from garnet_viz.data.frames import load_frames
+from garnet_viz.data.labels import LabelSet
 from garnet_viz.data.synth.database import is_simulated
 from garnet_viz.viz.blueprints import blueprint, bounds, folds_layout, sequence_layout
 from garnet_viz.viz.recordings import SequenceInput, log_fold_grid, log_sequence_view
@@ -113,8 +115,16 @@ def sequence_logger(
     return sequence_layout(tasks, has_rgb), log
 
 
-def folds_logger(db: Database, embeddings, task: str, modality: str, rules: DecisionRules):
-    """(layout, log function) of the fold grid of one task."""
+def folds_logger(
+    db: Database,
+    embeddings,
+    task: str,
+    modality: str,
+    rules: DecisionRules,
+    root: str = "",
+    name: str | None = None,
+):
+    """(layout, log function) of the fold grid of one task, its entities under ``root``."""
     chosen = embeddings[(embeddings.task == task) & (embeddings.modality == modality)]
     folds = sorted(int(k) for k in chosen.fold.unique())
     if not folds:
@@ -128,8 +138,8 @@ def folds_logger(db: Database, embeddings, task: str, modality: str, rules: Deci
         f"{label_version(db)}. Curves: share of each "
         "class's test videos whose decision point votes right, frame by frame."
     )
-    layout = folds_layout(folds, task, bounds(points))
-    return layout, lambda rec: log_fold_grid(rec, maps, rules, info)
+    layout = folds_layout(folds, task, bounds(points), root, name)
+    return layout, lambda rec: log_fold_grid(rec, maps, rules, info, root)
 
 
 def show(loggers: Sequence[tuple], args: argparse.Namespace, name: str):
@@ -172,3 +182,34 @@ def show_folds(
     db = open_database(root)
     embeddings = load_embeddings(root, checkpoints, db)
     return show([folds_logger(db, embeddings, task, modality, rules)], args, f"folds-{task}")
+
+
+def show_relabel(
+    root,
+    checkpoints: Path,
+    old: LabelSet,
+    new: LabelSet,
+    rules: DecisionRules,
+    args: argparse.Namespace,
+) -> Path | None:
+    """The weight folds under the new labels at the app's entity paths (an open app view
+    updates in place), and a before / after pair of grids in their own tabs."""
+    db = open_database(root, new)
+    embeddings = load_embeddings(root, checkpoints, db, check_labels=False)
+    before = dataclasses.replace(db, labels=old)
+    loggers = [
+        folds_logger(db, embeddings, "weight", "depth", rules),
+        folds_logger(
+            before,
+            embeddings,
+            "weight",
+            "depth",
+            rules,
+            "/relabel/before",
+            "weight: before the relabel",
+        ),
+        folds_logger(
+            db, embeddings, "weight", "depth", rules, "/relabel/after", "weight: after the relabel"
+        ),
+    ]
+    return show(loggers, args, APP_ID)

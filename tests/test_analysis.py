@@ -149,3 +149,33 @@ def test_evaluation_tables_on_a_known_answer():
     assert acc.loc["a", "depth DP"] == 100.0
     assert acc.loc["b", "depth DP"] == 50.0
     assert acc.loc["average", "depth DP"] == 75.0
+
+
+def test_relabel_suggestions_rank_the_garment_the_votes_disagree_with():
+    from garnet_viz.analysis.label_quality import relabel_suggestions
+
+    rows = []
+    for gid, shares in (
+        ("towels_1", (0.9, 0.1, 0.0)),
+        ("jeans_1", (0.1, 0.1, 0.8)),
+        ("shirts_1", (0.2, 0.7, 0.1)),
+    ):
+        for video in range(3):
+            rows.append(
+                {
+                    "task": "weight",
+                    "method": "DP",
+                    "garment_id": gid,
+                    "sequence": f"{gid}_video_0{video}",
+                    "prediction": "light",
+                    **{
+                        f"share_{c}": s
+                        for c, s in zip(("light", "medium", "heavy"), shares, strict=True)
+                    },
+                }
+            )
+    bins = {"towels_1": "light", "jeans_1": "heavy", "shirts_1": "heavy"}  # shirts_1 doubtful
+    table = relabel_suggestions(pd.DataFrame(rows), bins, ("light", "medium", "heavy"))
+    assert table.garment.iloc[0] == "shirts_1" and table.suggested.iloc[0] == "medium"
+    assert table.margin.iloc[0] == pytest.approx(0.6)
+    assert table.margin.iloc[-1] < 0  # labels the votes agree with come last

@@ -139,3 +139,25 @@ def test_relabel_command_versions_and_reports(trained, capsys):
     assert "0 garment(s) differ" in capsys.readouterr().out
     assert main(["relabel", *common, "--thresholds", "300,175"]) == 2
     assert "not increasing" in capsys.readouterr().err
+
+
+def test_relabel_suggests_and_logs_before_and_after(trained, tmp_path, capsys):
+    import rerun as rr
+
+    root, checkpoints = trained
+    common = [str(root), "--checkpoints", str(checkpoints)]
+    assert main(["relabel", *common, "--suggest"]) == 0
+    out = capsys.readouterr().out
+    assert "garments ranked by how much" in out
+    assert "towels_1" in out and "margin" in out
+    rrd = tmp_path / "relabel.rrd"
+    assert main(["relabel", *common, "--set", "jeans_2=light", "--save", str(rrd)]) == 0
+    table = rr.chunk.RrdReader(rrd).stream().collect().reader(index="frame").to_pandas()
+    for root_path in ("/relabel/before", "/relabel/after", ""):
+        assert f"{root_path}/fold1/weight/map/train:Points2D:class_ids" in table.columns
+    # fold 1 trains on the *_2 garments: jeans_2 moved from medium (1) to light (0)
+    before = np.concatenate(table["/relabel/before/fold1/weight/map/train:Points2D:class_ids"]
+                            .dropna().iloc[0:1].tolist())
+    after = np.concatenate(table["/relabel/after/fold1/weight/map/train:Points2D:class_ids"]
+                           .dropna().iloc[0:1].tolist())
+    assert (before == 1).sum() > (after == 1).sum() and (after == 0).sum() > (before == 0).sum()

@@ -58,13 +58,19 @@ def sequence_layout(tasks: Sequence[str], has_rgb: bool) -> rrb.Horizontal:
     return rrb.Horizontal(left, *columns, column_shares=[2] + [3] * len(tasks), name="sequence")
 
 
-def folds_layout(folds: Sequence[int], task: str, view_bounds: rrb.VisualBounds2D):
+def folds_layout(
+    folds: Sequence[int],
+    task: str,
+    view_bounds: rrb.VisualBounds2D,
+    root: str = "",
+    name: str | None = None,
+):
     """One column per fold: its map (shared scale) above its per-class accuracy curves."""
     columns = [
         rrb.Vertical(
-            map_view(f"/fold{k}/{task}/map", f"fold {k} {task} map", view_bounds),
+            map_view(f"{root}/fold{k}/{task}/map", f"fold {k} {task} map", view_bounds),
             rrb.TimeSeriesView(
-                origin=f"/fold{k}/{task}/correct",
+                origin=f"{root}/fold{k}/{task}/correct",
                 name=f"fold {k} correct votes",
                 axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
             ),
@@ -74,9 +80,9 @@ def folds_layout(folds: Sequence[int], task: str, view_bounds: rrb.VisualBounds2
     ]
     return rrb.Vertical(
         rrb.Horizontal(*columns),
-        rrb.TextDocumentView(origin="/info/folds", name="about"),
+        rrb.TextDocumentView(origin=f"{root}/info/folds", name="about"),
         row_shares=[8, 1],
-        name=f"{task}: folds side by side",
+        name=name or f"{task}: folds side by side",
     )
 
 

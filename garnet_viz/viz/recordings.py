@@ -59,12 +59,17 @@ def log_sequence_view(
 
 
 def log_fold_grid(
-    rec: rr.RecordingStream, maps: Sequence[FoldMap], rules: DecisionRules, info: str
+    rec: rr.RecordingStream,
+    maps: Sequence[FoldMap],
+    rules: DecisionRules,
+    info: str,
+    root: str = "",
 ) -> None:
     """Per fold: its map, all its test videos' decision points per frame, and per class the
-    share of that class's test videos whose decision point votes right at each frame."""
+    share of that class's test videos whose decision point votes right at each frame.
+    ``root`` prefixes every entity (e.g. ``/before``), so several grids share a recording."""
     for fold in maps:
-        prefix = f"/fold{fold.fold}/{fold.task}"
+        prefix = f"{root}/fold{fold.fold}/{fold.task}"
         log_map(rec, f"{prefix}/map", fold)
         groups = [g for _, g in fold.test.groupby("sequence", sort=True)]
         n = min(len(g) for g in groups)
@@ -101,4 +106,4 @@ def log_fold_grid(
                 [rr.TimeColumn(TIMELINE, sequence=np.arange(1, n + 1))],
                 rr.Scalars.columns(scalars=correct),
             )
-    log_text(rec, "/info/folds", info)
+    log_text(rec, f"{root}/info/folds", info)
