@@ -298,6 +298,11 @@ def _relabel(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--level", type=float, default=95.0)
     parser.add_argument("--no-recompute", action="store_true")
     parser.add_argument(
+        "--sequence",
+        default=None,
+        help="with --connect: also re-log this sequence's weight map and votes",
+    )
+    parser.add_argument(
         "--retrain",
         action="store_true",
         help="also retrain the weight networks for the new labels (minutes)",

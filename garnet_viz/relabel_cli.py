@@ -103,7 +103,9 @@ def relabel_command(args: argparse.Namespace) -> int:
     if args.save or args.connect or args.serve or args.spawn:
         from garnet_viz.views import show_relabel
 
-        show_relabel(args.root, args.checkpoints, old.labels, new.labels, rules, args)
+        show_relabel(
+            args.root, args.checkpoints, old.labels, new.labels, rules, args, args.sequence
+        )
     if args.retrain:
         _retrain(args, report)
     return 0

@@ -191,9 +191,11 @@ def show_relabel(
     new: LabelSet,
     rules: DecisionRules,
     args: argparse.Namespace,
+    sequence: str | None = None,
 ) -> Path | None:
-    """The weight folds under the new labels at the app's entity paths (an open app view
-    updates in place), and a before / after pair of grids in their own tabs."""
+    """The weight folds (and ``sequence``'s weight map and votes) under the new labels at
+    the app's entity paths, so an open app view updates in place, and a before / after
+    pair of grids in their own tabs."""
     db = open_database(root, new)
     embeddings = load_embeddings(root, checkpoints, db, check_labels=False)
     before = dataclasses.replace(db, labels=old)
@@ -212,4 +214,7 @@ def show_relabel(
             db, embeddings, "weight", "depth", rules, "/relabel/after", "weight: after the relabel"
         ),
     ]
+    if sequence:
+        weight_view = sequence_logger(db, embeddings, sequence, ["weight"], None, "depth", rules)
+        loggers.insert(0, weight_view)
     return show(loggers, args, APP_ID)

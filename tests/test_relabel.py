@@ -151,13 +151,36 @@ def test_relabel_suggests_and_logs_before_and_after(trained, tmp_path, capsys):
     assert "garments ranked by how much" in out
     assert "towels_1" in out and "margin" in out
     rrd = tmp_path / "relabel.rrd"
-    assert main(["relabel", *common, "--set", "jeans_2=light", "--save", str(rrd)]) == 0
+    assert (
+        main(
+            [
+                "relabel",
+                *common,
+                "--set",
+                "jeans_2=light",
+                "--save",
+                str(rrd),
+                "--sequence",
+                "jeans_1_video_01",
+            ]
+        )
+        == 0
+    )
     table = rr.chunk.RrdReader(rrd).stream().collect().reader(index="frame").to_pandas()
     for root_path in ("/relabel/before", "/relabel/after", ""):
         assert f"{root_path}/fold1/weight/map/train:Points2D:class_ids" in table.columns
+    assert "/weight/votes/light:Scalars:scalars" in table.columns  # the open sequence view
     # fold 1 trains on the *_2 garments: jeans_2 moved from medium (1) to light (0)
-    before = np.concatenate(table["/relabel/before/fold1/weight/map/train:Points2D:class_ids"]
-                            .dropna().iloc[0:1].tolist())
-    after = np.concatenate(table["/relabel/after/fold1/weight/map/train:Points2D:class_ids"]
-                           .dropna().iloc[0:1].tolist())
+    before = np.concatenate(
+        table["/relabel/before/fold1/weight/map/train:Points2D:class_ids"]
+        .dropna()
+        .iloc[0:1]
+        .tolist()
+    )
+    after = np.concatenate(
+        table["/relabel/after/fold1/weight/map/train:Points2D:class_ids"]
+        .dropna()
+        .iloc[0:1]
+        .tolist()
+    )
     assert (before == 1).sum() > (after == 1).sum() and (after == 0).sum() > (before == 0).sum()
