@@ -319,6 +319,44 @@ def _relabel(parser: argparse.ArgumentParser) -> None:
     parser.set_defaults(run=run)
 
 
+@command("live", "decide frames one by one as they arrive: a replayed sequence or a folder")
+def _live(parser: argparse.ArgumentParser) -> None:
+    from garnet_viz.viz.sinks import add_output_args
+
+    parser.add_argument("root", type=Path, help="the database the networks were trained on")
+    parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--sequence", help="replay this recorded sequence")
+    source.add_argument("--watch", type=Path, help="decide PNG frames written into this folder")
+    parser.add_argument("--rate", type=float, default=10.0, help="replay frames per second")
+    parser.add_argument("--task", choices=("shape", "weight", "both"), default="both")
+    parser.add_argument(
+        "--fold",
+        type=int,
+        default=None,
+        help="whose map (default: the fold testing --sequence, else 1)",
+    )
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=10.0,
+        help="--watch: stop after this many seconds without a new frame",
+    )
+    parser.add_argument(
+        "--keep-observing", action="store_true", help="go on after every task has stopped"
+    )
+    parser.add_argument("--mode", choices=("paper", "exact"), default="exact")
+    parser.add_argument("--level", type=float, default=95.0)
+    add_output_args(parser)
+
+    def run(args: argparse.Namespace) -> int:
+        from garnet_viz.views import run_live_command
+
+        return run_live_command(args, _tasks(args.task))
+
+    parser.set_defaults(run=run)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The parser with every registered subcommand."""
     parser = argparse.ArgumentParser(prog="garnet-viz", description=__doc__)

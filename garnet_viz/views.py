@@ -218,3 +218,40 @@ def show_relabel(
         weight_view = sequence_logger(db, embeddings, sequence, ["weight"], None, "depth", rules)
         loggers.insert(0, weight_view)
     return show(loggers, args, APP_ID)
+
+
+def run_live_command(args: argparse.Namespace, tasks: list[str]) -> int:
+    """``garnet-viz live``: replay or watch, log each frame, print each task's decision."""
+    from garnet_viz.live import build_perceiver, frames_in_folder, frames_of_sequence, run_live
+
+    rules = DecisionRules(args.mode, args.level / 100)
+    if args.serve:
+        raise ValueError("live streams frame by frame: use --connect, --spawn or --save FILE")
+    fold = args.fold
+    if args.watch is not None:
+        if not args.watch.is_dir():
+            raise FileNotFoundError(f"--watch {args.watch}: no such folder")
+        fold = fold or 1
+        frames = frames_in_folder(args.watch, args.timeout)
+    else:
+        db = open_database(args.root)
+        fold = fold or fold_of_sequence(db, args.sequence)
+        frames = frames_of_sequence(db.index.frame_paths(args.sequence), args.rate)
+    perceiver = build_perceiver(args.root, args.checkpoints, tasks, fold, "depth", rules)
+    rec = None
+    if args.save or args.connect or args.serve or args.spawn:
+        rec = rr.RecordingStream(APP_ID, recording_id="live")
+        if args.save:
+            rec.save(args.save)
+        elif args.connect:
+            rec.connect_grpc(args.connect)
+        else:
+            rec.spawn()
+    results = run_live(perceiver, frames, rec, args.keep_observing)
+    for task, (prediction, stop) in results.items():
+        classes = perceiver.tasks[task].map.classes
+        name = classes[prediction] if prediction >= 0 else "unknown"
+        print(f"{task}: {name}" + (f" (stopped at frame {stop})" if stop else " (no stop)"))
+    if rec is not None:
+        rec.flush()
+    return 0

@@ -54,8 +54,11 @@ def _as_wh(size: int | tuple[int, int]) -> tuple[int, int]:
 def load_frame(path: str | Path, size: int | tuple[int, int] | None = None) -> np.ndarray:
     """One frame resized to ``size`` (an int for square, else (width, height))."""
     image = read_frame(path)
-    if size is None:
-        return image
+    return image if size is None else resize_frame(image, size)
+
+
+def resize_frame(image: np.ndarray, size: int | tuple[int, int]) -> np.ndarray:
+    """A frame at ``size``: area averaging when shrinking, bilinear when growing."""
     width, height = _as_wh(size)
     if image.shape[1] == width and image.shape[0] == height:
         return image

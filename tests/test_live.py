@@ -1,0 +1,94 @@
+"""Live perception: replay equals the offline decisions; watch picks up finished files."""
+
+import shutil
+import threading
+import time
+
+import numpy as np
+import pytest
+from trained_fixture import make_trained
+
+from garnet_viz.analysis.decisions import decide_video
+from garnet_viz.analysis.evaluation import DecisionRules
+from garnet_viz.cli import main
+from garnet_viz.live import build_perceiver, frames_in_folder, frames_of_sequence, run_live
+from garnet_viz.workflow import load_embeddings, open_database, view_maps
+
+SEQUENCE = "towels_1_video_02"  # tested in fold 1
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    base = tmp_path_factory.mktemp("live")
+    return make_trained(base / "db", base / "ck", folds=(1,)), base / "ck"
+
+
+def test_replay_gives_the_offline_decisions(trained):
+    root, checkpoints = trained
+    rules = DecisionRules()
+    db = open_database(root)
+    maps = view_maps(db, load_embeddings(root, checkpoints, db), ["shape", "weight"], 1,
+                     "depth", rules)
+    perceiver = build_perceiver(root, checkpoints, ["shape", "weight"], 1, "depth", rules)
+    votes = {"shape": [], "weight": []}
+    for path in frames_of_sequence(db.index.frame_paths(SEQUENCE), rate=0):
+        for task, step in perceiver.step(path).items():
+            votes[task].append(step.vote)
+            assert step.latency_ms > 0
+    for task, fold in maps.items():
+        offline = decide_video(fold.regions, fold.test_points(SEQUENCE), True)
+        assert votes[task] == offline.votes.tolist()
+        decider = perceiver.tasks[task].decider
+        assert (decider.prediction, decider.stop_frame) == (offline.prediction,
+                                                            offline.stop_frame)
+
+
+def test_watch_picks_up_finished_files_and_skips_bad_ones(trained, tmp_path):
+    root, checkpoints = trained
+    db = open_database(root)
+    source = db.index.frame_paths(SEQUENCE)
+    watched = tmp_path / "incoming"
+    watched.mkdir()
+    (watched / ".frame_0099.png.tmp").write_bytes(b"half a png")  # still being written
+
+    def camera():
+        for i, path in enumerate(source[:6]):
+            time.sleep(0.05)
+            tmp = watched / f".frame_{i:04d}.png.tmp"
+            shutil.copy(path, tmp)
+            tmp.rename(watched / f"frame_{i:04d}.png")
+        (watched / "frame_0006.png").write_bytes(b"not a png at all")
+
+    writer = threading.Thread(target=camera)
+    perceiver = build_perceiver(root, checkpoints, ["shape"], 1, "depth", DecisionRules())
+    reports = []
+    started = time.perf_counter()
+    writer.start()
+    run_live(perceiver, frames_in_folder(watched, timeout_s=1.0), None, keep_observing=True,
+             report=reports.append)
+    writer.join()
+    assert perceiver.frame == 6  # every finished frame, none of the others
+    assert any("frame_0006.png" in r and "skipped" in r for r in reports)
+    assert time.perf_counter() - started < 10  # stopped by itself after the quiet second
+
+
+def test_watch_missing_folder_is_a_clear_error(trained, tmp_path, capsys):
+    root, checkpoints = trained
+    assert main(["live", str(root), "--checkpoints", str(checkpoints), "--watch",
+                 str(tmp_path / "nowhere")]) == 2
+    assert "no such folder" in capsys.readouterr().err
+
+
+def test_live_command_replays_and_logs(trained, tmp_path, capsys):
+    root, checkpoints = trained
+    out = tmp_path / "live.rrd"
+    assert main(["live", str(root), "--checkpoints", str(checkpoints), "--sequence", SEQUENCE,
+                 "--rate", "0", "--keep-observing", "--save", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "shape:" in text and "weight:" in text
+    import rerun as rr
+
+    table = rr.chunk.RrdReader(out).stream().collect().reader(index="frame").to_pandas()
+    assert len(table["/shape/latency_ms:Scalars:scalars"].dropna()) == 24
+    dps = table["/shape/map/live/decision_point:Points2D:positions"].dropna()
+    assert len(dps) == 24 and np.isfinite(np.asarray(dps.iloc[-1][0])).all()
