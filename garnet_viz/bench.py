@@ -294,6 +294,59 @@ def bench_app_second_start(repeats: int) -> dict | None:
     return figure("app_second_start_s", "s", samples, root=str(root), views="saved .rrd")
 
 
+def bench_live_latency(size: int, threads: int, frames: int) -> dict:
+    """Frame read -> vote latency of the live path (a 160x120 PNG, one task)."""
+    import cv2
+
+    from garnet_viz.live import LivePerceiver, TaskState
+
+    points, labels, _ = _blobs(500, classes=3)
+    table_map = _fold_map_of(points, labels)
+    previous = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        state = TaskState(table_map, inference_model(GarNet(size), 1), 0.02, 0.1, size)
+        perceiver = LivePerceiver({"shape": state})
+        with tempfile.TemporaryDirectory() as folder:
+            png = Path(folder) / "frame.png"
+            rng = np.random.default_rng(0)
+            cv2.imwrite(str(png), (rng.random((120, 160)) * 255).astype(np.uint8))
+            for _ in range(5):
+                perceiver.step(png)
+            latency = [perceiver.step(png)["shape"].latency_ms for _ in range(frames)]
+    finally:
+        torch.set_num_threads(previous)
+    p99 = float(np.percentile(latency, 99))
+    return figure(
+        f"live_latency_{size}_{threads}core_ms",
+        "ms",
+        latency,
+        input_size=size,
+        threads=threads,
+        p99=p99,
+        frame="160x120 PNG",
+    )
+
+
+def _fold_map_of(points: np.ndarray, labels: np.ndarray):
+    import pandas as pd
+
+    table = pd.DataFrame(
+        {
+            "sequence": [f"s{i % 7}" for i in range(len(points))],
+            "frame": np.arange(len(points)),
+            "garment_id": [f"g{k}" for k in labels],
+            "fold": 1,
+            "task": "shape",
+            "modality": "depth",
+            "x": points[:, 0],
+            "y": points[:, 1],
+            "split": np.where(np.arange(len(points)) % 5 == 0, "test", "train"),
+        }
+    )
+    return fold_map(table, ("a", "b", "c"), lambda g: int(g[1]), DecisionRules())
+
+
 def run_benchmarks(quick: bool = False) -> dict:
     """Every figure; ``quick`` shrinks inputs and repeats to finish in about a minute."""
     repeats = 3 if quick else 7
@@ -305,6 +358,8 @@ def run_benchmarks(quick: bool = False) -> dict:
     figures += bench_analysis(repeats)
     figures.append(bench_log_fold(repeats))
     figures.append(bench_relabel(1 if quick else 3))
+    figures.append(bench_live_latency(64, 1, 20 if quick else 200))
+    figures.append(bench_live_latency(256, 2, 5 if quick else 100))
     second_start = None if quick else bench_app_second_start(3)
     if second_start:
         figures.append(second_start)

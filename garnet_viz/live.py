@@ -56,15 +56,11 @@ class LiveStep:
 class LivePerceiver:
     """Embed, vote and stop, one frame at a time, for each task."""
 
-    def __init__(self, maps: dict[str, FoldMap], checkpoints: dict[str, Path]) -> None:
-        self.tasks: dict[str, TaskState] = {}
-        for task, path in checkpoints.items():
-            model, meta = load_checkpoint(path)
-            network = inference_model(model, 1)
-            state = TaskState(maps[task], network, meta["mean"], meta["std"], meta["input_size"])
+    def __init__(self, tasks: dict[str, TaskState]) -> None:
+        self.tasks = tasks
+        for state in tasks.values():
             with torch.inference_mode():  # warm-up before the first real frame
-                network(torch.zeros(1, 1, state.size, state.size))
-            self.tasks[task] = state
+                state.network(torch.zeros(1, 1, state.size, state.size))
         self.frame = 0
         self.frame_shape: tuple[int, ...] | None = None
 
@@ -196,4 +192,10 @@ def build_perceiver(
         meta = read_checkpoint(path)["meta"]
         if meta["task"] in tasks and meta["fold"] == fold and meta["modality"] == modality:
             paths[meta["task"]] = path
-    return LivePerceiver(maps, {t: paths[t] for t in tasks})
+    return LivePerceiver({t: task_state(maps[t], paths[t]) for t in tasks})
+
+
+def task_state(fold: FoldMap, checkpoint: Path) -> TaskState:
+    """A task's map with its network, traced for batch-1 inference."""
+    model, meta = load_checkpoint(checkpoint)
+    return TaskState(fold, inference_model(model, 1), meta["mean"], meta["std"], meta["input_size"])

@@ -27,8 +27,9 @@ def test_replay_gives_the_offline_decisions(trained):
     root, checkpoints = trained
     rules = DecisionRules()
     db = open_database(root)
-    maps = view_maps(db, load_embeddings(root, checkpoints, db), ["shape", "weight"], 1,
-                     "depth", rules)
+    maps = view_maps(
+        db, load_embeddings(root, checkpoints, db), ["shape", "weight"], 1, "depth", rules
+    )
     perceiver = build_perceiver(root, checkpoints, ["shape", "weight"], 1, "depth", rules)
     votes = {"shape": [], "weight": []}
     for path in frames_of_sequence(db.index.frame_paths(SEQUENCE), rate=0):
@@ -39,8 +40,7 @@ def test_replay_gives_the_offline_decisions(trained):
         offline = decide_video(fold.regions, fold.test_points(SEQUENCE), True)
         assert votes[task] == offline.votes.tolist()
         decider = perceiver.tasks[task].decider
-        assert (decider.prediction, decider.stop_frame) == (offline.prediction,
-                                                            offline.stop_frame)
+        assert (decider.prediction, decider.stop_frame) == (offline.prediction, offline.stop_frame)
 
 
 def test_watch_picks_up_finished_files_and_skips_bad_ones(trained, tmp_path):
@@ -64,8 +64,13 @@ def test_watch_picks_up_finished_files_and_skips_bad_ones(trained, tmp_path):
     reports = []
     started = time.perf_counter()
     writer.start()
-    run_live(perceiver, frames_in_folder(watched, timeout_s=1.0), None, keep_observing=True,
-             report=reports.append)
+    run_live(
+        perceiver,
+        frames_in_folder(watched, timeout_s=1.0),
+        None,
+        keep_observing=True,
+        report=reports.append,
+    )
     writer.join()
     assert perceiver.frame == 6  # every finished frame, none of the others
     assert any("frame_0006.png" in r and "skipped" in r for r in reports)
@@ -74,16 +79,43 @@ def test_watch_picks_up_finished_files_and_skips_bad_ones(trained, tmp_path):
 
 def test_watch_missing_folder_is_a_clear_error(trained, tmp_path, capsys):
     root, checkpoints = trained
-    assert main(["live", str(root), "--checkpoints", str(checkpoints), "--watch",
-                 str(tmp_path / "nowhere")]) == 2
+    assert (
+        main(
+            [
+                "live",
+                str(root),
+                "--checkpoints",
+                str(checkpoints),
+                "--watch",
+                str(tmp_path / "nowhere"),
+            ]
+        )
+        == 2
+    )
     assert "no such folder" in capsys.readouterr().err
 
 
 def test_live_command_replays_and_logs(trained, tmp_path, capsys):
     root, checkpoints = trained
     out = tmp_path / "live.rrd"
-    assert main(["live", str(root), "--checkpoints", str(checkpoints), "--sequence", SEQUENCE,
-                 "--rate", "0", "--keep-observing", "--save", str(out)]) == 0
+    assert (
+        main(
+            [
+                "live",
+                str(root),
+                "--checkpoints",
+                str(checkpoints),
+                "--sequence",
+                SEQUENCE,
+                "--rate",
+                "0",
+                "--keep-observing",
+                "--save",
+                str(out),
+            ]
+        )
+        == 0
+    )
     text = capsys.readouterr().out
     assert "shape:" in text and "weight:" in text
     import rerun as rr
