@@ -347,6 +347,39 @@ def _fold_map_of(points: np.ndarray, labels: np.ndarray):
     return fold_map(table, ("a", "b", "c"), lambda g: int(g[1]), DecisionRules())
 
 
+def bench_peak_memory() -> dict | None:
+    """Peak resident memory of indexing and embedding the default database with its
+    checkpoints, cold cache, in a child process; None where they do not exist yet."""
+    import resource
+    import shutil
+    import subprocess
+    import sys
+
+    from garnet_viz import app
+
+    root, checkpoints = app.DEFAULT_ROOT, Path("checkpoints")
+    found = sorted(checkpoints.glob("*_cpu_depth.pt"))
+    if not (root / "simulation.json").is_file() or not found:
+        return None
+    with tempfile.TemporaryDirectory() as folder:
+        for path in found:
+            shutil.copy(path, folder)
+        subprocess.run(
+            [sys.executable, "-m", "garnet_viz.cli", "embed", str(root), "--checkpoints", folder],
+            check=True,
+            capture_output=True,
+        )
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return figure(
+        "peak_memory_index_embed_mb",
+        "MB",
+        [peak_mb],
+        root=str(root),
+        checkpoints=len(found),
+        frames="all depth frames",
+    )
+
+
 def run_benchmarks(quick: bool = False) -> dict:
     """Every figure; ``quick`` shrinks inputs and repeats to finish in about a minute."""
     repeats = 3 if quick else 7
@@ -360,9 +393,8 @@ def run_benchmarks(quick: bool = False) -> dict:
     figures.append(bench_relabel(1 if quick else 3))
     figures.append(bench_live_latency(64, 1, 20 if quick else 200))
     figures.append(bench_live_latency(256, 2, 5 if quick else 100))
-    second_start = None if quick else bench_app_second_start(3)
-    if second_start:
-        figures.append(second_start)
+    if not quick:
+        figures += [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "quick": quick,
