@@ -178,13 +178,14 @@ def run_live(
 
 
 def build_perceiver(
-    root, checkpoints: Path, tasks: list[str], fold: int, modality: str, rules
+    root, checkpoints: Path, tasks: list[str], fold: int, modality: str, rules, db=None
 ) -> LivePerceiver:
-    """Each task's map of ``fold`` (from the cached embeddings) and its network."""
+    """Each task's map of ``fold`` (from the cached embeddings) and its network; ``db``,
+    the database already opened, saves indexing it again."""
     from garnet_viz.model.checkpoints import read_checkpoint
     from garnet_viz.workflow import load_embeddings, open_database, usable_checkpoints, view_maps
 
-    db = open_database(root)
+    db = db or open_database(root)
     embeddings = load_embeddings(root, checkpoints, db)
     maps = view_maps(db, embeddings, tasks, fold, modality, rules)
     paths = {}

@@ -228,16 +228,16 @@ def run_live_command(args: argparse.Namespace, tasks: list[str]) -> int:
     if args.serve:
         raise ValueError("live streams frame by frame: use --connect, --spawn or --save FILE")
     fold = args.fold
+    if args.watch is not None and not args.watch.is_dir():
+        raise FileNotFoundError(f"--watch {args.watch}: no such folder")
+    db = open_database(args.root)
     if args.watch is not None:
-        if not args.watch.is_dir():
-            raise FileNotFoundError(f"--watch {args.watch}: no such folder")
         fold = fold or 1
         frames = frames_in_folder(args.watch, args.timeout)
     else:
-        db = open_database(args.root)
         fold = fold or fold_of_sequence(db, args.sequence)
         frames = frames_of_sequence(db.index.frame_paths(args.sequence), args.rate)
-    perceiver = build_perceiver(args.root, args.checkpoints, tasks, fold, "depth", rules)
+    perceiver = build_perceiver(args.root, args.checkpoints, tasks, fold, "depth", rules, db)
     rec = None
     if args.save or args.connect or args.serve or args.spawn:
         rec = rr.RecordingStream(APP_ID, recording_id="live")
