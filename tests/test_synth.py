@@ -105,3 +105,17 @@ def test_bad_parameters_refused_before_simulating(tmp_path, capsys, args, messag
 def test_unknown_bins_mode_refused():
     with pytest.raises(ValueError, match="bins 'kilos'"):
         SynthConfig(bins="kilos").validate()
+
+
+def test_offscreen_backend_prefers_the_users_then_egl_then_osmesa(monkeypatch):
+    import ctypes.util
+
+    from garnet_viz.data.synth.capture import offscreen_backend
+
+    monkeypatch.setenv("MUJOCO_GL", "osmesa")
+    assert offscreen_backend() == "osmesa"
+    monkeypatch.delenv("MUJOCO_GL")
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: None)
+    assert offscreen_backend() == "osmesa"
+    monkeypatch.setattr(ctypes.util, "find_library", lambda name: f"lib{name}.so.1")
+    assert offscreen_backend() == "egl"
