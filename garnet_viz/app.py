@@ -11,7 +11,6 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from garnet_viz.analysis.evaluation import DecisionRules
 from garnet_viz.analysis.report import evaluation_report, format_report, write_report
 from garnet_viz.data.synth.database import (
     SynthConfig,
@@ -22,6 +21,7 @@ from garnet_viz.data.synth.database import (
 from garnet_viz.model.checkpoints import checkpoint_name, read_checkpoint
 from garnet_viz.model.configs import get_config
 from garnet_viz.model.training import TrainRequest, train
+from garnet_viz.options import add_rule_args, rules_from_args
 from garnet_viz.viz.sinks import add_output_args
 from garnet_viz.workflow import (
     Database,
@@ -57,8 +57,7 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
         default=None,
         help="sequence to show (default: the first test sequence of the first fold)",
     )
-    parser.add_argument("--mode", choices=("paper", "exact"), default="exact")
-    parser.add_argument("--level", type=float, default=95.0, help="region mass, percent")
+    add_rule_args(parser)
     parser.add_argument("--workers", type=int, default=None, help="simulator processes")
     parser.add_argument("--no-view", action="store_true", help="stop after the evaluation")
     add_output_args(parser)
@@ -113,7 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     folds = [f.number for f in db.folds] if args.all_folds else [db.folds[0].number]
     ensure_models(db, args.checkpoints, folds, args.epochs)
-    rules = DecisionRules(args.mode, args.level / 100)
+    rules = rules_from_args(args)
     print("[3/4] evaluating (embeddings are cached beside the checkpoints) ...")
     db, embeddings, per_video = run_evaluation(args.root, args.checkpoints, rules, db)
     embeddings = embeddings[embeddings.fold.isin(folds)]

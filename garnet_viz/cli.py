@@ -9,6 +9,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from garnet_viz.data.problems import DatabaseError, LabelError
+from garnet_viz.options import add_rule_args, rules_from_args
 
 COMMANDS: dict[str, tuple[str, Callable[[argparse.ArgumentParser], None]]] = {}
 
@@ -155,21 +156,14 @@ def _embed(parser: argparse.ArgumentParser) -> None:
 def _evaluate(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("root", type=Path)
     parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
-    parser.add_argument(
-        "--mode",
-        choices=("paper", "exact"),
-        default="exact",
-        help="paper: the authors' regions; exact: true mass, all components",
-    )
-    parser.add_argument("--level", type=float, default=95.0, help="region mass, percent")
+    add_rule_args(parser)
     parser.add_argument("--out", type=Path, default=Path("results"))
 
     def run(args: argparse.Namespace) -> int:
-        from garnet_viz.analysis.evaluation import DecisionRules
         from garnet_viz.analysis.report import evaluation_report, format_report, write_report
         from garnet_viz.workflow import evaluation_meta, label_functions, run_evaluation
 
-        rules = DecisionRules(args.mode, args.level / 100)
+        rules = rules_from_args(args)
         db, embeddings, per_video = run_evaluation(args.root, args.checkpoints, rules)
         tables = evaluation_report(per_video, embeddings, *label_functions(db), rules)
         meta = evaluation_meta(db, rules)
@@ -195,8 +189,7 @@ def _view_args(parser: argparse.ArgumentParser, task_default: str) -> None:
     parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
     parser.add_argument("--task", choices=("shape", "weight", "both"), default=task_default)
     parser.add_argument("--modality", choices=("depth", "rgb"), default="depth")
-    parser.add_argument("--mode", choices=("paper", "exact"), default="exact")
-    parser.add_argument("--level", type=float, default=95.0, help="region mass, percent")
+    add_rule_args(parser)
     add_output_args(parser)
 
 
@@ -212,10 +205,9 @@ def _view(parser: argparse.ArgumentParser) -> None:
     )
 
     def run(args: argparse.Namespace) -> int:
-        from garnet_viz.analysis.evaluation import DecisionRules
         from garnet_viz.views import show_sequence
 
-        rules = DecisionRules(args.mode, args.level / 100)
+        rules = rules_from_args(args)
         show_sequence(
             args.root,
             args.checkpoints,
@@ -237,12 +229,11 @@ def _folds(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--sequence", default=None, help="also show this sequence's view")
 
     def run(args: argparse.Namespace) -> int:
-        from garnet_viz.analysis.evaluation import DecisionRules
         from garnet_viz.views import show_folds
 
         if args.task == "both":
             raise ValueError("folds shows one task at a time: --task shape or --task weight")
-        rules = DecisionRules(args.mode, args.level / 100)
+        rules = rules_from_args(args)
         show_folds(args.root, args.checkpoints, args.task, args.modality, rules, args)
         return 0
 
@@ -294,8 +285,7 @@ def _relabel(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--note", default="", help="why (kept with the version)")
     parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
-    parser.add_argument("--mode", choices=("paper", "exact"), default="exact")
-    parser.add_argument("--level", type=float, default=95.0)
+    add_rule_args(parser)
     parser.add_argument("--no-recompute", action="store_true")
     parser.add_argument(
         "--sequence",
@@ -345,8 +335,7 @@ def _live(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--keep-observing", action="store_true", help="go on after every task has stopped"
     )
-    parser.add_argument("--mode", choices=("paper", "exact"), default="exact")
-    parser.add_argument("--level", type=float, default=95.0)
+    add_rule_args(parser)
     add_output_args(parser)
 
     def run(args: argparse.Namespace) -> int:

@@ -130,9 +130,13 @@ def frames_of_sequence(paths: list[Path], rate: float) -> Iterator[Path]:
 def frames_in_folder(folder: Path, timeout_s: float, poll_s: float = 0.02) -> Iterator[Path]:
     """New ``*.png`` files in name order as they appear; hidden and temporary names are
     skipped (a writer renames a finished file into place). Stops after ``timeout_s`` with
-    no new frame."""
+    no new frame. A missing folder is refused at the call, not at the first frame."""
     if not folder.is_dir():
         raise FileNotFoundError(f"--watch {folder}: no such folder")
+    return _poll_folder(folder, timeout_s, poll_s)
+
+
+def _poll_folder(folder: Path, timeout_s: float, poll_s: float) -> Iterator[Path]:
     seen: set[str] = set()
     last = time.perf_counter()
     while time.perf_counter() - last < timeout_s:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-from garnet_viz.analysis.evaluation import DecisionRules
 from garnet_viz.data.label_store import (
     LabelStore,
     Version,
@@ -13,6 +12,7 @@ from garnet_viz.data.label_store import (
     with_thresholds,
 )
 from garnet_viz.data.labels import class_names, label_set_from_table, read_garments_table
+from garnet_viz.options import rules_from_args
 from garnet_viz.relabel import recompute
 from garnet_viz.workflow import label_store, open_database
 
@@ -78,7 +78,7 @@ def relabel_command(args: argparse.Namespace) -> int:
         for gid, a, b in rows:
             print(f"  {gid:14s} {a} -> {b}")
         return 0
-    rules = DecisionRules(args.mode, args.level / 100)
+    rules = rules_from_args(args)
     if args.suggest:
         _print_suggestions(args, store.current(), rules)
         return 0
@@ -87,9 +87,7 @@ def relabel_command(args: argparse.Namespace) -> int:
     print(f"wrote label version {new.number} (parent {new.parent}): {new.note}")
     if args.no_recompute:
         return 0
-    report = recompute(
-        args.root, args.checkpoints, old, new, DecisionRules(args.mode, args.level / 100)
-    )
+    report = recompute(args.root, args.checkpoints, old, new, rules)
     print(f"{len(report.moved)} garment(s) moved bin:")
     print(report.moved.to_string(index=False) if len(report.moved) else "  none")
     print(

@@ -19,6 +19,7 @@ from garnet_viz.analysis.evaluation import DecisionRules
 from garnet_viz.data.frames import load_frames
 from garnet_viz.data.labels import LabelSet
 from garnet_viz.data.synth.database import is_simulated
+from garnet_viz.options import rules_from_args
 from garnet_viz.viz.blueprints import blueprint, bounds, folds_layout, sequence_layout
 from garnet_viz.viz.recordings import SequenceInput, log_fold_grid, log_sequence_view
 from garnet_viz.viz.sinks import deliver
@@ -224,18 +225,15 @@ def run_live_command(args: argparse.Namespace, tasks: list[str]) -> int:
     """``garnet-viz live``: replay or watch, log each frame, print each task's decision."""
     from garnet_viz.live import build_perceiver, frames_in_folder, frames_of_sequence, run_live
 
-    rules = DecisionRules(args.mode, args.level / 100)
+    rules = rules_from_args(args)
     if args.serve:
         raise ValueError("live streams frame by frame: use --connect, --spawn or --save FILE")
-    fold = args.fold
-    if args.watch is not None and not args.watch.is_dir():
-        raise FileNotFoundError(f"--watch {args.watch}: no such folder")
+    watched = frames_in_folder(args.watch, args.timeout) if args.watch is not None else None
     db = open_database(args.root)
-    if args.watch is not None:
-        fold = fold or 1
-        frames = frames_in_folder(args.watch, args.timeout)
+    if watched is not None:
+        fold, frames = args.fold or 1, watched
     else:
-        fold = fold or fold_of_sequence(db, args.sequence)
+        fold = args.fold or fold_of_sequence(db, args.sequence)
         frames = frames_of_sequence(db.index.frame_paths(args.sequence), args.rate)
     perceiver = build_perceiver(args.root, args.checkpoints, tasks, fold, "depth", rules, db)
     rec = None
