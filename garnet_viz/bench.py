@@ -26,7 +26,7 @@ from garnet_viz.analysis.evaluation import DecisionRules, fold_map
 from garnet_viz.analysis.regions import confidence_regions
 from garnet_viz.data.synth.database import SynthConfig, synthesise_database
 from garnet_viz.model.configs import get_config
-from garnet_viz.model.inference import inference_model
+from garnet_viz.model.inference import inference_model, point_network
 from garnet_viz.model.network import GarNet
 from garnet_viz.model.triplets import batch_all_loss, triplet_loss
 from garnet_viz.viz.recordings import log_fold_grid
@@ -294,8 +294,12 @@ def bench_app_second_start(repeats: int) -> dict | None:
     return figure("app_second_start_s", "s", samples, root=str(root), views="saved .rrd")
 
 
-def bench_live_latency(size: int, threads: int, frames: int) -> dict:
-    """Frame read -> vote latency of the live path (a 160x120 PNG, one task)."""
+def bench_live_latency(
+    size: int, threads: int, frames: int, runtime: str = "onnx", interval_s: float = 0.0
+) -> dict:
+    """Frame read -> vote latency of the live path (a 160x120 PNG, one task) on
+    ``runtime``: frames back to back, or one every ``interval_s`` as from a camera (the
+    machine idles between frames, and the next one finds colder caches)."""
     import cv2
 
     from garnet_viz.live import LivePerceiver, TaskState
@@ -305,24 +309,30 @@ def bench_live_latency(size: int, threads: int, frames: int) -> dict:
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        state = TaskState(table_map, inference_model(GarNet(size), 1), 0.02, 0.1, size)
-        perceiver = LivePerceiver({"shape": state})
+        network = point_network(GarNet(size), runtime, threads)
+        perceiver = LivePerceiver({"shape": TaskState(table_map, network, 0.02, 0.1, size)})
         with tempfile.TemporaryDirectory() as folder:
             png = Path(folder) / "frame.png"
             rng = np.random.default_rng(0)
             cv2.imwrite(str(png), (rng.random((120, 160)) * 255).astype(np.uint8))
             for _ in range(5):
                 perceiver.step(png)
-            latency = [perceiver.step(png)["shape"].latency_ms for _ in range(frames)]
+            latency = []
+            for _ in range(frames):
+                latency.append(perceiver.step(png)["shape"].latency_ms)
+                time.sleep(max(0.0, interval_s - latency[-1] / 1000) if interval_s else 0)
     finally:
         torch.set_num_threads(previous)
     p99 = float(np.percentile(latency, 99))
+    paced = f"_every_{round(interval_s * 1000)}ms" if interval_s else ""
     return figure(
-        f"live_latency_{size}_{threads}core_ms",
+        f"live_latency_{size}_{threads}core_{runtime}{paced}_ms",
         "ms",
         latency,
         input_size=size,
         threads=threads,
+        runtime=runtime,
+        interval_s=interval_s,
         p99=p99,
         frame="160x120 PNG",
     )
@@ -391,8 +401,11 @@ def run_benchmarks(quick: bool = False) -> dict:
     figures += bench_analysis(repeats)
     figures.append(bench_log_fold(repeats))
     figures.append(bench_relabel(1 if quick else 3))
-    figures.append(bench_live_latency(64, 1, 20 if quick else 200))
-    figures.append(bench_live_latency(256, 2, 5 if quick else 100))
+    for runtime in ("onnx", "torchscript"):
+        figures.append(bench_live_latency(64, 1, 20 if quick else 200, runtime))
+        figures.append(bench_live_latency(256, 2, 5 if quick else 100, runtime))
+    figures.append(bench_live_latency(64, 1, 10 if quick else 100, "onnx", 0.1))
+    figures.append(bench_live_latency(256, 2, 5 if quick else 50, "onnx", 0.1))
     if not quick:
         figures += [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]
     return {

@@ -335,6 +335,12 @@ def _live(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--keep-observing", action="store_true", help="go on after every task has stopped"
     )
+    parser.add_argument(
+        "--runtime",
+        choices=("onnx", "torchscript"),  # garnet_viz.model.inference.RUNTIMES
+        default="onnx",
+        help="network runtime: onnx (fastest for one frame here) or torchscript",
+    )
     add_rule_args(parser)
     add_output_args(parser)
 

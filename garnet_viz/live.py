@@ -15,13 +15,12 @@ from pathlib import Path
 
 import numpy as np
 import rerun as rr
-import torch
 
-from garnet_viz.analysis.decisions import UNKNOWN, OnlineDecider
+from garnet_viz.analysis.decisions import MIN_FRAME, THRESHOLD, UNKNOWN, OnlineDecider
 from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.data.frames import FrameError, read_frame, resize_frame
 from garnet_viz.model.checkpoints import load_checkpoint
-from garnet_viz.model.inference import inference_model
+from garnet_viz.model.inference import PointNetwork, point_network
 from garnet_viz.viz.logging import TIMELINE, log_map
 from garnet_viz.viz.style import class_colour
 
@@ -31,14 +30,20 @@ class TaskState:
     """One task's network, map and running decision."""
 
     map: FoldMap
-    network: torch.jit.ScriptModule
+    network: PointNetwork
     mean: float
     std: float
     size: int
+    min_frame: int = MIN_FRAME
+    threshold: float = THRESHOLD
     decider: OnlineDecider = field(init=False)
 
     def __post_init__(self) -> None:
-        self.decider = OnlineDecider(self.map.regions)
+        self.restart()
+
+    def restart(self) -> None:
+        """A fresh decision, for a new sequence."""
+        self.decider = OnlineDecider(self.map.regions, True, self.min_frame, self.threshold)
 
 
 @dataclass
@@ -58,13 +63,18 @@ class LivePerceiver:
 
     def __init__(self, tasks: dict[str, TaskState]) -> None:
         self.tasks = tasks
-        for state in tasks.values():
-            with torch.inference_mode():  # warm-up before the first real frame
-                state.network(torch.zeros(1, 1, state.size, state.size))
+        for state in tasks.values():  # warm-up before the first real frame
+            for _ in range(3):
+                state.network(np.zeros((1, 1, state.size, state.size), np.float32))
+        self.reset()
+
+    def reset(self) -> None:
+        """Start a new sequence: fresh decisions, frame count and frame size."""
+        for state in self.tasks.values():
+            state.restart()
         self.frame = 0
         self.frame_shape: tuple[int, ...] | None = None
 
-    @torch.inference_mode()
     def step(self, path: Path) -> dict[str, LiveStep]:
         """Read one frame and decide it for every task; FrameError, naming the file, for an
         unreadable frame or one whose size differs from the stream's first frame."""
@@ -81,8 +91,8 @@ class LivePerceiver:
         out = {}
         for task, state in self.tasks.items():
             image = resize_frame(raw, state.size)
-            x = (torch.from_numpy(image).float().div_(255)[None, None] - state.mean) / state.std
-            point = state.network(x)[0].numpy().astype(np.float64)
+            x = (image.astype(np.float32) / 255 - state.mean) / state.std
+            point = state.network(x[None, None])[0].astype(np.float64)
             dp, vote, shares = state.decider.step(point)
             out[task] = LiveStep(
                 self.frame, point, dp, vote, shares, 1000 * (time.perf_counter() - started)
@@ -182,10 +192,17 @@ def run_live(
 
 
 def build_perceiver(
-    root, checkpoints: Path, tasks: list[str], fold: int, modality: str, rules, db=None
+    root,
+    checkpoints: Path,
+    tasks: list[str],
+    fold: int,
+    modality: str,
+    rules,
+    db=None,
+    runtime: str = "onnx",
 ) -> LivePerceiver:
-    """Each task's map of ``fold`` (from the cached embeddings) and its network; ``db``,
-    the database already opened, saves indexing it again."""
+    """Each task's map of ``fold`` (from the cached embeddings) and its network on
+    ``runtime``; ``db``, the database already opened, saves indexing it again."""
     from garnet_viz.model.checkpoints import read_checkpoint
     from garnet_viz.workflow import load_embeddings, open_database, usable_checkpoints, view_maps
 
@@ -197,10 +214,72 @@ def build_perceiver(
         meta = read_checkpoint(path)["meta"]
         if meta["task"] in tasks and meta["fold"] == fold and meta["modality"] == modality:
             paths[meta["task"]] = path
-    return LivePerceiver({t: task_state(maps[t], paths[t]) for t in tasks})
+    return LivePerceiver({t: task_state(maps[t], paths[t], rules, runtime) for t in tasks})
 
 
-def task_state(fold: FoldMap, checkpoint: Path) -> TaskState:
-    """A task's map with its network, traced for batch-1 inference."""
+def task_state(fold: FoldMap, checkpoint: Path, rules, runtime: str = "onnx") -> TaskState:
+    """A task's map with its network, prepared for batch-1 inference on ``runtime``, and
+    the early-stop ``rules``."""
     model, meta = load_checkpoint(checkpoint)
-    return TaskState(fold, inference_model(model, 1), meta["mean"], meta["std"], meta["input_size"])
+    network = point_network(model, runtime)
+    return TaskState(
+        fold,
+        network,
+        meta["mean"],
+        meta["std"],
+        meta["input_size"],
+        rules.min_frame,
+        rules.threshold,
+    )
+
+
+@dataclass
+class Agreement:
+    """How the live path's decisions compare with the offline ones of the cached points."""
+
+    task: str
+    videos: int
+    same_decisions: int
+    max_point_difference: float
+    differing: list[str]
+
+
+def live_agreement(
+    root, checkpoints: Path, rules, runtime: str = "onnx", folds=(1, 2, 3, 4)
+) -> dict[str, Agreement]:
+    """Replay every test video of ``folds`` through the live path on ``runtime`` and
+    compare each (prediction, stop frame) and point with the offline evaluation of the
+    cached float32 embeddings: the check that a faster runtime changes no decision."""
+    from garnet_viz.analysis.decisions import decide_video
+    from garnet_viz.workflow import open_database
+
+    db = open_database(root)
+    found: dict[str, list] = {"shape": [], "weight": []}
+    for fold in folds:
+        perceiver = build_perceiver(
+            root, checkpoints, list(found), fold, "depth", rules, db, runtime
+        )
+        for sequence in perceiver.tasks["shape"].map.test.sequence.unique():
+            perceiver.reset()
+            steps = [perceiver.step(p) for p in db.index.frame_paths(sequence)]
+            for task, state in perceiver.tasks.items():
+                offline_points = state.map.test_points(sequence)
+                offline = decide_video(
+                    state.map.regions, offline_points, True, rules.min_frame, rules.threshold
+                )
+                live = np.array([s[task].point for s in steps])
+                same = (state.decider.prediction, state.decider.stop_frame) == (
+                    offline.prediction,
+                    offline.stop_frame,
+                )
+                found[task].append((sequence, same, float(np.abs(live - offline_points).max())))
+    return {
+        task: Agreement(
+            task,
+            len(rows),
+            sum(same for _, same, _ in rows),
+            max(d for _, _, d in rows),
+            [name for name, same, _ in rows if not same],
+        )
+        for task, rows in found.items()
+    }

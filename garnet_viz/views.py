@@ -235,7 +235,9 @@ def run_live_command(args: argparse.Namespace, tasks: list[str]) -> int:
     else:
         fold = args.fold or fold_of_sequence(db, args.sequence)
         frames = frames_of_sequence(db.index.frame_paths(args.sequence), args.rate)
-    perceiver = build_perceiver(args.root, args.checkpoints, tasks, fold, "depth", rules, db)
+    perceiver = build_perceiver(
+        args.root, args.checkpoints, tasks, fold, "depth", rules, db, args.runtime
+    )
     rec = None
     if args.save or args.connect or args.serve or args.spawn:
         rec = rr.RecordingStream(APP_ID, recording_id="live")

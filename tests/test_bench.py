@@ -17,8 +17,12 @@ FIGURES = {
     "online_step_us",
     "log_fold_to_rrd_s",
     "relabel_recompute_relog_s",
-    "live_latency_64_1core_ms",
-    "live_latency_256_2core_ms",
+    "live_latency_64_1core_onnx_ms",
+    "live_latency_256_2core_onnx_ms",
+    "live_latency_64_1core_torchscript_ms",
+    "live_latency_256_2core_torchscript_ms",
+    "live_latency_64_1core_onnx_every_100ms_ms",
+    "live_latency_256_2core_onnx_every_100ms_ms",
 }
 
 

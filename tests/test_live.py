@@ -11,7 +11,13 @@ from trained_fixture import make_trained
 from garnet_viz.analysis.decisions import decide_video
 from garnet_viz.analysis.evaluation import DecisionRules
 from garnet_viz.cli import main
-from garnet_viz.live import build_perceiver, frames_in_folder, frames_of_sequence, run_live
+from garnet_viz.live import (
+    build_perceiver,
+    frames_in_folder,
+    frames_of_sequence,
+    live_agreement,
+    run_live,
+)
 from garnet_viz.workflow import load_embeddings, open_database, view_maps
 
 SEQUENCE = "towels_1_video_02"  # tested in fold 1
@@ -23,24 +29,44 @@ def trained(tmp_path_factory):
     return make_trained(base / "db", base / "ck", folds=(1,)), base / "ck"
 
 
-def test_replay_gives_the_offline_decisions(trained):
+@pytest.mark.parametrize(
+    ("runtime", "rules"),
+    [
+        ("onnx", DecisionRules()),
+        ("torchscript", DecisionRules()),
+        ("onnx", DecisionRules(min_frame=3, threshold=0.5)),  # the user's rules reach live
+    ],
+)
+def test_replay_gives_the_offline_decisions(trained, runtime, rules):
     root, checkpoints = trained
-    rules = DecisionRules()
     db = open_database(root)
     maps = view_maps(
         db, load_embeddings(root, checkpoints, db), ["shape", "weight"], 1, "depth", rules
     )
-    perceiver = build_perceiver(root, checkpoints, ["shape", "weight"], 1, "depth", rules)
+    perceiver = build_perceiver(
+        root, checkpoints, ["shape", "weight"], 1, "depth", rules, runtime=runtime
+    )
     votes = {"shape": [], "weight": []}
     for path in frames_of_sequence(db.index.frame_paths(SEQUENCE), rate=0):
         for task, step in perceiver.step(path).items():
             votes[task].append(step.vote)
             assert step.latency_ms > 0
     for task, fold in maps.items():
-        offline = decide_video(fold.regions, fold.test_points(SEQUENCE), True)
+        points = fold.test_points(SEQUENCE)
+        offline = decide_video(fold.regions, points, True, rules.min_frame, rules.threshold)
         assert votes[task] == offline.votes.tolist()
         decider = perceiver.tasks[task].decider
         assert (decider.prediction, decider.stop_frame) == (offline.prediction, offline.stop_frame)
+
+
+def test_live_agreement_replays_every_test_video(trained):
+    root, checkpoints = trained
+    agreement = live_agreement(root, checkpoints, DecisionRules(), "onnx", folds=(1,))
+    assert set(agreement) == {"shape", "weight"}
+    for found in agreement.values():
+        assert found.videos == 3 * 3  # three test garments, three videos each
+        assert found.same_decisions == found.videos and not found.differing
+        assert found.max_point_difference < 1e-4
 
 
 def test_watch_picks_up_finished_files_and_skips_bad_ones(trained, tmp_path):

@@ -185,3 +185,30 @@ def test_fast_inference_gives_the_same_points():
         x = (torch.from_numpy(frames).float().div(255).unsqueeze(1) - 0.1) / 0.2
         eager = model.eval()(x).numpy()
     assert np.allclose(fast, eager, rtol=1e-4, atol=1e-4)
+
+
+@pytest.mark.parametrize("runtime", ["onnx", "torchscript"])
+def test_live_runtimes_give_the_eager_points_at_any_batch(runtime):
+    from garnet_viz.model.inference import point_network
+
+    torch.manual_seed(0)
+    model = GarNet(32)
+    model.train()
+    for _ in range(3):  # give BatchNorm non-trivial running statistics
+        model(torch.rand(8, 1, 32, 32) * 3)
+    network = point_network(model, runtime, threads=1)
+    assert model.training  # the caller's model is untouched
+    frames = torch.rand(5, 1, 32, 32) * 2 - 1
+    with torch.no_grad():
+        eager = model.eval()(frames).numpy()
+    for batch in (1, 5):
+        points = network(frames[:batch].numpy())
+        assert points.shape == (batch, 2)
+        assert np.allclose(points, eager[:batch], rtol=1e-4, atol=1e-5)
+
+
+def test_unknown_runtime_is_refused():
+    from garnet_viz.model.inference import point_network
+
+    with pytest.raises(ValueError, match="runtime 'tensorrt'"):
+        point_network(GarNet(32), "tensorrt")

@@ -1,18 +1,37 @@
-"""A network prepared for fast CPU inference, giving the same points to float tolerance.
+"""Networks prepared for fast CPU inference, giving the same points to float tolerance.
 
-TorchScript's freeze folds BatchNorm into the convolutions and ``optimize_for_inference``
-picks oneDNN kernels: measured here at 64x64, batch 256, 2 cores, 991 frames/s against 560
-for eager PyTorch, with points equal to within 1e-6 (bfloat16 autocast reached only 780
-frames/s and moved points by 1e-2, so it is not used).
+Two runtimes, each kept where it measured fastest here (``docs/performance.md``):
+
+- **TorchScript** (:func:`inference_model`) for batches: freeze folds BatchNorm into the
+  convolutions and ``optimize_for_inference`` picks oneDNN kernels. At 64x64, batch 256,
+  2 cores: 991 frames/s against 560 for eager PyTorch and about 750 for ONNX Runtime, points
+  equal to within 1e-6. The embedding of a database uses it.
+- **ONNX Runtime** (:class:`OnnxPoints`) for one frame at a time: the live path. At batch 1
+  it has far less per-call overhead than PyTorch (64x64, one core: about 3 ms against 8-9 ms
+  eager or TorchScript), with points equal to within 1e-7.
+
+bfloat16 (autocast or a bfloat16 trace, on this CPU's AMX) was measured and not used: at
+batch 1 and 64x64 it gained nothing, and it moves points by about 1e-2.
 """
 
 from __future__ import annotations
 
+import logging
 import warnings
+from typing import Protocol
 
+import numpy as np
 import torch
 
 from garnet_viz.model.network import GarNet
+
+RUNTIMES = ("onnx", "torchscript")
+
+
+class PointNetwork(Protocol):
+    """Frames (N, 1, S, S) float32, normalised -> their points (N, 2) float32."""
+
+    def __call__(self, frames: np.ndarray) -> np.ndarray: ...
 
 
 @torch.inference_mode()
@@ -27,10 +46,76 @@ def inference_model(model: GarNet, batch: int = 8) -> torch.jit.ScriptModule:
     device = next(model.parameters()).device
     example = torch.zeros(batch, 1, model.input_size, model.input_size, device=device)
     with warnings.catch_warnings():
-        # torch 2.13 marks TorchScript deprecated; it is the fastest path measured here
-        # (torch.compile and ONNX Runtime were not tried yet).
+        # torch 2.13 marks TorchScript deprecated; for batches it is the fastest path
+        # measured here (torch.compile and ONNX Runtime were slower).
         warnings.filterwarnings("ignore", category=DeprecationWarning, module="torch.jit")
         traced = torch.jit.freeze(torch.jit.trace(model, example))
         traced = torch.jit.optimize_for_inference(traced)
     model.train(was_training)
     return traced
+
+
+class TorchScriptPoints:
+    """The TorchScript trace behind the :class:`PointNetwork` call."""
+
+    def __init__(self, model: GarNet) -> None:
+        self.traced = inference_model(model, 1)
+
+    @torch.inference_mode()
+    def __call__(self, frames: np.ndarray) -> np.ndarray:
+        return self.traced(torch.from_numpy(frames)).numpy()
+
+
+class OnnxPoints:
+    """The network exported to ONNX (torch's exporter, in memory) and run by ONNX Runtime
+    on ``threads`` cores (default: torch's thread count)."""
+
+    def __init__(self, model: GarNet, threads: int | None = None) -> None:
+        import onnxruntime
+
+        options = onnxruntime.SessionOptions()
+        options.intra_op_num_threads = threads or torch.get_num_threads()
+        options.inter_op_num_threads = 1
+        self.session = onnxruntime.InferenceSession(
+            export_onnx(model), options, providers=["CPUExecutionProvider"]
+        )
+
+    def __call__(self, frames: np.ndarray) -> np.ndarray:
+        return self.session.run(None, {"frames": frames})[0]
+
+
+def export_onnx(model: GarNet) -> bytes:
+    """The serialised ONNX graph of an eval-mode copy of the network, any batch size."""
+    was_training = model.training
+    model.eval()
+    device = next(model.parameters()).device
+    example = torch.zeros(1, 1, model.input_size, model.input_size, device=device)
+    quiet = logging.getLogger("torch.onnx")
+    level = quiet.level
+    quiet.setLevel(logging.ERROR)  # it names every torchvision op it skips
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            program = torch.onnx.export(
+                model,
+                (example,),
+                None,
+                dynamo=True,
+                verbose=False,
+                input_names=["frames"],
+                output_names=["points"],
+                dynamic_shapes=({0: torch.export.Dim("batch")},),
+            )
+    finally:
+        quiet.setLevel(level)
+        model.train(was_training)
+    return program.model_proto.SerializeToString()
+
+
+def point_network(model: GarNet, runtime: str = "onnx", threads: int | None = None):
+    """The network as a :class:`PointNetwork` for one frame at a time, on ``runtime``."""
+    if runtime == "onnx":
+        return OnnxPoints(model, threads)
+    if runtime == "torchscript":
+        return TorchScriptPoints(model)
+    raise ValueError(f"runtime {runtime!r}: expected one of {', '.join(RUNTIMES)}")

@@ -70,10 +70,27 @@ def flat_mesh(garment: Garment) -> tuple[np.ndarray, np.ndarray]:
     return points, triangles
 
 
+FOLDS = (0, 2)
+BEND = 3000.0
+
+
+def bend_pairs(points: np.ndarray, cell: float) -> np.ndarray:
+    """Pairs of vertices two cells apart along a grid line, with the middle vertex present."""
+    grid = np.rint(points[:, :2] / cell).astype(int)
+    key = {tuple(g): i for i, g in enumerate(grid)}
+    pairs = []
+    for i, (x, y) in enumerate(grid):
+        for dx, dy in ((1, 0), (0, 1)):
+            mid, far = key.get((x + dx, y + dy)), key.get((x + 2 * dx, y + 2 * dy))
+            if mid is not None and far is not None:
+                pairs.append((i, far))
+    return np.array(pairs, int).reshape(-1, 2)
+
+
 def crumple(points: np.ndarray, rng: np.random.Generator, thickness: float) -> np.ndarray:
     """Fold the flat garment over random lines (isometric, so edge lengths hold), then turn it."""
     out = points.copy()
-    for _ in range(rng.integers(1, 4)):
+    for _ in range(rng.integers(*FOLDS)):
         angle = rng.uniform(0, np.pi)
         normal = np.array([np.cos(angle), np.sin(angle)])
         offset = rng.uniform(-0.3, 0.3) * np.ptp(out[:, :2] @ normal)
@@ -163,11 +180,25 @@ def simulate_capture(
     n = len(points)
     vertex_area = garment.area_m2 * garment.layers / n
     drag = garment.drag * vertex_area
+    pairs = bend_pairs(points, garment.cell)
+    rest = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
+    k = BEND * garment.grams / 1000.0 / n
+    c = 2 * np.sqrt(k * garment.grams / 1000.0 / n) * 0.5
 
     def step() -> None:
         velocity = data.qvel.reshape(n, 3)
         speed = np.linalg.norm(velocity, axis=1, keepdims=True)
-        data.qfrc_applied[:] = (-drag * speed * velocity).ravel()
+        force = -drag * speed * velocity
+        if k > 0:
+            pos = data.xpos[2:]
+            d = pos[pairs[:, 1]] - pos[pairs[:, 0]]
+            length = np.linalg.norm(d, axis=1)
+            u = d / np.maximum(length, 1e-9)[:, None]
+            rel = np.einsum("ij,ij->i", velocity[pairs[:, 1]] - velocity[pairs[:, 0]], u)
+            f = (k * (length - rest) + c * rel)[:, None] * u
+            np.add.at(force, pairs[:, 0], f)
+            np.add.at(force, pairs[:, 1], -f)
+        data.qfrc_applied[:] = force.ravel()
         mujoco.mj_step(model, data)
 
     for _ in range(int(0.3 / TIMESTEP)):  # let the crumpled garment settle on the table
