@@ -390,6 +390,19 @@ def bench_peak_memory() -> dict | None:
     )
 
 
+def live_agreement_check() -> dict | None:
+    """The live path on ONNX Runtime against the offline float32 decisions, every test
+    video of the default database's four folds; None where it has no checkpoints yet."""
+    from garnet_viz import app
+    from garnet_viz.live import live_agreement
+
+    root, checkpoints = app.DEFAULT_ROOT, Path("checkpoints")
+    if not (root / "simulation.json").is_file() or not list(checkpoints.glob("*_cpu_depth.pt")):
+        return None
+    found = live_agreement(root, checkpoints, DecisionRules(), "onnx")
+    return {task: vars(a) for task, a in found.items()}
+
+
 def run_benchmarks(quick: bool = False) -> dict:
     """Every figure; ``quick`` shrinks inputs and repeats to finish in about a minute."""
     repeats = 3 if quick else 7
@@ -406,13 +419,16 @@ def run_benchmarks(quick: bool = False) -> dict:
         figures.append(bench_live_latency(256, 2, 5 if quick else 100, runtime))
     figures.append(bench_live_latency(64, 1, 10 if quick else 100, "onnx", 0.1))
     figures.append(bench_live_latency(256, 2, 5 if quick else 50, "onnx", 0.1))
+    checks = {}
     if not quick:
         figures += [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]
+        checks["live_onnx_vs_float32_decisions"] = live_agreement_check()
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "quick": quick,
         "machine": machine(),
         "figures": figures,
+        "checks": checks,
     }
 
 

@@ -119,3 +119,40 @@ def test_offscreen_backend_prefers_the_users_then_egl_then_osmesa(monkeypatch):
     assert offscreen_backend() == "osmesa"
     monkeypatch.setattr(ctypes.util, "find_library", lambda name: f"lib{name}.so.1")
     assert offscreen_backend() == "egl"
+
+
+def test_bending_springs_keep_a_hanging_towel_wide():
+    from dataclasses import replace
+
+    towel = make_garments(4)[12]
+    limp = replace(towel, bending=0.0)
+    runs = [simulate_capture(g, np.random.default_rng(5), 36, (80, 60)) for g in (towel, limp)]
+
+    def width(run):  # mean silhouette width over its rows while held (frames 25-34)
+        held = run.depth[25:35] > 0
+        rows = held.sum(axis=2)
+        return rows[rows > 0].mean()
+
+    assert width(runs[0]) > 1.3 * width(runs[1])
+
+
+def test_grasps_land_near_the_garment_centre():
+    from garnet_viz.data.synth.capture import flat_mesh, grasp_vertex
+
+    points, _ = flat_mesh(make_garments(4)[4])  # a shirt: sleeves far from the centre
+    distance = np.linalg.norm(points[:, :2] - points[:, :2].mean(0), axis=1)
+    rng = np.random.default_rng(0)
+    grasped = {grasp_vertex(points, rng) for _ in range(300)}
+    assert len(grasped) > 10  # random among many vertices
+    assert distance[list(grasped)].max() <= np.quantile(distance, 0.41)
+
+
+def test_a_folder_of_another_simulator_version_is_not_resumed(tmp_path):
+    import json
+
+    root = synthesise_database(tmp_path / "db", TINY, workers=1, progress=False)
+    record = json.loads((root / "simulation.json").read_text())
+    record["parameters"]["simulator"] = 1
+    (root / "simulation.json").write_text(json.dumps(record))
+    with pytest.raises(ValueError, match="other parameters"):
+        synthesise_database(root, TINY, workers=1, progress=False)

@@ -29,6 +29,9 @@ def offscreen_backend() -> str:
 os.environ["MUJOCO_GL"] = offscreen_backend()
 import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)
 
+# Recorded in simulation.json: a folder written by another version is not resumed.
+# 2: bending springs, at most one fold on the table, grasps near the garment's centre.
+SIMULATOR_VERSION = 2
 FPS = 10
 TIMESTEP = 0.004
 LIFT_HEIGHT = 1.0
@@ -70,12 +73,10 @@ def flat_mesh(garment: Garment) -> tuple[np.ndarray, np.ndarray]:
     return points, triangles
 
 
-FOLDS = (0, 2)
-BEND = 3000.0
-
-
 def bend_pairs(points: np.ndarray, cell: float) -> np.ndarray:
-    """Pairs of vertices two cells apart along a grid line, with the middle vertex present."""
+    """Pairs of vertices two cells apart along a grid line, the middle vertex present: the
+    classic mass-spring bending springs, since MuJoCo refuses flex bending stiffness with
+    inextensible (equality) edges under its implicit integrators."""
     grid = np.rint(points[:, :2] / cell).astype(int)
     key = {tuple(g): i for i, g in enumerate(grid)}
     pairs = []
@@ -88,9 +89,10 @@ def bend_pairs(points: np.ndarray, cell: float) -> np.ndarray:
 
 
 def crumple(points: np.ndarray, rng: np.random.Generator, thickness: float) -> np.ndarray:
-    """Fold the flat garment over random lines (isometric, so edge lengths hold), then turn it."""
+    """Fold the flat garment over at most one random line (isometric, so edge lengths hold),
+    then turn it: it lies on the table roughly spread, as in the authors' captures."""
     out = points.copy()
-    for _ in range(rng.integers(*FOLDS)):
+    for _ in range(rng.integers(0, 2)):
         angle = rng.uniform(0, np.pi)
         normal = np.array([np.cos(angle), np.sin(angle)])
         offset = rng.uniform(-0.3, 0.3) * np.ptp(out[:, :2] @ normal)
@@ -104,6 +106,18 @@ def crumple(points: np.ndarray, rng: np.random.Generator, thickness: float) -> n
     out[:, :2] += rng.uniform(-0.08, 0.08, 2)
     out[:, 2] += thickness + 0.005
     return out
+
+
+GRASP_SHARE = 0.4
+
+
+def grasp_vertex(points: np.ndarray, rng: np.random.Generator) -> int:
+    """A random vertex among the 40% of the flat garment's vertices nearest its centre,
+    where a gripper reaching into a spread garment lands; an edge grasp hangs most garments
+    as the same narrow ribbon (measured in docs/simulator.md)."""
+    distance = np.linalg.norm(points[:, :2] - points[:, :2].mean(0), axis=1)
+    inner = np.argsort(distance, kind="stable")[: max(1, round(GRASP_SHARE * len(points)))]
+    return int(rng.choice(inner))
 
 
 def _camera_xyaxes() -> str:
@@ -172,7 +186,7 @@ def simulate_capture(
     """Simulate and render one capture; deterministic for the same garment and rng state."""
     points, triangles = flat_mesh(garment)
     start = crumple(points, rng, garment.thickness_m)
-    grasp = int(rng.integers(len(points)))
+    grasp = grasp_vertex(points, rng)
     model = mujoco.MjModel.from_xml_string(scene_xml(garment, start, triangles, size))
     data = mujoco.MjData(model)
     model.eq_obj2id[0] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"cloth_{grasp}")
@@ -182,14 +196,15 @@ def simulate_capture(
     drag = garment.drag * vertex_area
     pairs = bend_pairs(points, garment.cell)
     rest = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
-    k = BEND * garment.grams / 1000.0 / n
-    c = 2 * np.sqrt(k * garment.grams / 1000.0 / n) * 0.5
+    vertex_mass = garment.grams / 1000.0 / n
+    k = garment.bending * vertex_mass  # explicit springs: k / m * dt^2 stays below 0.15
+    c = np.sqrt(k * vertex_mass)  # half of critical damping
 
     def step() -> None:
         velocity = data.qvel.reshape(n, 3)
         speed = np.linalg.norm(velocity, axis=1, keepdims=True)
         force = -drag * speed * velocity
-        if k > 0:
+        if len(pairs):
             pos = data.xpos[2:]
             d = pos[pairs[:, 1]] - pos[pairs[:, 0]]
             length = np.linalg.norm(d, axis=1)

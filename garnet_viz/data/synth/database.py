@@ -146,7 +146,9 @@ def synthesise_database(
         raise ValueError(
             f"workers {workers}: expected 1..{most} ({len(jobs)} captures, {cores} cores)"
         )
-    parameters = {**config.__dict__, "size": list(config.size)}
+    from garnet_viz.data.synth.capture import SIMULATOR_VERSION
+
+    parameters = {**config.__dict__, "size": list(config.size), "simulator": SIMULATOR_VERSION}
     (root / "depth").mkdir(parents=True, exist_ok=True)
     (root / "rgb").mkdir(exist_ok=True)
     _check_same_parameters(root, parameters)

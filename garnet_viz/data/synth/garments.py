@@ -24,6 +24,10 @@ _RANGES: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, 
     "towels": ((0.40, 0.62), (0.60, 0.95), (250.0, 620.0), 1),
     "t-shirts": ((0.44, 0.50), (0.64, 0.72), (130.0, 250.0), 2),
 }
+# Bending-spring stiffness per unit mass (1/s^2), the same for every fabric: with it a
+# hanging garment keeps some width instead of collapsing to a ribbon. (Stiffness by fabric,
+# denim stiff and jersey soft, measured no better on held-out garments: docs/simulator.md.)
+BENDING = 3000.0
 _TARGET_CELLS = 110  # about 130-180 vertices: fast enough for 200 captures in minutes
 
 
@@ -41,6 +45,7 @@ class Garment:
     drag: float  # quadratic air-drag coefficient, kg/m^3 (0.5 * air density * Cd)
     thickness_m: float
     grey: float  # albedo of the RGB render
+    bending: float  # bending-spring stiffness per unit mass, 1/s^2
 
     @property
     def id(self) -> str:
@@ -125,6 +130,7 @@ def make_garments(per_shape: int = 4, seed: int = 0) -> list[Garment]:
                     drag=0.9 if shape == "towels" else 0.6,
                     thickness_m=round(thickness, 4),
                     grey=round(float(rng.uniform(0.35, 0.95)), 3),
+                    bending=BENDING,
                 )
             )
     return garments
