@@ -29,6 +29,7 @@ from garnet_viz.workflow import (
     label_functions,
     open_database,
     run_evaluation,
+    training_table,
 )
 
 DEFAULT_ROOT = Path("datasets/garnet-sim")
@@ -118,9 +119,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     embeddings = embeddings[embeddings.fold.isin(folds)]
     per_video = per_video[per_video.fold.isin(folds)]
     tables = evaluation_report(per_video, embeddings, *label_functions(db), rules)
+    training = training_table(db, args.checkpoints, embeddings)
+    tables["training"] = training[training.index.get_level_values("fold").isin(folds)]
     print(
         format_report(
-            {k: v for k, v in tables.items() if k.startswith("accuracy")},
+            {k: v for k, v in tables.items() if k.startswith("accuracy") or k == "training"},
             f"accuracy (%) on {kind} data, folds {folds}; paper columns are the authors' real data",
         )
     )

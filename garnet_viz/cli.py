@@ -161,11 +161,17 @@ def _evaluate(parser: argparse.ArgumentParser) -> None:
 
     def run(args: argparse.Namespace) -> int:
         from garnet_viz.analysis.report import evaluation_report, format_report, write_report
-        from garnet_viz.workflow import evaluation_meta, label_functions, run_evaluation
+        from garnet_viz.workflow import (
+            evaluation_meta,
+            label_functions,
+            run_evaluation,
+            training_table,
+        )
 
         rules = rules_from_args(args)
         db, embeddings, per_video = run_evaluation(args.root, args.checkpoints, rules)
         tables = evaluation_report(per_video, embeddings, *label_functions(db), rules)
+        tables["training"] = training_table(db, args.checkpoints, embeddings)
         meta = evaluation_meta(db, rules)
         data = "SIMULATED data" if meta["simulated"] else "real data"
         print(

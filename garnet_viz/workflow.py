@@ -22,6 +22,7 @@ from garnet_viz.model.checkpoints import read_checkpoint
 from garnet_viz.model.configs import get_config
 from garnet_viz.model.embeddings import embed_database
 from garnet_viz.model.training import TrainRequest, train
+from garnet_viz.model.triplets import triplet_accuracy
 
 
 @dataclass
@@ -146,6 +147,43 @@ def run_evaluation(
     embeddings = load_embeddings(root, checkpoints, db)
     classes_of, label_of = label_functions(db)
     return db, embeddings, evaluate(embeddings, classes_of, label_of, rules)
+
+
+def training_table(db: Database, checkpoints: str | Path, embeddings: pd.DataFrame) -> pd.DataFrame:
+    """Per task, modality and fold: training seconds and epochs, and triplet accuracy on
+    the training frames, on the validation videos (last epoch) and on the held-out
+    garments (0.5 is chance): how well each network generalises, beside its cost."""
+    rows = []
+    for path in usable_checkpoints(db, checkpoints):
+        meta = read_checkpoint(path)["meta"]
+        part = embeddings[
+            (embeddings.task == meta["task"])
+            & (embeddings.fold == meta["fold"])
+            & (embeddings.modality == meta["modality"])
+        ]
+        label = part.garment_id.map(lambda g, t=meta["task"]: db.labels.label(t, g))
+        accuracy = {
+            split: triplet_accuracy(
+                part.loc[part.split == split, ["x", "y"]].to_numpy(),
+                label[part.split == split].to_numpy(),
+            )
+            for split in ("train", "test")
+        }
+        rows.append(
+            {
+                "task": meta["task"],
+                "modality": meta["modality"],
+                "fold": meta["fold"],
+                "config": meta["config"],
+                "input_size": meta["input_size"],
+                "epochs": meta["epochs"],
+                "train_seconds": round(meta["train_seconds"], 1),
+                "train_triplet_accuracy": round(accuracy["train"], 3),
+                "val_triplet_accuracy": round(meta["history"][-1]["val_triplet_accuracy"], 3),
+                "held_out_triplet_accuracy": round(accuracy["test"], 3),
+            }
+        )
+    return pd.DataFrame(rows).set_index(["task", "modality", "fold"]).sort_index()
 
 
 def evaluation_meta(db: Database, rules: DecisionRules) -> dict:

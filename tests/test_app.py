@@ -24,8 +24,16 @@ def test_app_runs_end_to_end_and_reuses_everything(tmp_path, capsys):
     assert main(args) == 0
     out = capsys.readouterr().out
     assert "data: real (not simulated)" in out
-    assert "training" not in out  # the fold's checkpoints were reused
+    assert "[2/4] training" not in out  # the fold's checkpoints were reused
     assert "accuracy shape" in out and "paper depth DP" in out
+    assert "held_out_triplet_accuracy" in out  # each network's cost and generalisation
+    import pandas as pd
+
+    training = pd.read_csv(tmp_path / "results" / "training.csv")
+    assert sorted(training.task) == ["shape", "weight"] and set(training.fold) == {1}
+    for column in ("train", "val", "held_out"):
+        assert training[f"{column}_triplet_accuracy"].between(0, 1).all()
+    assert (training.train_seconds > 0).all() and (training.epochs == 2).all()
     assert (tmp_path / "app.rrd").stat().st_size > 0
     report = json.loads((tmp_path / "results" / "evaluation.json").read_text())
     assert report["meta"]["simulated"] is False and report["meta"]["mode"] == "exact"

@@ -212,3 +212,18 @@ def test_unknown_runtime_is_refused():
 
     with pytest.raises(ValueError, match="runtime 'tensorrt'"):
         point_network(GarNet(32), "tensorrt")
+
+
+def test_training_inputs_mirror_frames_only_when_asked():
+    from dataclasses import replace
+
+    from garnet_viz.model.training import training_inputs
+
+    config = replace(get_config("cpu"), noise=0.0)
+    frames = np.zeros((4, 8, 8), np.uint8)
+    frames[:, :, 0] = 255  # a bright left column
+    rng = np.random.default_rng(0)
+    kept = training_inputs(frames, 0.0, 1.0, replace(config, hflip=0.0), rng)
+    mirrored = training_inputs(frames, 0.0, 1.0, replace(config, hflip=1.0), rng)
+    assert (kept[:, 0, :, 0] == 1).all() and (kept[:, 0, :, -1] == 0).all()
+    assert (mirrored[:, 0, :, -1] == 1).all() and (mirrored[:, 0, :, 0] == 0).all()

@@ -1,9 +1,10 @@
 """Training configurations by name: the authors' ``paper`` settings and a ``cpu`` one.
 
 ``paper`` follows the original (random offline triplets, 256x256, 30 epochs, batch 28).
-``cpu`` is sized so that one task and fold trains on a 2-core CPU in about a minute and a
-half: 64x64 input, balanced batches of 16 frames per class and batch-all in-batch triplet
-mining with the same loss (squared distances, margin 1). See docs/training.md for why.
+``cpu`` is sized so that one task and fold trains on a 2-core CPU in under three minutes:
+64x64 input, 6 epochs of 50 balanced batches of 16 frames per class, batch-all in-batch
+triplet mining with the same loss (squared distances, margin 1), and left-right mirroring
+of half the training frames. See docs/training.md for the measurements behind each choice.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ class TrainConfig:
     lr_gamma: float = 0.1
     margin: float = 1.0
     noise: float = 0.01
+    hflip: float = 0.0  # probability of mirroring a training frame left-right
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
 
@@ -38,7 +40,9 @@ class TrainConfig:
 
 CONFIGS: dict[str, TrainConfig] = {
     "paper": TrainConfig("paper", 256, 30, None, 28, "random-offline"),
-    "cpu": TrainConfig("cpu", 64, 6, 25, 16, "batch-all", lr_step=4, normalisation="data"),
+    "cpu": TrainConfig(
+        "cpu", 64, 6, 50, 16, "batch-all", lr_step=4, normalisation="data", hflip=0.5
+    ),
 }
 
 

@@ -64,11 +64,19 @@ def _batches(labels: np.ndarray, config: TrainConfig, rng: np.random.Generator):
             yield triplets[s * config.batch : (s + 1) * config.batch].T.ravel()
 
 
-def _inputs(frames: np.ndarray, mean: float, std: float, noise: float, rng, device) -> torch.Tensor:
+def training_inputs(
+    frames: np.ndarray, mean: float, std: float, config: TrainConfig, rng, device="cpu"
+) -> torch.Tensor:
+    """A training batch: the config's uniform noise, then each frame mirrored left-right
+    with probability ``config.hflip`` (a garment and its mirror image are equally likely
+    on the table), normalised."""
     x = torch.from_numpy(frames).to(device=device, dtype=torch.float32).div_(255).unsqueeze(1)
-    if noise:
+    if config.noise:
         generator = torch.Generator(device="cpu").manual_seed(int(rng.integers(2**31)))
-        x += noise * torch.rand(x.shape, generator=generator).to(device)
+        x += config.noise * torch.rand(x.shape, generator=generator).to(device)
+    if config.hflip:
+        flip = torch.from_numpy(rng.random(len(x)) < config.hflip).to(device)
+        x[flip] = x[flip].flip(-1)
     return (x - mean) / std
 
 
@@ -150,7 +158,7 @@ def _train_epoch(
     bar = tqdm(batches, desc=bar_desc, disable=not progress, leave=False)
     losses, accuracies = [], []
     for idx in bar:
-        x = _inputs(data.frames[idx], mean, std, config.noise, rng, device)
+        x = training_inputs(data.frames[idx], mean, std, config, rng, device)
         loss, accuracy = _step_loss(model, x, labels_t[idx], config)
         optimiser.zero_grad()
         loss.backward()
