@@ -360,7 +360,6 @@ def _fold_map_of(points: np.ndarray, labels: np.ndarray):
 def bench_peak_memory() -> dict | None:
     """Peak resident memory of indexing and embedding the default database with its
     checkpoints, cold cache, in a child process; None where they do not exist yet."""
-    import resource
     import shutil
     import subprocess
     import sys
@@ -374,12 +373,19 @@ def bench_peak_memory() -> dict | None:
     with tempfile.TemporaryDirectory() as folder:
         for path in found:
             shutil.copy(path, folder)
-        subprocess.run(
-            [sys.executable, "-m", "garnet_viz.cli", "embed", str(root), "--checkpoints", folder],
-            check=True,
-            capture_output=True,
+        command = [sys.executable, "-m", "garnet_viz.cli", "embed", str(root)]
+        child = subprocess.Popen(
+            [*command, "--checkpoints", folder],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
         )
-    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+        # wait4 gives this child's own peak; RUSAGE_CHILDREN would be the largest of
+        # every child so far (the simulator's workers included)
+        _, status, usage = os.wait4(child.pid, 0)
+        child.returncode = os.waitstatus_to_exitcode(status)
+        if child.returncode:
+            raise RuntimeError(f"{' '.join(command)} failed with exit code {child.returncode}")
+    peak_mb = usage.ru_maxrss / 1024
     return figure(
         "peak_memory_index_embed_mb",
         "MB",
