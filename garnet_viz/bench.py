@@ -320,7 +320,8 @@ def bench_live_latency(
             latency = []
             for _ in range(frames):
                 latency.append(perceiver.step(png)["shape"].latency_ms)
-                time.sleep(max(0.0, interval_s - latency[-1] / 1000) if interval_s else 0)
+                if interval_s:
+                    time.sleep(max(0.0, interval_s - latency[-1] / 1000))
     finally:
         torch.set_num_threads(previous)
     p99 = float(np.percentile(latency, 99))
@@ -359,7 +360,8 @@ def _fold_map_of(points: np.ndarray, labels: np.ndarray):
 
 def bench_peak_memory() -> dict | None:
     """Peak resident memory of indexing and embedding the default database with its
-    checkpoints, cold cache, in a child process; None where they do not exist yet."""
+    checkpoints, cold cache, in a child process; None where they do not exist yet or
+    where /proc is missing (not Linux)."""
     import shutil
     import subprocess
     import sys
@@ -368,24 +370,23 @@ def bench_peak_memory() -> dict | None:
 
     root, checkpoints = app.DEFAULT_ROOT, Path("checkpoints")
     found = sorted(checkpoints.glob("*_cpu_depth.pt"))
-    if not (root / "simulation.json").is_file() or not found:
+    if not (root / "simulation.json").is_file() or not found or not Path("/proc").is_dir():
         return None
     with tempfile.TemporaryDirectory() as folder:
         for path in found:
             shutil.copy(path, folder)
-        command = [sys.executable, "-m", "garnet_viz.cli", "embed", str(root)]
-        child = subprocess.Popen(
-            [*command, "--checkpoints", folder],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
+        # The child reports its own VmHWM: the peak of its memory since its exec. (Its
+        # rusage maxrss would also count the parent's size at the fork.)
+        embed = ["embed", str(root), "--checkpoints", folder]
+        script = (
+            "import sys; from garnet_viz.cli import main; rc = main(sys.argv[1:]); "
+            "print(open('/proc/self/status').read()); sys.exit(rc)"
         )
-        # wait4 gives this child's own peak; RUSAGE_CHILDREN would be the largest of
-        # every child so far (the simulator's workers included)
-        _, status, usage = os.wait4(child.pid, 0)
-        child.returncode = os.waitstatus_to_exitcode(status)
-        if child.returncode:
-            raise RuntimeError(f"{' '.join(command)} failed with exit code {child.returncode}")
-    peak_mb = usage.ru_maxrss / 1024
+        done = subprocess.run(
+            [sys.executable, "-c", script, *embed], check=True, capture_output=True, text=True
+        )
+    line = next(x for x in done.stdout.splitlines() if x.startswith("VmHWM:"))
+    peak_mb = int(line.split()[1]) / 1024
     return figure(
         "peak_memory_index_embed_mb",
         "MB",

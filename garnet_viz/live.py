@@ -16,7 +16,13 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from garnet_viz.analysis.decisions import MIN_FRAME, THRESHOLD, UNKNOWN, OnlineDecider
+from garnet_viz.analysis.decisions import (
+    MIN_FRAME,
+    THRESHOLD,
+    UNKNOWN,
+    OnlineDecider,
+    decide_video,
+)
 from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.data.frames import FrameError, read_frame, resize_frame
 from garnet_viz.model.checkpoints import load_checkpoint
@@ -250,7 +256,6 @@ def live_agreement(
     """Replay every test video of ``folds`` through the live path on ``runtime`` and
     compare each (prediction, stop frame) and point with the offline evaluation of the
     cached float32 embeddings: the check that a faster runtime changes no decision."""
-    from garnet_viz.analysis.decisions import decide_video
     from garnet_viz.workflow import open_database
 
     db = open_database(root)
