@@ -1,9 +1,10 @@
 """One simulated grasp-and-drop capture of a garment: MuJoCo flex cloth, rendered depth.
 
-The garment lies crumpled on a table (random folds, a random turn), a gripper grasps a random
-vertex, lifts it to about 1 m, holds it, and lets it fall back. Mass alone would change nothing
-(gravity, inertia and the inextensible edges all scale with it), so each vertex also feels
-quadratic air drag that does not: light garments fall slower and swing less freely.
+The garment lies on a table (folded at most once, turned at random), a gripper grasps a random
+vertex near its centre, lifts it to about 1 m, holds it, and lets it fall back. Bending springs
+keep a hanging garment's width. Mass alone would change nothing (gravity, inertia and the
+inextensible edges all scale with it), so each vertex also feels quadratic air drag that does
+not: light garments fall slower and swing less freely.
 """
 
 from __future__ import annotations
@@ -90,7 +91,7 @@ def bend_pairs(points: np.ndarray, cell: float) -> np.ndarray:
 
 def crumple(points: np.ndarray, rng: np.random.Generator, thickness: float) -> np.ndarray:
     """Fold the flat garment over at most one random line (isometric, so edge lengths hold),
-    then turn it: it lies on the table roughly spread, as in the authors' captures."""
+    then turn it: it lies on the table roughly spread, its outline visible."""
     out = points.copy()
     for _ in range(rng.integers(0, 2)):
         angle = rng.uniform(0, np.pi)
@@ -197,7 +198,7 @@ def simulate_capture(
     pairs = bend_pairs(points, garment.cell)
     rest = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
     vertex_mass = garment.grams / 1000.0 / n
-    k = garment.bending * vertex_mass  # explicit springs: k / m * dt^2 stays below 0.15
+    k = garment.bending * vertex_mass  # explicit springs, stable: k / m * dt^2 = 0.05 at 3,000/s^2
     c = np.sqrt(k * vertex_mass)  # half of critical damping
 
     def step() -> None:
