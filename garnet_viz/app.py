@@ -70,7 +70,7 @@ def ensure_database(root: Path, workers: int | None) -> None:
     if root != DEFAULT_ROOT or pending_captures(root, SynthConfig()) == 0:
         return
     print(
-        f"[1/4] simulating the default database into {root} (MuJoCo cloth; about 75 s on "
+        f"[1/4] simulating the default database into {root} (MuJoCo cloth; about 80 s on "
         "2 cores; resumes if interrupted) ..."
     )
     start = time.perf_counter()
