@@ -279,13 +279,23 @@ def bench_relabel(repeats: int) -> dict:
     )
 
 
+def _default_database_checkpoints() -> list[Path]:
+    """The cpu checkpoints beside the default database, [] where either is missing
+    (``python app.py`` makes both)."""
+    from garnet_viz import app
+
+    if not (app.DEFAULT_ROOT / "simulation.json").is_file():
+        return []
+    return sorted(Path("checkpoints").glob("*_cpu_depth.pt"))
+
+
 def bench_app_second_start(repeats: int) -> dict | None:
     """``python app.py`` with everything already made, to the views saved; None when the
     default database and its checkpoints are not there (run ``python app.py`` once)."""
     from garnet_viz import app
 
-    root, checkpoints = app.DEFAULT_ROOT, Path("checkpoints")
-    if not (root / "simulation.json").is_file() or not list(checkpoints.glob("*_cpu_depth.pt")):
+    root = app.DEFAULT_ROOT
+    if not _default_database_checkpoints():
         return None
     with tempfile.TemporaryDirectory() as folder:
         args = ["--save", str(Path(folder) / "app.rrd"), "--results", str(Path(folder))]
@@ -368,9 +378,8 @@ def bench_peak_memory() -> dict | None:
 
     from garnet_viz import app
 
-    root, checkpoints = app.DEFAULT_ROOT, Path("checkpoints")
-    found = sorted(checkpoints.glob("*_cpu_depth.pt"))
-    if not (root / "simulation.json").is_file() or not found or not Path("/proc").is_dir():
+    root, found = app.DEFAULT_ROOT, _default_database_checkpoints()
+    if not found or not Path("/proc").is_dir():
         return None
     with tempfile.TemporaryDirectory() as folder:
         for path in found:
@@ -403,10 +412,9 @@ def live_agreement_check() -> dict | None:
     from garnet_viz import app
     from garnet_viz.live import live_agreement
 
-    root, checkpoints = app.DEFAULT_ROOT, Path("checkpoints")
-    if not (root / "simulation.json").is_file() or not list(checkpoints.glob("*_cpu_depth.pt")):
+    if not _default_database_checkpoints():
         return None
-    found = live_agreement(root, checkpoints, DecisionRules(), "onnx")
+    found = live_agreement(app.DEFAULT_ROOT, Path("checkpoints"), DecisionRules(), "onnx")
     return {task: vars(a) for task, a in found.items()}
 
 

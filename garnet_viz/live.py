@@ -209,15 +209,18 @@ def build_perceiver(
 ) -> LivePerceiver:
     """Each task's map of ``fold`` (from the cached embeddings) and its network on
     ``runtime``; ``db``, the database already opened, saves indexing it again."""
-    from garnet_viz.model.checkpoints import read_checkpoint
-    from garnet_viz.workflow import load_embeddings, open_database, usable_checkpoints, view_maps
+    from garnet_viz.workflow import (
+        load_embeddings,
+        open_database,
+        usable_checkpoint_metas,
+        view_maps,
+    )
 
     db = db or open_database(root)
     embeddings = load_embeddings(root, checkpoints, db)
     maps = view_maps(db, embeddings, tasks, fold, modality, rules)
     paths = {}
-    for path in usable_checkpoints(db, checkpoints):
-        meta = read_checkpoint(path)["meta"]
+    for path, meta in usable_checkpoint_metas(db, checkpoints):
         if meta["task"] in tasks and meta["fold"] == fold and meta["modality"] == modality:
             paths[meta["task"]] = path
     return LivePerceiver({t: task_state(maps[t], paths[t], rules, runtime) for t in tasks})

@@ -103,13 +103,16 @@ def checkpoint_paths(folder: str | Path) -> list[Path]:
     return paths
 
 
+def usable_checkpoint_metas(db: Database, folder: str | Path) -> list[tuple[Path, dict]]:
+    """(path, metadata) of the checkpoints in ``folder`` trained on this database (others
+    are left alone); each file is read once."""
+    found = [(p, read_checkpoint(p)["meta"]) for p in checkpoint_paths(folder)]
+    return [(p, m) for p, m in found if m["database_fingerprint"] == db.index.fingerprint]
+
+
 def usable_checkpoints(db: Database, folder: str | Path) -> list[Path]:
     """Checkpoints in ``folder`` trained on this database (others are left alone)."""
-    return [
-        p
-        for p in checkpoint_paths(folder)
-        if read_checkpoint(p)["meta"]["database_fingerprint"] == db.index.fingerprint
-    ]
+    return [p for p, _ in usable_checkpoint_metas(db, folder)]
 
 
 def load_embeddings(
@@ -153,15 +156,15 @@ def training_table(db: Database, checkpoints: str | Path, embeddings: pd.DataFra
     """Per task, modality and fold: training seconds and epochs, and triplet accuracy on
     the training frames, on the validation videos (last epoch) and on the held-out
     garments (0.5 is chance): how well each network generalises, beside its cost."""
+    _, label_of = label_functions(db)
     rows = []
-    for path in usable_checkpoints(db, checkpoints):
-        meta = read_checkpoint(path)["meta"]
+    for _, meta in usable_checkpoint_metas(db, checkpoints):
         part = embeddings[
             (embeddings.task == meta["task"])
             & (embeddings.fold == meta["fold"])
             & (embeddings.modality == meta["modality"])
         ]
-        label = part.garment_id.map(lambda g, t=meta["task"]: db.labels.label(t, g))
+        label = part.garment_id.map(label_of(meta["task"]))
         accuracy = {
             split: triplet_accuracy(
                 part.loc[part.split == split, ["x", "y"]].to_numpy(),
