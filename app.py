@@ -2,7 +2,7 @@
 
 import sys
 
-from garnet_viz.app import main
+from garnet_viz.commands.app import main
 
 if __name__ == "__main__":
     sys.exit(main())

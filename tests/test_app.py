@@ -4,7 +4,7 @@ import json
 
 from trained_fixture import make_trained
 
-from garnet_viz.app import main
+from garnet_viz.commands.app import main
 
 
 def test_app_runs_end_to_end_and_reuses_everything(tmp_path, capsys):

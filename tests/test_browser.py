@@ -1,10 +1,10 @@
 """The served web viewer renders the views in a real browser (headless Chromium)."""
 
 import pytest
+from browser import chromium_path, colour_share, screenshot_recording
 from trained_fixture import make_trained
 
 from garnet_viz.cli import main
-from garnet_viz.viz.browser import chromium_path, colour_share, screenshot_recording
 from garnet_viz.viz.style import PALETTE
 
 pytestmark = pytest.mark.skipif(

@@ -11,14 +11,16 @@ from trained_fixture import make_trained
 from garnet_viz.analysis.decisions import decide_video
 from garnet_viz.analysis.evaluation import DecisionRules
 from garnet_viz.cli import main
-from garnet_viz.live import (
+from garnet_viz.pipeline.database import open_database
+from garnet_viz.pipeline.evaluation import view_maps
+from garnet_viz.pipeline.live import (
     build_perceiver,
     frames_in_folder,
     frames_of_sequence,
     live_agreement,
     run_live,
 )
-from garnet_viz.workflow import load_embeddings, open_database, view_maps
+from garnet_viz.pipeline.models import load_embeddings
 
 SEQUENCE = "towels_1_video_02"  # tested in fold 1
 
@@ -35,6 +37,7 @@ def trained(tmp_path_factory):
         ("onnx", DecisionRules()),
         ("torchscript", DecisionRules()),
         ("onnx", DecisionRules(min_frame=3, threshold=0.5)),  # the user's rules reach live
+        ("onnx", DecisionRules(mode="paper", stop_rule="final")),
     ],
 )
 def test_replay_gives_the_offline_decisions(trained, runtime, rules):
@@ -53,7 +56,7 @@ def test_replay_gives_the_offline_decisions(trained, runtime, rules):
             assert step.latency_ms > 0
     for task, fold in maps.items():
         points = fold.test_points(SEQUENCE)
-        offline = decide_video(fold.regions, points, True, rules.min_frame, rules.threshold)
+        offline = decide_video(fold.regions, points, rules)
         assert votes[task] == offline.votes.tolist()
         decider = perceiver.tasks[task].decider
         assert (decider.prediction, decider.stop_frame) == (offline.prediction, offline.stop_frame)
@@ -93,7 +96,6 @@ def test_watch_picks_up_finished_files_and_skips_bad_ones(trained, tmp_path):
     run_live(
         perceiver,
         frames_in_folder(watched, timeout_s=1.0),
-        None,
         keep_observing=True,
         report=reports.append,
     )

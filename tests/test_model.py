@@ -13,7 +13,7 @@ from garnet_viz.model.embeddings import embed_database
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
 from garnet_viz.model.training import TrainRequest, train
 from garnet_viz.model.triplets import batch_all_loss, random_offline_triplets, triplet_loss
-from garnet_viz.workflow import open_database
+from garnet_viz.pipeline.database import open_database
 
 
 def test_backbone_parameter_count_and_forward_backward():

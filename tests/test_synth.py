@@ -104,7 +104,7 @@ def test_bad_parameters_refused_before_simulating(tmp_path, capsys, args, messag
 
 def test_unknown_bins_mode_refused():
     with pytest.raises(ValueError, match="bins 'kilos'"):
-        SynthConfig(bins="kilos").validate()
+        SynthConfig(bins="kilos")
 
 
 def test_offscreen_backend_prefers_the_users_then_egl_then_osmesa(monkeypatch):

@@ -71,7 +71,7 @@ def test_sequence_view_logs_frames_maps_decisions_and_votes(trained, tmp_path):
         ]
         assert len(shares) >= len(classes) + 1  # every class and the 80% line
     text = " ".join(str(v) for v in table["/info/sequence:TextDocument:text"].dropna())
-    assert "towels_2_video_02" in text and "**Data: real**" in text and "weight bin heavy" in text
+    assert "towels_2_video_02" in text and "**Data: real (not simulated)**" in text and "weight bin heavy" in text
 
 
 def test_fold_grid_logs_each_fold_on_one_recording(trained, tmp_path):
@@ -107,10 +107,33 @@ def test_fold_grid_logs_each_fold_on_one_recording(trained, tmp_path):
 
 
 def test_serve_binds_loopback_by_default():
-    from garnet_viz.viz.sinks import add_output_args, resolve_output, viewer_url
+    from garnet_viz.commands.args import add_output_args, sink_from_args
+    from garnet_viz.viz.sinks import viewer_url
 
     parser = argparse.ArgumentParser()
     add_output_args(parser)
-    args = parser.parse_args(["--serve"])
-    assert args.bind == "127.0.0.1" and resolve_output(args) == "serve"
-    assert viewer_url(args.bind, 9090, 9876).startswith("http://127.0.0.1:9090/")
+    sink = sink_from_args(parser.parse_args(["--serve"]))
+    assert (sink.mode, sink.bind) == ("serve", "127.0.0.1")
+    assert viewer_url(sink.bind, 9090, 9876).startswith("http://127.0.0.1:9090/")
+
+
+def test_evaluate_records_the_stop_rule_and_grid_and_decides_at_the_last_frame(
+    trained, tmp_path, capsys
+):
+    import json
+
+    root, checkpoints = trained
+    out = tmp_path / "results"
+    command = ["evaluate", str(root), "--checkpoints", str(checkpoints), "--mode", "paper"]
+    assert (
+        main([*command, "--stop-rule", "final", "--paper-grid", "authors", "--out", str(out)]) == 0
+    )
+    report = json.loads((out / "evaluation.json").read_text())
+    meta = report["meta"]
+    assert (meta["mode"], meta["stop_rule"], meta["grid"]) == ("paper", "final", "authors")
+    assert isinstance(meta["warnings"], list)
+    stops = {(r["stop_frame"], r["n_frames"]) for r in report["per_video"]}
+    assert all(stop in (None, n) for stop, n in stops)  # decided at the last frame or not at all
+    assert "stop rule final" in capsys.readouterr().out
+    assert main([*command, "--paper-grid", "authors", "--mode", "exact"]) == 2  # refused
+    assert "paper-mode" in capsys.readouterr().err

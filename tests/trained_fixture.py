@@ -8,7 +8,7 @@ from fake_database import make_fake_database
 
 from garnet_viz.model.configs import TrainConfig, get_config
 from garnet_viz.model.training import TrainRequest, train
-from garnet_viz.workflow import open_database
+from garnet_viz.pipeline.database import open_database
 
 
 def tiny_config() -> TrainConfig:

@@ -2,8 +2,10 @@
 
 A decision point (DP) is the running mean of a video's points; its vote is the class whose
 region holds it (the nearest centre when several do, none when none does: "unknown", which
-still counts in the denominator). The prediction is the first class whose vote share
-reaches the threshold (80%) from the minimum frame (20) on; "unknown" if none does.
+still counts in the denominator). Under the ``first`` stop rule (the paper's text) the
+prediction is the first class whose vote share reaches the threshold (80%) from the minimum
+frame (20) on; under ``final`` (the authors' code) it is the class holding the threshold at
+the last frame. "unknown" when no class qualifies.
 """
 
 from __future__ import annotations
@@ -13,10 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from garnet_viz.analysis.regions import ConfidenceRegions
+from garnet_viz.analysis.rules import MIN_FRAME, THRESHOLD, DecisionRules
 
 UNKNOWN = -1
-MIN_FRAME = 20
-THRESHOLD = 0.8
 
 
 def decision_points(points: np.ndarray) -> np.ndarray:
@@ -48,11 +49,20 @@ def vote_shares(votes: np.ndarray, n_classes: int) -> np.ndarray:
     return np.cumsum(onehot, axis=0) / np.arange(1, len(votes) + 1)[:, None]
 
 
-def early_stop(shares: np.ndarray, min_frame: int = MIN_FRAME, threshold: float = THRESHOLD):
-    """(prediction, stop frame counted from 1) at the first frame >= min_frame where one
-    class's share reaches the threshold; (UNKNOWN, None) when that never happens."""
+def early_stop(
+    shares: np.ndarray,
+    min_frame: int = MIN_FRAME,
+    threshold: float = THRESHOLD,
+    stop_rule: str = "first",
+) -> tuple[int, int | None]:
+    """(prediction, stop frame counted from 1). ``first``: the first frame >= min_frame
+    where one class's share reaches the threshold. ``final``: the last frame, when one
+    class then holds the threshold (the authors' code resets its prediction every frame and
+    prints the last one). (UNKNOWN, None) when no frame qualifies."""
     frames = np.arange(1, len(shares) + 1)
     hit = (frames >= min_frame) & (shares.max(axis=1) >= threshold)
+    if stop_rule == "final":
+        hit[:-1] = False
     if not hit.any():
         return UNKNOWN, None
     t = int(np.argmax(hit))
@@ -73,35 +83,43 @@ class VideoDecision:
 def decide_video(
     regions: ConfidenceRegions,
     points: np.ndarray,
+    rules: DecisionRules = DecisionRules(),
+    *,
     running_mean: bool = True,
-    min_frame: int = MIN_FRAME,
-    threshold: float = THRESHOLD,
 ) -> VideoDecision:
     """Decide one video from its frames' points in order (``running_mean=False``: GSP)."""
     voters = decision_points(points) if running_mean else np.asarray(points, np.float64)
     votes = vote(regions, voters)
     shares = vote_shares(votes, len(regions.classes))
-    prediction, stop = early_stop(shares, min_frame, threshold)
+    prediction, stop = early_stop(shares, rules.min_frame, rules.threshold, rules.stop_rule)
     return VideoDecision(voters, votes, shares, prediction, stop)
 
 
 class OnlineDecider:
-    """The same rules one frame at a time, for a live stream: a point in, a vote out."""
+    """The same rules one frame at a time, for a live stream: a point in, a vote out.
+
+    Under ``final`` the prediction is that of the latest frame (reset every frame, as in
+    the authors' code), so it equals the offline decision once the stream has ended.
+    """
 
     def __init__(
         self,
         regions: ConfidenceRegions,
+        rules: DecisionRules = DecisionRules(),
+        *,
         running_mean: bool = True,
-        min_frame: int = MIN_FRAME,
-        threshold: float = THRESHOLD,
     ) -> None:
-        self.regions, self.running_mean = regions, running_mean
-        self.min_frame, self.threshold = min_frame, threshold
+        self.regions, self.rules, self.running_mean = regions, rules, running_mean
         self.centres = regions.centres
         self.total = np.zeros(2)
         self.counts = np.zeros(len(regions.classes))
         self.t = 0
         self.prediction, self.stop_frame = UNKNOWN, None
+
+    @property
+    def settled(self) -> bool:
+        """Whether later frames can no longer change the prediction."""
+        return self.rules.stop_rule == "first" and self.stop_frame is not None
 
     def step(self, point: np.ndarray) -> tuple[np.ndarray, int, np.ndarray]:
         """Add one frame's point; returns (decision point, vote, shares so far)."""
@@ -112,6 +130,16 @@ class OnlineDecider:
         if v >= 0:
             self.counts[v] += 1
         shares = self.counts / self.t
-        if self.stop_frame is None and self.t >= self.min_frame and shares.max() >= self.threshold:
+        holds = self.t >= self.rules.min_frame and shares.max() >= self.rules.threshold
+        if self.rules.stop_rule == "final":
+            self.prediction, self.stop_frame = (
+                (int(shares.argmax()), self.t)
+                if holds
+                else (
+                    UNKNOWN,
+                    None,
+                )
+            )
+        elif self.stop_frame is None and holds:
             self.prediction, self.stop_frame = int(shares.argmax()), self.t
         return voter[0], v, shares

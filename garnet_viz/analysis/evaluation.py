@@ -7,27 +7,19 @@ y, split) and a map from garment to class index, so relabelling needs no network
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 
-from garnet_viz.analysis.decisions import MIN_FRAME, THRESHOLD, UNKNOWN, decide_video
+from garnet_viz.analysis.decisions import UNKNOWN, decide_video
 from garnet_viz.analysis.regions import ConfidenceRegions, confidence_regions
+from garnet_viz.analysis.rules import DecisionRules
 
 METHODS = {"DP": True, "GSP": False}  # method name -> running mean
 GarmentLabel = Callable[[str], int]
-
-
-@dataclass(frozen=True)
-class DecisionRules:
-    """The settings of regions and decisions, recorded with every result."""
-
-    mode: str = "exact"
-    mass: float = 0.95
-    min_frame: int = MIN_FRAME
-    threshold: float = THRESHOLD
 
 
 @dataclass
@@ -64,7 +56,12 @@ def fold_map(
     train = labelled[labelled.split == "train"]
     test = labelled[labelled.split == "test"].sort_values(["sequence", "frame"])
     regions = confidence_regions(
-        train[["x", "y"]].to_numpy(), train.label.to_numpy(), classes, rules.mode, rules.mass
+        train[["x", "y"]].to_numpy(),
+        train.label.to_numpy(),
+        classes,
+        rules.mode,
+        rules.mass,
+        grid=rules.grid,
     )
     first = fold_points.iloc[0]
     return FoldMap(first.task, int(first.fold), first.modality, regions, train, test)
@@ -91,7 +88,7 @@ def decide_test_videos(fold: FoldMap, rules: DecisionRules) -> pd.DataFrame:
         points = frames[["x", "y"]].to_numpy()
         truth = int(frames.label.iloc[0])
         for method, running_mean in METHODS.items():
-            d = decide_video(fold.regions, points, running_mean, rules.min_frame, rules.threshold)
+            d = decide_video(fold.regions, points, rules, running_mean=running_mean)
             at = (d.stop_frame or len(points)) - 1
             rows.append(
                 {
@@ -107,6 +104,45 @@ def decide_test_videos(fold: FoldMap, rules: DecisionRules) -> pd.DataFrame:
                 }
             )
     return pd.DataFrame(rows)
+
+
+@dataclass
+class FoldDecisions:
+    """Every test video of one fold decided by its decision points, cut to the shortest
+    video's length so they line up frame by frame (the folds view's curves)."""
+
+    sequences: list[str]
+    truths: np.ndarray  # (V,) class index
+    decision_points: np.ndarray  # (T, V, 2)
+    votes: np.ndarray  # (T, V)
+
+    def correct_share(self, k: int) -> np.ndarray:
+        """(T,) share of class ``k``'s test videos whose decision point votes ``k``."""
+        return (self.votes[:, self.truths == k] == k).mean(axis=1)
+
+
+def decide_fold(fold: FoldMap, rules: DecisionRules) -> FoldDecisions:
+    """The decision points and votes of every test video of a fold."""
+    groups = [(s, g) for s, g in fold.test.groupby("sequence", sort=True)]
+    n = min(len(g) for _, g in groups)
+    decided = [decide_video(fold.regions, g[["x", "y"]].to_numpy()[:n], rules) for _, g in groups]
+    return FoldDecisions(
+        [s for s, _ in groups],
+        np.array([int(g.label.iloc[0]) for _, g in groups]),
+        np.stack([d.points for d in decided], axis=1),
+        np.stack([d.votes for d in decided], axis=1),
+    )
+
+
+def clipping_warnings(maps: dict[tuple[str, int, str], FoldMap]) -> list[str]:
+    """One line per class whose training points reach past a fixed contour grid (the
+    authors' grid), since that clips its region and so changes its votes."""
+    return [
+        f"{m.task} fold {m.fold} ({m.modality}): {count} training point(s) of {name!r} lie "
+        "outside the authors' contour grid; its region is clipped there"
+        for m in maps.values()
+        for name, count in m.regions.clipped().items()
+    ]
 
 
 def evaluate_maps(maps: dict[tuple[str, int, str], FoldMap], rules: DecisionRules) -> pd.DataFrame:
@@ -181,7 +217,7 @@ def mass_ablation(
             embeddings,
             classes_of,
             label_of,
-            DecisionRules(rules.mode, mass, rules.min_frame, rules.threshold),
+            dataclasses.replace(rules, mass=mass),
         )
         for task in per_video.task.unique():
             average = accuracy_table(per_video, task, classes_of(task)).loc["average"]

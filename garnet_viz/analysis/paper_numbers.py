@@ -21,9 +21,15 @@ _WEIGHT = {
 }
 
 
+_TABLES = {
+    "shape": pd.DataFrame(
+        _SHAPE, index=["jeans", "shirts", "sweaters", "towels", "t-shirts", "average"]
+    ),
+    "weight": pd.DataFrame(_WEIGHT, index=["light", "medium", "heavy", "average"]),
+}
+
+
 def paper_table(task: str) -> pd.DataFrame:
-    """The paper's table for a task, rows as in :func:`accuracy_table` (average last)."""
-    if task == "shape":
-        index = ["jeans", "shirts", "sweaters", "towels", "t-shirts", "average"]
-        return pd.DataFrame(_SHAPE, index=index)
-    return pd.DataFrame(_WEIGHT, index=["light", "medium", "heavy", "average"])
+    """The paper's table for a task, rows as in :func:`accuracy_table` (average last); an
+    empty table for a task the paper did not report."""
+    return _TABLES.get(task, pd.DataFrame(columns=list(_SHAPE))).copy()

@@ -6,10 +6,14 @@ level, a highest-density region holding a chosen mass (the paper's "bandwidth 95
 
 ``paper`` mode is the authors': points x10, level = 5th percentile of the density at 1,000
 points resampled from the KDE, contour on an integer grid, membership by the first contour
-path only (a region in two parts loses one). ``exact`` mode: the level that truly holds the
+path only (a region in two parts loses one), strictly inside it (shapely's
+``Polygon.contains`` in the authors' code: a point on the boundary is outside). The grid is
+sized to the points, or (``grid="authors"``) the fixed one of the authors' code, which clips
+a region reaching past it. ``exact`` mode: the level that truly holds the
 mass, from the KDE on a fine grid (an FFT-binned KDE with scipy's own bandwidth, because
 evaluating scipy's KDE on tens of thousands of grid points would take seconds per fold),
-membership as density(point) >= level, every component kept.
+membership as density(point) >= level (a closed set: the boundary is inside), every
+component kept.
 """
 
 from __future__ import annotations
@@ -22,9 +26,12 @@ import numpy as np
 from scipy import ndimage, signal
 from scipy.stats import gaussian_kde
 
-MODES = ("paper", "exact")
+from garnet_viz.analysis.rules import GRIDS, MODES
+
 PAPER_SCALE = 10.0
 GRID = 256
+# The integer grid (x10 units) of ``early_stop`` in the authors' Continuous_Perception.py.
+AUTHORS_GRID = (np.arange(-40, 60), np.arange(-10, 50))
 
 
 @dataclass
@@ -53,6 +60,7 @@ class ClassRegion:
     kde: gaussian_kde | None = field(repr=False)
     grid: DensityGrid | None = field(default=None, repr=False)  # exact mode
     polygon: np.ndarray | None = field(default=None, repr=False)  # paper mode, x10 units
+    outside_grid: int = 0  # training points beyond the contour grid (authors' grid)
 
     @classmethod
     def empty(cls, name: str) -> ClassRegion:
@@ -73,7 +81,7 @@ class ClassRegion:
         contour = self.polygon.astype(np.float32).reshape(-1, 1, 2)
         scaled = points * PAPER_SCALE
         return np.array(
-            [cv2.pointPolygonTest(contour, (float(x), float(y)), False) >= 0 for x, y in scaled]
+            [cv2.pointPolygonTest(contour, (float(x), float(y)), False) > 0 for x, y in scaled]
         )
 
 
@@ -94,6 +102,10 @@ class ConfidenceRegions:
         """(N, C) membership of each point in each class's region."""
         points = np.atleast_2d(np.asarray(points, np.float64))
         return np.stack([r.contains(points) for r in self.regions], axis=1)
+
+    def clipped(self) -> dict[str, int]:
+        """Per class, the training points outside a fixed contour grid (none: no clipping)."""
+        return {r.name: r.outside_grid for r in self.regions if r.outside_grid}
 
 
 def _grid_axes(points: np.ndarray, kde: gaussian_kde, size: int = GRID):
@@ -137,19 +149,34 @@ def _contours(xs, ys, z, level: float) -> list[np.ndarray]:
     return [line for line in lines if len(line) >= 2]
 
 
-def _paper_region(name: str, points: np.ndarray, mass: float, seed: int) -> ClassRegion:
+def _paper_grid(scaled: np.ndarray, grid: str) -> tuple[np.ndarray, np.ndarray]:
+    if grid == "authors":
+        return AUTHORS_GRID
+    low, high = np.floor(scaled.min(0)) - 5, np.ceil(scaled.max(0)) + 5
+    return np.arange(low[0], high[0] + 1), np.arange(low[1], high[1] + 1)
+
+
+def _paper_region(
+    name: str, points: np.ndarray, mass: float, seed: int, grid: str = "fitted"
+) -> ClassRegion:
     scaled = points * PAPER_SCALE
     kde = gaussian_kde(scaled.T)
     sample = kde.resample(1000, seed=np.random.default_rng(seed))
     level = float(np.percentile(kde(sample), 100 * (1 - mass)))
-    low, high = np.floor(scaled.min(0)) - 5, np.ceil(scaled.max(0)) + 5
-    xs, ys = np.arange(low[0], high[0] + 1), np.arange(low[1], high[1] + 1)
+    xs, ys = _paper_grid(scaled, grid)
+    outside = (
+        (scaled[:, 0] < xs[0])
+        | (scaled[:, 0] > xs[-1])
+        | (scaled[:, 1] < ys[0])
+        | (scaled[:, 1] > ys[-1])
+    )
     gx, gy = np.meshgrid(xs, ys)
     z = kde(np.stack([gx.ravel(), gy.ravel()])).reshape(gx.shape)
     lines = _contours(xs, ys, z, level)
     polygon = lines[0] if lines else np.zeros((0, 2))
+    contours = [polygon / PAPER_SCALE] if lines else []
     return ClassRegion(
-        name, points.mean(0), level, [polygon / PAPER_SCALE] if lines else [], kde, polygon=polygon
+        name, points.mean(0), level, contours, kde, polygon=polygon, outside_grid=int(outside.sum())
     )
 
 
@@ -169,10 +196,14 @@ def confidence_regions(
     mode: str = "exact",
     mass: float = 0.95,
     seed: int = 0,
+    grid: str = "fitted",
 ) -> ConfidenceRegions:
-    """Regions of every class from training points (N, 2) and class indices (N,)."""
+    """Regions of every class from training points (N, 2) and class indices (N,);
+    ``grid`` is the paper mode's contour grid (``fitted`` or ``authors``)."""
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}: expected one of {MODES}")
+    if grid not in GRIDS or (grid == "authors" and mode != "paper"):
+        raise ValueError(f"grid {grid!r}: expected one of {GRIDS} ('authors' in paper mode)")
     if not 0 < mass < 1:
         raise ValueError(f"mass {mass}: expected a share between 0 and 1 (e.g. 0.95)")
     points = np.asarray(points, np.float64)
@@ -184,7 +215,7 @@ def confidence_regions(
         elif len(members) < 3:
             raise ValueError(f"class {name!r} has {len(members)} training point(s): need 3")
         elif mode == "paper":
-            regions.append(_paper_region(name, members, mass, seed + k))
+            regions.append(_paper_region(name, members, mass, seed + k, grid))
         else:
             regions.append(_exact_region(name, members, mass))
     return ConfidenceRegions(tuple(classes), regions, mode, mass)

@@ -7,11 +7,22 @@ import tempfile
 from pathlib import Path
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def write_bytes_atomic(path: str | Path, data: bytes) -> None:
-    """Write to a hidden temporary file beside ``path``, flush it to disk, then rename."""
+    """Write to a hidden temporary file beside ``path``, flush it to disk, then rename.
+
+    The file gets the permissions any new file would (0666 less the umask), not the
+    temporary file's 0600, so a lab sharing a database can read its labels.
+    """
     path = Path(path)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()

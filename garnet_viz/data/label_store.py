@@ -97,6 +97,11 @@ class LabelStore:
             raise LabelError(f"no label versions in {self.folder}")
         return self.read(number)
 
+    def unchanged(self, labels: LabelSet) -> bool:
+        """Whether ``labels`` are exactly the current version's (an edit that moves nothing)."""
+        head = self.head()
+        return head is not None and labels_payload(self.read(head).labels) == labels_payload(labels)
+
     def commit(self, labels: LabelSet, note: str) -> Version:
         """Store a new version and make it current; returns it."""
         check_no_empty_bin(labels)
@@ -151,6 +156,15 @@ def with_overrides(labels: LabelSet, overrides: dict[str, str]) -> LabelSet:
     return LabelSet(
         weight, "edited", labels.thresholds if not overrides else None, dict(labels.grams)
     )
+
+
+def parse_version(text: str | int) -> int:
+    """A version as the store lists it (``v3``, ``v0003``) or as a number (``3``)."""
+    value = str(text).strip()
+    digits = value[1:] if value[:1] in ("v", "V") else value
+    if not digits.isdigit():
+        raise LabelError(f"label version {text!r}: expected a number such as 3 or v3")
+    return int(digits)
 
 
 def parse_overrides(items: list[str]) -> dict[str, str]:

@@ -24,6 +24,7 @@ from garnet_viz.data.layout import (
     split_garment_id,
 )
 from garnet_viz.data.problems import LabelError, Problem
+from garnet_viz.data.tasks import get_task
 
 GARMENTS_FILE = "garments.csv"
 DEFAULT_THRESHOLDS: tuple[float, float] = (175.0, 300.0)
@@ -31,11 +32,7 @@ DEFAULT_THRESHOLDS: tuple[float, float] = (175.0, 300.0)
 
 def class_names(task: str) -> tuple[str, ...]:
     """The class names of a task, in the authors' order."""
-    if task == "shape":
-        return SHAPES
-    if task == "weight":
-        return WEIGHT_BINS
-    raise ValueError(f"unknown task {task!r}: expected 'shape' or 'weight'")
+    return get_task(task).classes
 
 
 @dataclass(frozen=True)
@@ -68,9 +65,7 @@ class LabelSet:
 
     def label(self, task: str, gid: str) -> int:
         """The class index of a garment for a task."""
-        if task == "shape":
-            return SHAPES.index(split_garment_id(gid)[0])
-        return WEIGHT_BINS.index(self.bin_of(gid))
+        return get_task(task).label(self, gid)
 
 
 def check_thresholds(thresholds: Iterable[float]) -> tuple[float, float]:

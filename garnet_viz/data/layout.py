@@ -13,7 +13,6 @@ from dataclasses import dataclass
 SHAPES: tuple[str, ...] = ("jeans", "shirts", "sweaters", "towels", "t-shirts")
 WEIGHT_BINS: tuple[str, ...] = ("light", "medium", "heavy")
 MODALITIES: tuple[str, ...] = ("depth", "rgb")
-TASKS: tuple[str, ...] = ("shape", "weight")
 
 # The authors' weight bins are a function of the shape category (see the reference notes).
 PAPER_WEIGHT_BY_SHAPE: dict[str, str] = {

@@ -53,21 +53,38 @@ def load_checkpoint(path: str | Path) -> tuple[GarNet, dict[str, Any]]:
     return model.eval(), meta
 
 
+def incompatibility(
+    meta: dict[str, Any],
+    database_fingerprint: str,
+    label_fingerprint: str | None,
+    check_labels: bool = True,
+) -> str | None:
+    """Why a checkpoint cannot be used with this database or label set; None if it can.
+
+    A checkpoint records the label fingerprint only for a task whose labels are versioned.
+    """
+    name = f"checkpoint {meta['task']} fold {meta['fold']} ({meta['config']}, {meta['modality']})"
+    if meta["database_fingerprint"] != database_fingerprint:
+        return (
+            f"{name} was trained on database {meta['database_fingerprint']}, "
+            f"not this one ({database_fingerprint}): retrain, or point at its database"
+        )
+    trained_on = meta["label_fingerprint"]
+    if check_labels and trained_on is not None and trained_on != label_fingerprint:
+        return (
+            f"{name} was trained on {meta['task']} labels {trained_on}, "
+            f"not the current ones ({label_fingerprint}): retrain with --retrain"
+        )
+    return None
+
+
 def check_compatible(
     meta: dict[str, Any],
     database_fingerprint: str,
     label_fingerprint: str | None,
     check_labels: bool = True,
 ) -> None:
-    """Refuse a checkpoint trained for another database or (weight task) label set."""
-    name = f"checkpoint {meta['task']} fold {meta['fold']} ({meta['config']}, {meta['modality']})"
-    if meta["database_fingerprint"] != database_fingerprint:
-        raise CheckpointMismatch(
-            f"{name} was trained on database {meta['database_fingerprint']}, "
-            f"not this one ({database_fingerprint}): retrain, or point at its database"
-        )
-    if check_labels and meta["task"] == "weight" and meta["label_fingerprint"] != label_fingerprint:
-        raise CheckpointMismatch(
-            f"{name} was trained on weight labels {meta['label_fingerprint']}, "
-            f"not the current ones ({label_fingerprint}): retrain with --retrain"
-        )
+    """Refuse a checkpoint trained for another database or (versioned task) label set."""
+    reason = incompatibility(meta, database_fingerprint, label_fingerprint, check_labels)
+    if reason is not None:
+        raise CheckpointMismatch(reason)

@@ -9,8 +9,10 @@ of half the training frames. See docs/training.md for the measurements behind ea
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import asdict, dataclass
 
+MININGS = ("random-offline", "batch-all")
 # The authors' statistics of their masked depth folder.
 PAPER_MEAN, PAPER_STD = 0.00586554, 0.03234654
 
@@ -34,7 +36,27 @@ class TrainConfig:
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
 
+    def __post_init__(self) -> None:
+        """Refuse values no training can use, naming the field."""
+        problems = {
+            "input_size": self.input_size >= 32 and self.input_size % 32 == 0,
+            "epochs": self.epochs >= 1,
+            "steps_per_epoch": self.steps_per_epoch is None or self.steps_per_epoch >= 1,
+            "batch": self.batch >= 1,
+            "mining": self.mining in MININGS,
+            "normalisation": self.normalisation in ("paper", "data"),
+            "lr": self.lr > 0,
+            "hflip": 0 <= self.hflip <= 1,
+            "noise": self.noise >= 0,
+        }
+        for name, ok in problems.items():
+            if not ok:
+                raise ValueError(
+                    f"training config {self.name!r}: bad {name} {getattr(self, name)!r}"
+                )
+
     def as_dict(self) -> dict:
+        """The config as plain values, for checkpoints."""
         return asdict(self)
 
 
@@ -54,5 +76,5 @@ def get_config(name: str, epochs: int | None = None) -> TrainConfig:
     if epochs is not None:
         if epochs < 1:
             raise ValueError(f"epochs {epochs}: expected at least 1")
-        config = TrainConfig(**{**config.as_dict(), "epochs": epochs})
+        config = dataclasses.replace(config, epochs=epochs)
     return config

@@ -9,7 +9,7 @@ Two runtimes, each kept where it measured fastest here (``docs/performance.md``)
 - **ONNX Runtime** (:class:`OnnxPoints`) for one frame at a time: the live path. At batch 1
   it has far less per-call overhead than PyTorch (64x64, one core: about 3 ms against 8-9 ms
   eager or TorchScript), with points equal to within 3e-6 on the evaluation set and the same
-  decisions on all its videos (``garnet_viz.live.live_agreement``).
+  decisions on all its videos (``garnet_viz.pipeline.live.live_agreement``).
 
 bfloat16 (autocast or a bfloat16 trace, on this CPU's AMX) was measured and not used: at
 batch 1 and 64x64 it gained nothing, and it moves points by about 1e-2.

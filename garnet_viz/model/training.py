@@ -14,6 +14,8 @@ from garnet_viz import __version__
 from garnet_viz.data.folds import Fold
 from garnet_viz.data.index import DatabaseIndex
 from garnet_viz.data.labels import LabelSet, class_names
+from garnet_viz.data.layout import MODALITIES
+from garnet_viz.data.tasks import get_task
 from garnet_viz.model.checkpoints import checkpoint_name, read_checkpoint, save_checkpoint
 from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, TrainConfig
 from garnet_viz.model.dataset import load_split, split_sequences
@@ -40,8 +42,14 @@ class TrainRequest:
     backbone_weights: Path | None = None
     freeze: bool = False
 
+    def __post_init__(self) -> None:
+        get_task(self.task)  # ValueError naming the known tasks
+        if self.modality not in MODALITIES:
+            raise ValueError(f"modality {self.modality!r}: expected one of {MODALITIES}")
+
     @property
     def path(self) -> Path:
+        """Where the finished checkpoint goes."""
         return self.out / checkpoint_name(
             self.task, self.fold.number, self.config.name, self.modality
         )
@@ -117,7 +125,7 @@ def _metadata(request: TrainRequest, index: DatabaseIndex, labels: LabelSet, mea
         "modality": request.modality,
         "input_size": config.input_size,
         "class_names": list(class_names(request.task)),
-        "label_fingerprint": labels.fingerprint if request.task == "weight" else None,
+        "label_fingerprint": labels.fingerprint if get_task(request.task).versioned else None,
         "label_source": labels.source,
         "database_fingerprint": index.fingerprint,
         "train_garments": list(request.fold.train),
@@ -149,24 +157,84 @@ def _resume(partial: Path, meta: dict, model, optimiser, scheduler) -> tuple[int
     return done["epochs"], done["train_seconds"], done["history"]
 
 
-def _train_epoch(
-    model, optimiser, data, labels_t, config, rng, mean, std, device, bar_desc, progress
-) -> tuple[float, float]:
+@dataclass
+class _Run:
+    """One training run's state: what an epoch needs besides its number."""
+
+    request: TrainRequest
+    model: GarNet
+    optimiser: torch.optim.Optimizer
+    scheduler: torch.optim.lr_scheduler.LRScheduler
+    train_data: object
+    val_data: object
+    labels_t: torch.Tensor
+    mean: float
+    std: float
+    progress: bool
+
+    @property
+    def name(self) -> str:
+        return f"{self.request.task} fold {self.request.fold.number}"
+
+
+def _train_epoch(run: _Run, rng: np.random.Generator, desc: str) -> tuple[float, float]:
     """One epoch of steps; (mean loss, mean in-batch triplet accuracy)."""
-    model.train()
+    config, data = run.request.config, run.train_data
+    run.model.train()
     batches = list(_batches(data.labels, config, rng))
-    bar = tqdm(batches, desc=bar_desc, disable=not progress, leave=False)
+    bar = tqdm(batches, desc=desc, disable=not run.progress, leave=False)
     losses, accuracies = [], []
     for idx in bar:
-        x = training_inputs(data.frames[idx], mean, std, config, rng, device)
-        loss, accuracy = _step_loss(model, x, labels_t[idx], config)
-        optimiser.zero_grad()
+        x = training_inputs(data.frames[idx], run.mean, run.std, config, rng, run.request.device)
+        loss, accuracy = _step_loss(run.model, x, run.labels_t[idx], config)
+        run.optimiser.zero_grad()
         loss.backward()
-        optimiser.step()
+        run.optimiser.step()
         losses.append(loss.item())
         accuracies.append(accuracy.item())
         bar.set_postfix(loss=f"{np.mean(losses):.3f}", acc=f"{np.mean(accuracies):.3f}")
     return float(np.mean(losses)), float(np.mean(accuracies))
+
+
+def _epoch(run: _Run, epoch: int) -> dict:
+    """Train one epoch and measure the validation videos; the epoch's history row."""
+    config = run.request.config
+    rng = np.random.default_rng([config.seed, epoch])
+    loss, accuracy = _train_epoch(run, rng, f"{run.name} epoch {epoch + 1}")
+    run.scheduler.step()
+    val = run.val_data
+    val_points = embed_frames(run.model, val.frames, run.mean, run.std, run.request.device)
+    val_accuracy = triplet_accuracy(val_points, val.labels)
+    if run.progress:
+        print(
+            f"{run.name} epoch {epoch + 1}/{config.epochs}: loss {loss:.3f}, "
+            f"val triplet accuracy {val_accuracy:.3f}"
+        )
+    return {
+        "epoch": epoch + 1,
+        "loss": loss,
+        "train_triplet_accuracy": accuracy,
+        "val_triplet_accuracy": val_accuracy,
+    }
+
+
+def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool):
+    """(run, metadata): the fold's data loaded, the model, optimiser and schedule made."""
+    config = request.config
+    splits = split_sequences(index, request.fold)
+    train_data, val_data = (
+        load_split(index, splits[s], request.modality, config.input_size, request.task, labels)
+        for s in ("train", "val")
+    )
+    mean, std = _normalisation(config, train_data.frames)
+    model = _new_model(request)
+    optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], config.lr)
+    scheduler = torch.optim.lr_scheduler.StepLR(optimiser, config.lr_step, config.lr_gamma)
+    labels_t = torch.as_tensor(train_data.labels.copy(), device=request.device)
+    run = _Run(
+        request, model, optimiser, scheduler, train_data, val_data, labels_t, mean, std, progress
+    )
+    return run, _metadata(request, index, labels, mean, std)
 
 
 def train(
@@ -176,64 +244,23 @@ def train(
 
     Each epoch writes a ``.partial`` checkpoint, from which an interrupted run resumes.
     """
-    config = request.config
     request.out.mkdir(parents=True, exist_ok=True)
-    splits = split_sequences(index, request.fold)
-    train_data, val_data = (
-        load_split(index, splits[s], request.modality, config.input_size, request.task, labels)
-        for s in ("train", "val")
-    )
-    mean, std = _normalisation(config, train_data.frames)
-    meta = _metadata(request, index, labels, mean, std)
-    model = _new_model(request)
-    optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], config.lr)
-    scheduler = torch.optim.lr_scheduler.StepLR(optimiser, config.lr_step, config.lr_gamma)
+    run, meta = _prepare(index, labels, request, progress)
     partial = request.path.with_suffix(".partial.pt")
-    start, seconds, history = _resume(partial, meta, model, optimiser, scheduler)
-    labels_t = torch.as_tensor(train_data.labels.copy(), device=request.device)
-    name = f"{request.task} fold {request.fold.number}"
-    for epoch in range(start, config.epochs):
+    start, seconds, history = _resume(partial, meta, run.model, run.optimiser, run.scheduler)
+    for epoch in range(start, request.config.epochs):
         started = time.perf_counter()
-        rng = np.random.default_rng([config.seed, epoch])
-        loss, accuracy = _train_epoch(
-            model,
-            optimiser,
-            train_data,
-            labels_t,
-            config,
-            rng,
-            mean,
-            std,
-            request.device,
-            f"{name} epoch {epoch + 1}",
-            progress,
-        )
-        scheduler.step()
-        val_points = embed_frames(model, val_data.frames, mean, std, request.device)
-        val_accuracy = triplet_accuracy(val_points, val_data.labels)
+        history.append(_epoch(run, epoch))
         seconds += time.perf_counter() - started
-        history.append(
-            {
-                "epoch": epoch + 1,
-                "loss": loss,
-                "train_triplet_accuracy": accuracy,
-                "val_triplet_accuracy": val_accuracy,
-            }
-        )
-        if progress:
-            print(
-                f"{name} epoch {epoch + 1}/{config.epochs}: loss {loss:.3f}, "
-                f"val triplet accuracy {val_accuracy:.3f}"
-            )
         epoch_meta = {**meta, "epochs": epoch + 1, "train_seconds": seconds, "history": history}
         save_checkpoint(
             partial,
-            model,
+            run.model,
             epoch_meta,
-            optimiser=optimiser.state_dict(),
-            scheduler=scheduler.state_dict(),
+            optimiser=run.optimiser.state_dict(),
+            scheduler=run.scheduler.state_dict(),
         )
     final = read_checkpoint(partial)
-    save_checkpoint(request.path, model, final["meta"])
+    save_checkpoint(request.path, run.model, final["meta"])
     partial.unlink()
     return request.path

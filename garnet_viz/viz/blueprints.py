@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 import rerun.blueprint as rrb
 
+from garnet_viz.viz import entities
 from garnet_viz.viz.logging import TIMELINE
 
 # Show every frame's point up to the cursor: a cumulative scatter.
@@ -34,28 +35,44 @@ def map_view(origin: str, name: str, view_bounds: rrb.VisualBounds2D | None = No
 
 def sequence_layout(tasks: Sequence[str], has_rgb: bool) -> rrb.Horizontal:
     """Frames and info on the left; per task a map above its vote curves."""
-    frames = [rrb.Spatial2DView(origin="/camera/depth", name="depth")]
+    frames = [rrb.Spatial2DView(origin=entities.CAMERA_DEPTH, name="depth")]
     if has_rgb:
-        frames.append(rrb.Spatial2DView(origin="/camera/rgb", name="rgb (grey)"))
+        frames.append(rrb.Spatial2DView(origin=entities.CAMERA_RGB, name="rgb (grey)"))
     left = rrb.Vertical(
         *frames,
-        rrb.TextDocumentView(origin="/info/sequence", name="sequence"),
+        rrb.TextDocumentView(origin=entities.SEQUENCE_INFO, name="sequence"),
         row_shares=[2] * len(frames) + [2],
     )
+    columns = [_task_column(task) for task in tasks]
+    return rrb.Horizontal(left, *columns, column_shares=[2] + [3] * len(tasks), name="sequence")
+
+
+def _task_column(task: str) -> rrb.Vertical:
+    return rrb.Vertical(
+        map_view(entities.task_map(task), f"{task} similarity map"),
+        share_view(entities.votes(task), f"{task} vote shares"),
+        rrb.TextLogView(origin=entities.leading_class(task), name=f"{task} leading class"),
+        row_shares=[4, 2, 1],
+    )
+
+
+def share_view(origin: str, name: str) -> rrb.TimeSeriesView:
+    """Shares between 0 and 1 over the frames."""
+    return rrb.TimeSeriesView(origin=origin, name=name, axis_y=rrb.ScalarAxis(range=(0.0, 1.0)))
+
+
+def live_layout(tasks: Sequence[str]) -> rrb.Horizontal:
+    """Per task, the map with the live point above its vote shares and frame latency."""
     columns = [
         rrb.Vertical(
-            map_view(f"/{task}/map", f"{task} similarity map"),
-            rrb.TimeSeriesView(
-                origin=f"/{task}/votes",
-                name=f"{task} vote shares",
-                axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
-            ),
-            rrb.TextLogView(origin=f"/{task}/votes/leading", name=f"{task} leading class"),
+            map_view(entities.task_map(task), f"{task} similarity map (live)"),
+            share_view(entities.votes(task), f"{task} vote shares"),
+            rrb.TimeSeriesView(origin=entities.latency(task), name=f"{task} latency (ms)"),
             row_shares=[4, 2, 1],
         )
         for task in tasks
     ]
-    return rrb.Horizontal(left, *columns, column_shares=[2] + [3] * len(tasks), name="sequence")
+    return rrb.Horizontal(*columns, name="live")
 
 
 def folds_layout(
@@ -68,19 +85,15 @@ def folds_layout(
     """One column per fold: its map (shared scale) above its per-class accuracy curves."""
     columns = [
         rrb.Vertical(
-            map_view(f"{root}/fold{k}/{task}/map", f"fold {k} {task} map", view_bounds),
-            rrb.TimeSeriesView(
-                origin=f"{root}/fold{k}/{task}/correct",
-                name=f"fold {k} correct votes",
-                axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
-            ),
+            map_view(entities.fold_map(k, task, root), f"fold {k} {task} map", view_bounds),
+            share_view(entities.fold_correct(k, task, root), f"fold {k} correct votes"),
             row_shares=[3, 2],
         )
         for k in folds
     ]
     return rrb.Vertical(
         rrb.Horizontal(*columns),
-        rrb.TextDocumentView(origin=f"{root}/info/folds", name="about"),
+        rrb.TextDocumentView(origin=entities.folds_info(root), name="about"),
         row_shares=[8, 1],
         name=name or f"{task}: folds side by side",
     )

@@ -13,6 +13,8 @@ import rerun as rr
 
 from garnet_viz.analysis.decisions import UNKNOWN, VideoDecision
 from garnet_viz.analysis.evaluation import FoldMap
+from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.viz import entities
 from garnet_viz.viz.style import annotation_context, class_colour
 
 TIMELINE = "frame"
@@ -35,7 +37,7 @@ def log_map(rec: rr.RecordingStream, path: str, fold: FoldMap) -> None:
     rec.log(path, annotation_context(fold.classes), static=True)
     train = fold.train
     rec.log(
-        f"{path}/train",
+        entities.map_train(path),
         rr.Points2D(
             train[["x", "y"]].to_numpy(),
             class_ids=train.label,
@@ -48,7 +50,7 @@ def log_map(rec: rr.RecordingStream, path: str, fold: FoldMap) -> None:
         if region.is_empty:
             continue
         rec.log(
-            f"{path}/regions/{region.name}",
+            entities.map_region(path, region.name),
             rr.LineStrips2D(
                 region.contours,
                 class_ids=[k] * len(region.contours),
@@ -58,7 +60,7 @@ def log_map(rec: rr.RecordingStream, path: str, fold: FoldMap) -> None:
             static=True,
         )
         rec.log(
-            f"{path}/centres/{region.name}",
+            entities.map_centre(path, region.name),
             rr.Points2D([region.centre], class_ids=[k], radii=CENTRE_RADIUS, labels=[region.name]),
             static=True,
         )
@@ -69,7 +71,6 @@ def log_decisions(
     path: str,
     points: np.ndarray,
     decision: VideoDecision,
-    classes: Sequence[str],
     truth: int,
 ) -> None:
     """Per frame: the frame's own point, the decision point and its trail, votes, shares."""
@@ -99,32 +100,54 @@ def log_decisions(
     )
 
 
-def log_vote_curves(
+def log_series_styles(
     rec: rr.RecordingStream,
     path: str,
-    decision: VideoDecision,
     classes: Sequence[str],
-    threshold: float,
+    shown: Sequence[int] | None = None,
+    width: float | None = None,
 ) -> None:
-    """Per-class vote-share curves, the threshold line, the stop marker, the leading class."""
-    n = len(decision.votes)
-    time = _frames(n)
-    for k, name in enumerate(classes):
+    """Static: one line per class under ``path``, in the class's colour everywhere."""
+    for k in range(len(classes)) if shown is None else shown:
         rec.log(
-            f"{path}/{name}",
-            rr.SeriesLines(colors=[class_colour(k)], names=[name], widths=[2.0]),
+            f"{path}/{classes[k]}",
+            rr.SeriesLines(
+                colors=[class_colour(k)],
+                names=[classes[k]],
+                widths=None if width is None else [width],
+            ),
             static=True,
         )
+
+
+def log_vote_curves(
+    rec: rr.RecordingStream,
+    task: str,
+    decision: VideoDecision,
+    classes: Sequence[str],
+    rules: DecisionRules,
+) -> None:
+    """Per-class vote-share curves, the threshold line, the stop marker (at the last frame
+    under the ``final`` rule, when the winner then holds), the leading class."""
+    n = len(decision.votes)
+    time = _frames(n)
+    path = entities.votes(task)
+    log_series_styles(rec, path, classes, width=2.0)
+    for k, name in enumerate(classes):
         rec.send_columns(f"{path}/{name}", time, rr.Scalars.columns(scalars=decision.shares[:, k]))
     rec.log(
-        f"{path}/threshold", rr.SeriesLines(colors=[(200, 200, 200)], names=["80%"]), static=True
+        f"{path}/threshold",
+        rr.SeriesLines(colors=[(200, 200, 200)], names=[f"{rules.threshold:.0%}"]),
+        static=True,
     )
-    rec.send_columns(f"{path}/threshold", time, rr.Scalars.columns(scalars=np.full(n, threshold)))
+    threshold = np.full(n, rules.threshold)
+    rec.send_columns(f"{path}/threshold", time, rr.Scalars.columns(scalars=threshold))
+    marker = "early stop" if rules.stop_rule == "first" else "final-frame decision"
     if decision.stop_frame is not None:
         rec.log(
             f"{path}/stop",
             rr.SeriesPoints(
-                colors=[class_colour(decision.prediction)], names=["early stop"], marker_sizes=[8.0]
+                colors=[class_colour(decision.prediction)], names=[marker], marker_sizes=[8.0]
             ),
             static=True,
         )
@@ -135,7 +158,7 @@ def log_vote_curves(
     for t in changes:
         rec.set_time(TIMELINE, sequence=t + 1)
         rec.log(
-            f"{path}/leading",
+            entities.leading_class(task),
             rr.TextLog(f"{classes[leading[t]]} leads ({decision.shares[t, leading[t]]:.0%})"),
         )
 

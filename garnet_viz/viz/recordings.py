@@ -1,4 +1,7 @@
-"""The two views: one sequence frame by frame, and the folds side by side."""
+"""The two views' logging: one sequence frame by frame, and the folds side by side.
+
+Everything shown was decided by the analysis layer; this module only logs it.
+"""
 
 from __future__ import annotations
 
@@ -8,8 +11,10 @@ from dataclasses import dataclass
 import numpy as np
 import rerun as rr
 
-from garnet_viz.analysis.decisions import decide_video, vote
-from garnet_viz.analysis.evaluation import DecisionRules, FoldMap
+from garnet_viz.analysis.decisions import VideoDecision
+from garnet_viz.analysis.evaluation import FoldDecisions, FoldMap
+from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.viz import entities
 from garnet_viz.viz.logging import (
     POINT_RADIUS,
     TIMELINE,
@@ -18,10 +23,10 @@ from garnet_viz.viz.logging import (
     log_depth_frames,
     log_grey_frames,
     log_map,
+    log_series_styles,
     log_text,
     log_vote_curves,
 )
-from garnet_viz.viz.style import class_colour
 
 
 @dataclass
@@ -35,75 +40,57 @@ class SequenceInput:
 
 
 def log_sequence_view(
-    rec: rr.RecordingStream, seq: SequenceInput, maps: dict[str, FoldMap], rules: DecisionRules
-) -> dict[str, object]:
-    """Frames, each task's map with the sequence's points and decisions, vote curves, info.
-
-    Returns each task's decision, so callers can report what was shown.
-    """
+    rec: rr.RecordingStream,
+    seq: SequenceInput,
+    maps: dict[str, FoldMap],
+    decisions: dict[str, VideoDecision],
+    rules: DecisionRules,
+) -> None:
+    """Frames, each task's map with the sequence's points and decisions, vote curves, info."""
     if seq.depth is not None:
-        log_depth_frames(rec, "/camera/depth", seq.depth)
+        log_depth_frames(rec, entities.CAMERA_DEPTH, seq.depth)
     if seq.rgb is not None:
-        log_grey_frames(rec, "/camera/rgb", seq.rgb)
-    decisions = {}
+        log_grey_frames(rec, entities.CAMERA_RGB, seq.rgb)
     for task, fold in maps.items():
         points = fold.test_points(seq.sequence)
         truth = int(fold.test[fold.test.sequence == seq.sequence].label.iloc[0])
-        decision = decide_video(fold.regions, points, True, rules.min_frame, rules.threshold)
-        log_map(rec, f"/{task}/map", fold)
-        log_decisions(rec, f"/{task}/map/sequence", points, decision, fold.classes, truth)
-        log_vote_curves(rec, f"/{task}/votes", decision, fold.classes, rules.threshold)
-        decisions[task] = decision
-    log_text(rec, "/info/sequence", seq.info)
-    return decisions
+        log_map(rec, entities.task_map(task), fold)
+        log_decisions(rec, entities.sequence_points(task), points, decisions[task], truth)
+        log_vote_curves(rec, task, decisions[task], fold.classes, rules)
+    log_text(rec, entities.SEQUENCE_INFO, seq.info)
 
 
 def log_fold_grid(
     rec: rr.RecordingStream,
     maps: Sequence[FoldMap],
-    rules: DecisionRules,
+    decided: Sequence[FoldDecisions],
     info: str,
     root: str = "",
 ) -> None:
     """Per fold: its map, all its test videos' decision points per frame, and per class the
     share of that class's test videos whose decision point votes right at each frame.
     ``root`` prefixes every entity (e.g. ``/before``), so several grids share a recording."""
-    for fold in maps:
-        prefix = f"{root}/fold{fold.fold}/{fold.task}"
-        log_map(rec, f"{prefix}/map", fold)
-        groups = [g for _, g in fold.test.groupby("sequence", sort=True)]
-        n = min(len(g) for g in groups)
-        dps = np.stack(
-            [
-                np.cumsum(g[["x", "y"]].to_numpy()[:n], 0) / np.arange(1, n + 1)[:, None]
-                for g in groups
-            ],
-            axis=1,
-        )  # (T, V, 2)
-        truths = np.array([int(g.label.iloc[0]) for g in groups])
-        votes = vote(fold.regions, dps.reshape(-1, 2)).reshape(n, len(groups))
-        hide_labels(rec, f"{prefix}/map/test_decision_points")
+    for fold, decisions in zip(maps, decided, strict=True):
+        log_map(rec, entities.fold_map(fold.fold, fold.task, root), fold)
+        n, videos, _ = decisions.decision_points.shape
+        path = entities.fold_test_decisions(fold.fold, fold.task, root)
+        hide_labels(rec, path)
         rec.send_columns(
-            f"{prefix}/map/test_decision_points",
+            path,
             [rr.TimeColumn(TIMELINE, sequence=np.arange(1, n + 1))],
             rr.Points2D.columns(
-                positions=dps.reshape(-1, 2),
-                class_ids=np.tile(truths, n),
-                radii=np.full(dps.size // 2, POINT_RADIUS),
-            ).partition(np.full(n, len(groups))),
+                positions=decisions.decision_points.reshape(-1, 2),
+                class_ids=np.tile(decisions.truths, n),
+                radii=np.full(n * videos, POINT_RADIUS),
+            ).partition(np.full(n, videos)),
         )
-        for k, name in enumerate(fold.classes):
-            if not (truths == k).any():
-                continue
-            correct = (votes[:, truths == k] == k).mean(axis=1)
-            rec.log(
-                f"{prefix}/correct/{name}",
-                rr.SeriesLines(colors=[class_colour(k)], names=[name]),
-                static=True,
-            )
+        correct = entities.fold_correct(fold.fold, fold.task, root)
+        shown = [k for k in range(len(fold.classes)) if (decisions.truths == k).any()]
+        log_series_styles(rec, correct, fold.classes, shown)
+        for k in shown:
             rec.send_columns(
-                f"{prefix}/correct/{name}",
+                f"{correct}/{fold.classes[k]}",
                 [rr.TimeColumn(TIMELINE, sequence=np.arange(1, n + 1))],
-                rr.Scalars.columns(scalars=correct),
+                rr.Scalars.columns(scalars=decisions.correct_share(k)),
             )
-    log_text(rec, f"{root}/info/folds", info)
+    log_text(rec, entities.folds_info(root), info)

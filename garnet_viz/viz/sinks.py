@@ -3,42 +3,39 @@
 
 from __future__ import annotations
 
-import argparse
 import os
 import shutil
 import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import rerun as rr
 import rerun.blueprint as rrb
 
+SINK_MODES = ("save", "serve", "connect", "spawn")
+DEFAULT_GRPC_URL = "rerun+http://127.0.0.1:9876/proxy"
 
-def add_output_args(parser: argparse.ArgumentParser) -> None:
-    """--save / --serve / --connect / --spawn and their ports and bind address."""
-    group = parser.add_mutually_exclusive_group()
-    group.add_argument("--save", type=Path, help="write the recording to this .rrd file")
-    group.add_argument(
-        "--serve",
-        action="store_true",
-        help="serve the web viewer (bound to --bind) and print its URL",
-    )
-    group.add_argument(
-        "--connect",
-        nargs="?",
-        const="rerun+http://127.0.0.1:9876/proxy",
-        help="send to a running viewer (default URL: the local one)",
-    )
-    group.add_argument("--spawn", action="store_true", help="spawn a native viewer")
-    parser.add_argument(
-        "--bind",
-        default="127.0.0.1",
-        help="address the web viewer binds (default 127.0.0.1, this machine)",
-    )
-    parser.add_argument("--web-port", type=int, default=9090)
-    parser.add_argument("--grpc-port", type=int, default=9876)
+
+@dataclass(frozen=True)
+class Sink:
+    """One destination: ``save`` to ``path``, ``serve`` the web viewer on ``bind``,
+    ``connect`` to ``url``, or ``spawn`` a native viewer."""
+
+    mode: str = "spawn"
+    path: Path | None = None
+    url: str = DEFAULT_GRPC_URL
+    bind: str = "127.0.0.1"
+    web_port: int = 9090
+    grpc_port: int = 9876
+
+    def __post_init__(self) -> None:
+        if self.mode not in SINK_MODES:
+            raise ValueError(f"sink {self.mode!r}: expected one of {SINK_MODES}")
+        if self.mode == "save" and self.path is None:
+            raise ValueError("saving a recording needs a file path")
 
 
 def has_display() -> bool:
@@ -48,14 +45,9 @@ def has_display() -> bool:
     )
 
 
-def resolve_output(args: argparse.Namespace) -> str:
-    """'save', 'serve', 'connect' or 'spawn': spawn where there is a display, else serve."""
-    for mode in ("save", "connect"):
-        if getattr(args, mode):
-            return mode
-    if args.serve:
-        return "serve"
-    return "spawn" if args.spawn or has_display() else "serve"
+def default_mode() -> str:
+    """Spawn a native viewer where there is a display, else serve the web viewer."""
+    return "spawn" if has_display() else "serve"
 
 
 def rerun_command() -> list[str]:
@@ -86,8 +78,7 @@ def serve_file(path: Path, bind: str, web_port: int, grpc_port: int) -> subproce
         str(grpc_port),
         str(path),
     ]
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return process
+    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def viewer_url(bind: str, web_port: int, grpc_port: int) -> str:
@@ -96,36 +87,36 @@ def viewer_url(bind: str, web_port: int, grpc_port: int) -> str:
     return f"http://{host}:{web_port}/?url=rerun%2Bhttp://{host}:{grpc_port}/proxy"
 
 
-def deliver(
-    rec: rr.RecordingStream, args: argparse.Namespace, blueprint: rrb.Blueprint, log: callable
-) -> Path | None:
-    """Open the chosen sink, log everything, and finish; returns the .rrd path if one."""
-    mode = resolve_output(args)
-    path = None
-    if mode == "save":
-        path = args.save
-    elif mode == "serve":
+def open_sink(rec: rr.RecordingStream, sink: Sink, blueprint: rrb.Blueprint) -> Path | None:
+    """Point the recording at the sink with its blueprint; returns the .rrd being written
+    (a temporary one when serving)."""
+    path = sink.path if sink.mode == "save" else None
+    if sink.mode == "serve":
         path = Path(tempfile.mkdtemp(prefix="garnet_viz_")) / "recording.rrd"
     if path is not None:
         path.parent.mkdir(parents=True, exist_ok=True)
         rec.save(path, default_blueprint=blueprint)
-    elif mode == "connect":
-        rec.connect_grpc(args.connect, default_blueprint=blueprint)
+    elif sink.mode == "connect":
+        rec.connect_grpc(sink.url, default_blueprint=blueprint)
     else:
         rec.spawn(default_blueprint=blueprint)
-    log(rec)
-    rec.flush()
-    if mode in ("save", "serve"):
-        rec.disconnect()
-    if mode == "serve":
-        process = serve_file(path, args.bind, args.web_port, args.grpc_port)
-        print(
-            f"serving the viewer at {viewer_url(args.bind, args.web_port, args.grpc_port)} "
-            f"(bound to {args.bind}); Ctrl-C to stop"
-        )
-        try:
-            while process.poll() is None:
-                time.sleep(0.5)
-        except KeyboardInterrupt:
-            process.terminate()
     return path
+
+
+def close_sink(rec: rr.RecordingStream, sink: Sink, path: Path | None) -> None:
+    """Flush; a file is closed, and a served one is served until Ctrl-C."""
+    rec.flush()
+    if path is not None:
+        rec.disconnect()
+    if sink.mode != "serve":
+        return
+    process = serve_file(path, sink.bind, sink.web_port, sink.grpc_port)
+    print(
+        f"serving the viewer at {viewer_url(sink.bind, sink.web_port, sink.grpc_port)} "
+        f"(bound to {sink.bind}); Ctrl-C to stop"
+    )
+    try:
+        while process.poll() is None:
+            time.sleep(0.5)
+    except KeyboardInterrupt:
+        process.terminate()

@@ -30,7 +30,7 @@ SIMULATION_FILE = "simulation.json"
 
 @dataclass(frozen=True)
 class SynthConfig:
-    """What to simulate; :meth:`validate` refuses bad values before any simulation."""
+    """What to simulate; bad values are refused on construction, before any simulation."""
 
     garments_per_shape: int = 4
     captures: int = 10
@@ -40,7 +40,7 @@ class SynthConfig:
     bins: str = "grams"
     depth_bits: int = 8
 
-    def validate(self) -> None:
+    def __post_init__(self) -> None:
         """Raise ValueError naming the first bad parameter."""
         if self.garments_per_shape < 2:
             raise ValueError(f"garments per shape {self.garments_per_shape}: need at least 2")
@@ -136,7 +136,6 @@ def synthesise_database(
     Captures whose frames all exist are kept, so an interrupted run resumes; every PNG is
     written under a temporary name and renamed, so none is ever half-written.
     """
-    config.validate()
     root = Path(root)
     garments = make_garments(config.garments_per_shape, config.seed)
     jobs = _jobs(root, config)

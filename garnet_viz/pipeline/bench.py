@@ -22,13 +22,15 @@ import torch
 
 from garnet_viz import __version__
 from garnet_viz.analysis.decisions import OnlineDecider, decide_video
-from garnet_viz.analysis.evaluation import DecisionRules, fold_map
+from garnet_viz.analysis.evaluation import decide_fold, fold_map
 from garnet_viz.analysis.regions import confidence_regions
+from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.synth.database import SynthConfig, synthesise_database
 from garnet_viz.model.configs import get_config
 from garnet_viz.model.inference import inference_model, point_network
 from garnet_viz.model.network import GarNet
 from garnet_viz.model.triplets import batch_all_loss, triplet_loss
+from garnet_viz.pipeline.database import DEFAULT_ROOT
 from garnet_viz.viz.recordings import log_fold_grid
 
 
@@ -198,7 +200,7 @@ def bench_log_fold(repeats: int) -> dict:
         with tempfile.TemporaryDirectory() as folder:
             rec = rr.RecordingStream("garnet_viz_bench")
             rec.save(Path(folder) / "fold.rrd")
-            log_fold_grid(rec, [fold], DecisionRules(), "bench")
+            log_fold_grid(rec, [fold], [decide_fold(fold, DecisionRules())], "bench")
             rec.flush()
 
     return figure(
@@ -249,7 +251,7 @@ def bench_relabel(repeats: int) -> dict:
     """Move one garment's bin, recompute the weight results of every fold, re-log them."""
     from garnet_viz.analysis.evaluation import fold_maps
     from garnet_viz.data.labels import LabelSet, class_names
-    from garnet_viz.relabel import compare
+    from garnet_viz.pipeline.relabel import compare
 
     table, garments = _database_sized_embeddings()
     bins = ("light", "medium", "heavy")
@@ -265,7 +267,8 @@ def bench_relabel(repeats: int) -> dict:
         maps = fold_maps(table, class_names, label_of, rules)
         rec = rr.RecordingStream("garnet_viz_bench")
         storage = rec.memory_recording()  # keep the sink alive while logging
-        log_fold_grid(rec, list(maps.values()), rules, "bench")
+        decided = [decide_fold(m, rules) for m in maps.values()]
+        log_fold_grid(rec, list(maps.values()), decided, "bench")
         rec.flush()
         storage.drain_as_bytes()
 
@@ -282,9 +285,7 @@ def bench_relabel(repeats: int) -> dict:
 def _default_database_checkpoints() -> list[Path]:
     """The cpu checkpoints beside the default database, [] where either is missing
     (``python app.py`` makes both)."""
-    from garnet_viz import app
-
-    if not (app.DEFAULT_ROOT / "simulation.json").is_file():
+    if not (DEFAULT_ROOT / "simulation.json").is_file():
         return []
     return sorted(Path("checkpoints").glob("*_cpu_depth.pt"))
 
@@ -292,9 +293,9 @@ def _default_database_checkpoints() -> list[Path]:
 def bench_app_second_start(repeats: int) -> dict | None:
     """``python app.py`` with everything already made, to the views saved; None when the
     default database and its checkpoints are not there (run ``python app.py`` once)."""
-    from garnet_viz import app
+    from garnet_viz.commands import app
 
-    root = app.DEFAULT_ROOT
+    root = DEFAULT_ROOT
     if not _default_database_checkpoints():
         return None
     with tempfile.TemporaryDirectory() as folder:
@@ -312,7 +313,7 @@ def bench_live_latency(
     machine idles between frames, and the next one finds colder caches)."""
     import cv2
 
-    from garnet_viz.live import LivePerceiver, TaskState
+    from garnet_viz.pipeline.live import LivePerceiver, TaskState
 
     points, labels, _ = _blobs(500, classes=3)
     table_map = _fold_map_of(points, labels)
@@ -376,9 +377,7 @@ def bench_peak_memory() -> dict | None:
     import subprocess
     import sys
 
-    from garnet_viz import app
-
-    root, found = app.DEFAULT_ROOT, _default_database_checkpoints()
+    root, found = DEFAULT_ROOT, _default_database_checkpoints()
     if not found or not Path("/proc").is_dir():
         return None
     with tempfile.TemporaryDirectory() as folder:
@@ -409,12 +408,11 @@ def bench_peak_memory() -> dict | None:
 def live_agreement_check() -> dict | None:
     """The live path on ONNX Runtime against the offline float32 decisions, every test
     video of the default database's four folds; None where it has no checkpoints yet."""
-    from garnet_viz import app
-    from garnet_viz.live import live_agreement
+    from garnet_viz.pipeline.live import live_agreement
 
     if not _default_database_checkpoints():
         return None
-    found = live_agreement(app.DEFAULT_ROOT, Path("checkpoints"), DecisionRules(), "onnx")
+    found = live_agreement(DEFAULT_ROOT, Path("checkpoints"), DecisionRules(), "onnx")
     return {task: vars(a) for task, a in found.items()}
 
 

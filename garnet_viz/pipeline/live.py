@@ -16,19 +16,21 @@ from pathlib import Path
 import numpy as np
 import rerun as rr
 
-from garnet_viz.analysis.decisions import (
-    MIN_FRAME,
-    THRESHOLD,
-    UNKNOWN,
-    OnlineDecider,
-    decide_video,
-)
+from garnet_viz.analysis.decisions import UNKNOWN, OnlineDecider, decide_video
 from garnet_viz.analysis.evaluation import FoldMap
+from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.frames import FrameError, read_frame, resize_frame
+from garnet_viz.data.tasks import task_names
 from garnet_viz.model.checkpoints import load_checkpoint
 from garnet_viz.model.inference import PointNetwork, point_network
-from garnet_viz.viz.logging import TIMELINE, log_map
-from garnet_viz.viz.style import class_colour
+from garnet_viz.pipeline.database import fold_of_sequence, open_database
+from garnet_viz.pipeline.evaluation import view_maps
+from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
+from garnet_viz.viz import entities
+from garnet_viz.viz.blueprints import live_layout
+from garnet_viz.viz.logging import TIMELINE, log_map, log_series_styles
+from garnet_viz.viz.sinks import Sink, close_sink
+from garnet_viz.viz.view import View, open_views, recording
 
 
 @dataclass
@@ -40,8 +42,7 @@ class TaskState:
     mean: float
     std: float
     size: int
-    min_frame: int = MIN_FRAME
-    threshold: float = THRESHOLD
+    rules: DecisionRules = DecisionRules()
     decider: OnlineDecider = field(init=False)
 
     def __post_init__(self) -> None:
@@ -49,7 +50,7 @@ class TaskState:
 
     def restart(self) -> None:
         """A fresh decision, for a new sequence."""
-        self.decider = OnlineDecider(self.map.regions, True, self.min_frame, self.threshold)
+        self.decider = OnlineDecider(self.map.regions, self.rules)
 
 
 @dataclass
@@ -107,15 +108,16 @@ class LivePerceiver:
 
 
 def log_static(rec: rr.RecordingStream, perceiver: LivePerceiver) -> None:
-    """Each task's map, once."""
+    """Each task's map and curve styles, once."""
     for task, state in perceiver.tasks.items():
-        log_map(rec, f"/{task}/map", state.map)
-        for k, name in enumerate(state.map.classes):
-            rec.log(
-                f"/{task}/votes/{name}",
-                rr.SeriesLines(colors=[class_colour(k)], names=[name]),
-                static=True,
-            )
+        log_map(rec, entities.task_map(task), state.map)
+        log_series_styles(rec, entities.votes(task), state.map.classes)
+
+
+def live_view(perceiver: LivePerceiver) -> View:
+    """The live tab: each task's map (the stream's points arrive frame by frame), vote
+    shares and latency."""
+    return View("live", live_layout(list(perceiver.tasks)), lambda rec: log_static(rec, perceiver))
 
 
 def log_step(rec: rr.RecordingStream, perceiver: LivePerceiver, steps: dict[str, LiveStep]):
@@ -123,15 +125,16 @@ def log_step(rec: rr.RecordingStream, perceiver: LivePerceiver, steps: dict[str,
     for task, step in steps.items():
         state = perceiver.tasks[task]
         rec.set_time(TIMELINE, sequence=step.frame)
-        rec.log(f"/{task}/map/live/point", rr.Points2D([step.point], radii=-3.0))
+        live = entities.live_points(task)
+        rec.log(f"{live}/point", rr.Points2D([step.point], radii=-3.0))
         vote_id = 255 if step.vote == UNKNOWN else step.vote
         rec.log(
-            f"/{task}/map/live/decision_point",
+            f"{live}/decision_point",
             rr.Points2D([step.decision_point], class_ids=[vote_id], radii=-6.0),
         )
         for k, name in enumerate(state.map.classes):
-            rec.log(f"/{task}/votes/{name}", rr.Scalars(step.shares[k]))
-        rec.log(f"/{task}/latency_ms", rr.Scalars(step.latency_ms))
+            rec.log(f"{entities.votes(task)}/{name}", rr.Scalars(step.shares[k]))
+        rec.log(entities.latency(task), rr.Scalars(step.latency_ms))
 
 
 def frames_of_sequence(paths: list[Path], rate: float) -> Iterator[Path]:
@@ -166,16 +169,45 @@ def _poll_folder(folder: Path, timeout_s: float, poll_s: float) -> Iterator[Path
         time.sleep(poll_s)
 
 
+@dataclass
+class LiveResult:
+    """Each task's (prediction, stop frame) and every decided frame's latency."""
+
+    decisions: dict[str, tuple[int, int | None]]
+    latencies_ms: dict[str, list[float]]
+
+    def latency_summary(self) -> str:
+        """Median and 99th percentile per task, as the command prints them."""
+        return "; ".join(
+            f"{task}: median {np.median(v):.1f} ms, p99 {np.percentile(v, 99):.1f} ms over "
+            f"{len(v)} frames"
+            for task, v in self.latencies_ms.items()
+            if v
+        )
+
+
+def _report_stops(perceiver: LivePerceiver, steps: dict[str, LiveStep], report) -> None:
+    for task, state in perceiver.tasks.items():
+        decider = state.decider
+        if decider.settled and decider.stop_frame == steps[task].frame:
+            name = state.map.classes[decider.prediction]
+            report(
+                f"{task}: {name} at frame {decider.stop_frame} "
+                f"({steps[task].latency_ms:.1f} ms for that frame)"
+            )
+
+
 def run_live(
     perceiver: LivePerceiver,
     frames: Iterator[Path],
-    rec: rr.RecordingStream | None,
+    rec: rr.RecordingStream | None = None,
+    *,
     keep_observing: bool = False,
     report=print,
-) -> dict[str, tuple[int, int | None]]:
-    """Decide frames as they come; returns each task's (prediction, stop frame)."""
-    if rec is not None:
-        log_static(rec, perceiver)
+) -> LiveResult:
+    """Decide frames as they come, logging each to ``rec`` (whose static maps the live
+    view has logged); stops once every task is settled unless ``keep_observing``."""
+    latencies: dict[str, list[float]] = {task: [] for task in perceiver.tasks}
     for path in frames:
         try:
             steps = perceiver.step(path)
@@ -184,17 +216,64 @@ def run_live(
             continue
         if rec is not None:
             log_step(rec, perceiver, steps)
-        for task, state in perceiver.tasks.items():
-            decider = state.decider
-            if decider.stop_frame == steps[task].frame:
-                name = state.map.classes[decider.prediction]
-                report(
-                    f"{task}: {name} at frame {decider.stop_frame} "
-                    f"({steps[task].latency_ms:.1f} ms for that frame)"
-                )
-        if not keep_observing and all(s.decider.stop_frame for s in perceiver.tasks.values()):
+        for task, step in steps.items():
+            latencies[task].append(step.latency_ms)
+        _report_stops(perceiver, steps, report)
+        if not keep_observing and all(s.decider.settled for s in perceiver.tasks.values()):
             break
-    return {t: (s.decider.prediction, s.decider.stop_frame) for t, s in perceiver.tasks.items()}
+    decisions = {
+        t: (s.decider.prediction, s.decider.stop_frame) for t, s in perceiver.tasks.items()
+    }
+    return LiveResult(decisions, latencies)
+
+
+@dataclass(frozen=True)
+class LiveSource:
+    """Where frames come from: a recorded ``sequence`` replayed at ``rate`` frames per
+    second (0: as fast as possible), or PNGs written into ``watch``."""
+
+    sequence: str | None = None
+    watch: Path | None = None
+    rate: float = 10.0
+    timeout_s: float = 10.0
+
+    def __post_init__(self) -> None:
+        if (self.sequence is None) == (self.watch is None):
+            raise ValueError("live needs exactly one source: a sequence or a folder to watch")
+
+
+def live_session(
+    root,
+    checkpoints: Path,
+    source: LiveSource,
+    *,
+    tasks: list[str],
+    rules: DecisionRules,
+    fold: int | None = None,
+    runtime: str = "onnx",
+    sink: Sink | None = None,
+    keep_observing: bool = False,
+    report=print,
+) -> tuple[LivePerceiver, LiveResult]:
+    """Replay or watch, decide and log each frame through the live view at ``sink``."""
+    if sink is not None and sink.mode == "serve":
+        raise ValueError("live streams frame by frame: use --connect, --spawn or --save FILE")
+    watched = frames_in_folder(source.watch, source.timeout_s) if source.watch else None
+    db = open_database(root)
+    if watched is not None:
+        fold, frames = fold or 1, watched
+    else:
+        fold = fold or fold_of_sequence(db, source.sequence)
+        frames = frames_of_sequence(db.index.frame_paths(source.sequence), source.rate)
+    perceiver = build_perceiver(root, checkpoints, tasks, fold, "depth", rules, db, runtime)
+    rec = path = None
+    if sink is not None:
+        rec = recording("live")
+        path = open_views(rec, [live_view(perceiver)], sink)
+    result = run_live(perceiver, frames, rec, keep_observing=keep_observing, report=report)
+    if rec is not None:
+        close_sink(rec, sink, path)
+    return perceiver, result
 
 
 def build_perceiver(
@@ -209,13 +288,6 @@ def build_perceiver(
 ) -> LivePerceiver:
     """Each task's map of ``fold`` (from the cached embeddings) and its network on
     ``runtime``; ``db``, the database already opened, saves indexing it again."""
-    from garnet_viz.workflow import (
-        load_embeddings,
-        open_database,
-        usable_checkpoint_metas,
-        view_maps,
-    )
-
     db = db or open_database(root)
     embeddings = load_embeddings(root, checkpoints, db)
     maps = view_maps(db, embeddings, tasks, fold, modality, rules)
@@ -237,8 +309,7 @@ def task_state(fold: FoldMap, checkpoint: Path, rules, runtime: str = "onnx") ->
         meta["mean"],
         meta["std"],
         meta["input_size"],
-        rules.min_frame,
-        rules.threshold,
+        rules,
     )
 
 
@@ -259,22 +330,19 @@ def live_agreement(
     """Replay every test video of ``folds`` through the live path on ``runtime`` and
     compare each (prediction, stop frame) and point with the offline evaluation of the
     cached float32 embeddings: the check that a faster runtime changes no decision."""
-    from garnet_viz.workflow import open_database
-
     db = open_database(root)
-    found: dict[str, list] = {"shape": [], "weight": []}
+    found: dict[str, list] = {task: [] for task in task_names()}
     for fold in folds:
         perceiver = build_perceiver(
             root, checkpoints, list(found), fold, "depth", rules, db, runtime
         )
-        for sequence in perceiver.tasks["shape"].map.test.sequence.unique():
+        first = next(iter(perceiver.tasks.values()))
+        for sequence in first.map.test.sequence.unique():
             perceiver.reset()
             steps = [perceiver.step(p) for p in db.index.frame_paths(sequence)]
             for task, state in perceiver.tasks.items():
                 offline_points = state.map.test_points(sequence)
-                offline = decide_video(
-                    state.map.regions, offline_points, True, rules.min_frame, rules.threshold
-                )
+                offline = decide_video(state.map.regions, offline_points, rules)
                 live = np.array([s[task].point for s in steps])
                 same = (state.decider.prediction, state.decider.stop_frame) == (
                     offline.prediction,

@@ -1,0 +1,19 @@
+"""One module per subcommand of ``garnet-viz``: each has ``NAME``, ``HELP``,
+``add_arguments(parser)`` and ``run(args) -> int``, and only parses, calls the library and
+prints."""
+
+from garnet_viz.commands import (
+    app,
+    bench,
+    embed,
+    evaluate,
+    folds,
+    index,
+    live,
+    relabel,
+    synth,
+    train,
+    view,
+)
+
+COMMANDS = (index, synth, train, embed, evaluate, view, folds, relabel, live, bench, app)

@@ -1,0 +1,141 @@
+"""Arguments the commands share, with their choices taken from the library's constants,
+and their conversion into the library's types, done once at the edge."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from garnet_viz.analysis.rules import GRIDS, MODES, STOP_RULES, DecisionRules
+from garnet_viz.data.layout import MODALITIES
+from garnet_viz.data.tasks import task_names
+from garnet_viz.viz.sinks import DEFAULT_GRPC_URL, Sink, default_mode
+
+EVERY_TASK = "both"  # kept from when there were two; means every registered task
+
+
+def add_root(parser: argparse.ArgumentParser, help_text: str = "database root") -> None:
+    """The database root, positional."""
+    parser.add_argument("root", type=Path, help=help_text)
+
+
+def add_checkpoints(parser: argparse.ArgumentParser) -> None:
+    """``--checkpoints DIR``, where the networks are."""
+    parser.add_argument(
+        "--checkpoints", type=Path, default=Path("checkpoints"), help="checkpoint folder"
+    )
+
+
+def add_task(parser: argparse.ArgumentParser, default: str, every: bool = True) -> None:
+    """``--task``: a registered task, or (``every``) all of them."""
+    choices = (*task_names(), EVERY_TASK, "all") if every else task_names()
+    parser.add_argument("--task", choices=choices, default=default)
+
+
+def tasks_from_arg(text: str) -> list[str]:
+    """The tasks a ``--task`` value names."""
+    return list(task_names()) if text in (EVERY_TASK, "all") else [text]
+
+
+def add_modality(parser: argparse.ArgumentParser) -> None:
+    """``--modality depth|rgb``."""
+    parser.add_argument("--modality", choices=MODALITIES, default="depth")
+
+
+def folds_arg(text: str) -> list[int] | None:
+    """``K``, ``K,L`` or ``all`` (None)."""
+    if text == "all":
+        return None
+    try:
+        return [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"folds {text!r}: expected K, K,L or all") from None
+
+
+def size_arg(text: str) -> tuple[int, int]:
+    """``WIDTHxHEIGHT``."""
+    try:
+        width, height = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size {text!r}: expected WIDTHxHEIGHT") from None
+    return width, height
+
+
+def add_rule_args(parser: argparse.ArgumentParser) -> None:
+    """How regions are made and when a video is decided, for every command that decides."""
+    parser.add_argument(
+        "--mode",
+        choices=MODES,
+        default="exact",
+        help="paper: the authors' regions; exact: true mass, all components",
+    )
+    parser.add_argument("--level", type=float, default=95.0, help="region mass, percent")
+    parser.add_argument(
+        "--stop-rule",
+        choices=STOP_RULES,
+        default="first",
+        help="first: stop at the first frame a class holds 80%% (the paper's text); "
+        "final: the class holding 80%% at the last frame (the authors' code)",
+    )
+    parser.add_argument(
+        "--paper-grid",
+        choices=GRIDS,
+        default="fitted",
+        help="paper mode's contour grid: fitted to the points, or the authors' fixed "
+        "grid (x -40..59, y -10..49 in x10 units), which clips regions reaching past it",
+    )
+
+
+def rules_from_args(args: argparse.Namespace) -> DecisionRules:
+    """The decision rules those options name (ValueError naming a bad combination)."""
+    return DecisionRules(
+        args.mode, args.level / 100, stop_rule=args.stop_rule, grid=args.paper_grid
+    )
+
+
+def add_output_args(parser: argparse.ArgumentParser) -> None:
+    """--save / --serve / --connect / --spawn and their ports and bind address."""
+    group = parser.add_mutually_exclusive_group()
+    group.add_argument("--save", type=Path, help="write the recording to this .rrd file")
+    group.add_argument(
+        "--serve", action="store_true", help="serve the web viewer (bound to --bind)"
+    )
+    group.add_argument(
+        "--connect",
+        nargs="?",
+        const=DEFAULT_GRPC_URL,
+        help="send to a running viewer (default URL: the local one)",
+    )
+    group.add_argument("--spawn", action="store_true", help="spawn a native viewer")
+    parser.add_argument(
+        "--bind",
+        default="127.0.0.1",
+        help="address the web viewer binds (default 127.0.0.1, this machine)",
+    )
+    parser.add_argument("--web-port", type=int, default=9090)
+    parser.add_argument("--grpc-port", type=int, default=9876)
+
+
+def chose_output(args: argparse.Namespace) -> bool:
+    """Whether the user named a sink (live and relabel log only then)."""
+    return bool(args.save or args.connect or args.serve or args.spawn)
+
+
+def sink_from_args(args: argparse.Namespace) -> Sink:
+    """The sink the output options name; with none: spawn with a display, else serve."""
+    if args.save:
+        mode = "save"
+    elif args.connect:
+        mode = "connect"
+    elif args.serve or args.spawn:
+        mode = "serve" if args.serve else "spawn"
+    else:
+        mode = default_mode()
+    return Sink(
+        mode,
+        path=args.save,
+        url=args.connect or DEFAULT_GRPC_URL,
+        bind=args.bind,
+        web_port=args.web_port,
+        grpc_port=args.grpc_port,
+    )

@@ -1,0 +1,27 @@
+"""``garnet-viz bench``: the speed figures, measured in one run, as JSON."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+NAME = "bench"
+HELP = "measure the project's speed figures and write them as JSON"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--quick", action="store_true", help="small inputs, about a minute")
+    parser.add_argument("--out", type=Path, default=Path("bench.json"))
+
+
+def run(args: argparse.Namespace) -> int:
+    from garnet_viz.pipeline.bench import write_benchmarks
+
+    document = write_benchmarks(args.out, args.quick)
+    for f in document["figures"]:
+        print(
+            f"{f['name']:40s} {f['median']:12.4g} {f['unit']} (min {f['min']:.4g}, "
+            f"max {f['max']:.4g}, n={f['repeats']})"
+        )
+    print(f"wrote {args.out}")
+    return 0

@@ -1,0 +1,28 @@
+"""``garnet-viz embed ROOT``: the similarity point of every frame, cached."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from garnet_viz.commands.args import add_checkpoints, add_root
+
+NAME = "embed"
+HELP = "compute and cache the similarity point of every frame"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_root(parser)
+    add_checkpoints(parser)
+    parser.add_argument("--out", type=Path, default=None, help="also write the table (CSV)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from garnet_viz.pipeline.models import load_embeddings
+
+    table = load_embeddings(args.root, args.checkpoints)
+    print(table.groupby(["task", "fold", "modality", "split"]).size().to_string())
+    if args.out:
+        table.to_csv(args.out, index=False)
+        print(f"wrote {args.out}")
+    return 0

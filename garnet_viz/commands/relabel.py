@@ -1,0 +1,188 @@
+"""``garnet-viz relabel ROOT``: read or edit the label versions, then report what changed."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from garnet_viz.commands.args import (
+    add_checkpoints,
+    add_output_args,
+    add_root,
+    add_rule_args,
+    chose_output,
+    rules_from_args,
+    sink_from_args,
+)
+from garnet_viz.data.label_store import LabelStore, Version, parse_version
+
+NAME = "relabel"
+HELP = "edit weight bins as new label versions and recompute the clusters"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_root(parser)
+    action = parser.add_mutually_exclusive_group(required=True)
+    action.add_argument("--thresholds", help="new gram thresholds, e.g. 175,300")
+    action.add_argument(
+        "--set", nargs="+", metavar="GARMENT=BIN", help="bins by hand, e.g. towels_3=medium"
+    )
+    action.add_argument(
+        "--from",
+        dest="from_table",
+        type=Path,
+        help="a garments table (shape,garment,grams,weight_bin)",
+    )
+    action.add_argument("--list", action="store_true", help="every version")
+    action.add_argument("--show", metavar="V", help="the labels of version V (3 or v3)")
+    action.add_argument("--diff", nargs=2, metavar=("V1", "V2"))
+    action.add_argument("--revert", metavar="V", help="a new version equal to V")
+    action.add_argument(
+        "--suggest",
+        action="store_true",
+        help="garments whose held-out votes disagree most with their bin",
+    )
+    parser.add_argument("--note", default="", help="why (kept with the version)")
+    add_checkpoints(parser)
+    add_rule_args(parser)
+    parser.add_argument("--no-recompute", action="store_true")
+    parser.add_argument(
+        "--sequence", default=None, help="with --connect: also re-log this sequence's weight view"
+    )
+    parser.add_argument(
+        "--retrain", action="store_true", help="also retrain the weight networks for the new labels"
+    )
+    add_output_args(parser)
+
+
+def _print_versions(store: LabelStore) -> None:
+    head = store.head()
+    for number in store.numbers():
+        v = store.read(number)
+        mark = "*" if number == head else " "
+        print(
+            f"{mark} v{number}  parent {v.parent}  {v.time}  {v.labels.source:12s}  "
+            f"{v.labels.fingerprint}  {v.note}"
+        )
+
+
+def _print_labels(version: Version) -> None:
+    print(
+        f"version {version.number} ({version.labels.source}, thresholds "
+        f"{version.labels.thresholds}): {version.note}"
+    )
+    for gid, weight_bin in sorted(version.labels.weight.items()):
+        grams = version.labels.grams.get(gid)
+        print(f"  {gid:14s} {weight_bin:7s}" + (f" {grams:g} g" if grams else ""))
+
+
+def _print_diff(store: LabelStore, a: int, b: int) -> None:
+    rows = store.diff(a, b)
+    print(f"{len(rows)} garment(s) differ between v{a} and v{b}")
+    for gid, left, right in rows:
+        print(f"  {gid:14s} {left} -> {right}")
+
+
+def _print_report(report) -> None:
+    print(f"{len(report.moved)} garment(s) moved bin:")
+    print(report.moved.to_string(index=False) if len(report.moved) else "  none")
+    print(
+        "weight accuracy (%) per bin, before and after (no retraining: the weight "
+        "networks' points, new clusters):"
+    )
+    print(report.accuracy.to_string())
+    print(f"{len(report.changed_videos)} video result(s) changed")
+    if len(report.changed_videos):
+        print(report.changed_videos.to_string(index=False))
+
+
+def _new_labels(store: LabelStore, args: argparse.Namespace):
+    from garnet_viz.pipeline.relabel import LabelEdit, edited_labels
+
+    if args.revert is not None:
+        number = parse_version(args.revert)
+        return store.read(number).labels, f"revert to version {number}"
+    edit = LabelEdit(
+        tuple(float(t) for t in args.thresholds.split(",")) if args.thresholds else None,
+        tuple(args.set) if args.set else None,
+        args.from_table,
+        args.note,
+    )
+    return edited_labels(store.current().labels, edit), edit.describe()
+
+
+def run(args: argparse.Namespace) -> int:
+    from garnet_viz.pipeline.relabel import commit_edit, open_store, recompute
+
+    store = open_store(args.root)
+    if args.list or args.show is not None or args.diff:
+        if args.list:
+            _print_versions(store)
+        elif args.show is not None:
+            _print_labels(store.read(parse_version(args.show)))
+        else:
+            _print_diff(store, *(parse_version(v) for v in args.diff))
+        return 0
+    rules = rules_from_args(args)
+    if args.suggest:
+        _print_suggestions(args, store.current(), rules)
+        return 0
+    old = store.current()
+    labels, note = _new_labels(store, args)
+    new = commit_edit(store, labels, note)
+    if new is None:
+        print(f"labels unchanged (the same as the current version v{old.number}): no new version")
+        return 0
+    print(f"wrote label version {new.number} (parent {new.parent}): {new.note}")
+    if args.no_recompute:
+        return 0
+    report = recompute(args.root, args.checkpoints, old, new, rules)
+    _print_report(report)
+    if chose_output(args):
+        _show(args, old, new, rules)
+    if args.retrain:
+        _retrain(args, sorted(int(k) for k in report.after.fold.unique()))
+    return 0
+
+
+def _show(args: argparse.Namespace, old: Version, new: Version, rules) -> None:
+    from garnet_viz.pipeline.database import open_database
+    from garnet_viz.pipeline.models import load_embeddings
+    from garnet_viz.pipeline.views import relabel_views
+    from garnet_viz.viz.view import APP_ID, deliver
+
+    db = open_database(args.root, new.labels)
+    embeddings = load_embeddings(args.root, args.checkpoints, db, check_labels=False)
+    views = relabel_views(db, embeddings, old.labels, rules=rules, sequence=args.sequence)
+    deliver(views, sink_from_args(args), APP_ID)
+
+
+def _retrain(args: argparse.Namespace, folds: list[int]) -> None:
+    from garnet_viz.data.tasks import versioned_task
+    from garnet_viz.pipeline.models import TrainJob, train_many
+
+    print(
+        f"retraining the weight networks of folds {folds} for the new labels "
+        "(cpu config: a few minutes per fold) ..."
+    )
+    job = TrainJob([versioned_task().name], folds, out=args.checkpoints)
+    for path in train_many(args.root, job):
+        print(f"wrote {path}")
+
+
+def _print_suggestions(args: argparse.Namespace, current: Version, rules) -> None:
+    from garnet_viz.analysis.label_quality import relabel_suggestions
+    from garnet_viz.data.tasks import versioned_task
+    from garnet_viz.pipeline.database import open_database
+    from garnet_viz.pipeline.models import load_embeddings
+    from garnet_viz.pipeline.relabel import relabelled_results
+
+    db = open_database(args.root, current.labels)
+    embeddings = load_embeddings(args.root, args.checkpoints, db, check_labels=False)
+    per_video = relabelled_results(embeddings, current.labels, rules)
+    table = relabel_suggestions(per_video, current.labels.weight, versioned_task().classes)
+    print(
+        f"labels v{current.number}: garments ranked by how much their held-out decision "
+        "votes favour another bin (mean vote share at the stop; a hint, not a verdict)"
+    )
+    print(table.to_string(index=False))

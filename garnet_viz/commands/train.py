@@ -1,0 +1,51 @@
+"""``garnet-viz train ROOT``: train GarNet on a fold's training garments."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from garnet_viz.commands.args import add_modality, add_root, add_task, folds_arg, tasks_from_arg
+
+NAME = "train"
+HELP = "train GarNet for a task and fold(s) on the fold's training garments"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    from garnet_viz.model.configs import CONFIGS
+
+    add_root(parser)
+    add_task(parser, "shape")
+    parser.add_argument("--fold", type=folds_arg, default=[1], help="K, K,L or all")
+    parser.add_argument("--config", choices=sorted(CONFIGS), default="cpu")
+    add_modality(parser)
+    parser.add_argument("--epochs", type=int, default=None)
+    parser.add_argument("--device", default="cpu", help="cpu or cuda")
+    parser.add_argument("--out", type=Path, default=Path("checkpoints"))
+    parser.add_argument(
+        "--backbone-weights", type=Path, help="a torchvision-format ResNet-18 state dict on disk"
+    )
+    parser.add_argument(
+        "--freeze",
+        action="store_true",
+        help="freeze the backbone except conv1 (with --backbone-weights)",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from garnet_viz.pipeline.models import TrainJob, train_many
+
+    job = TrainJob(
+        tasks_from_arg(args.task),
+        args.fold,
+        config=args.config,
+        modality=args.modality,
+        epochs=args.epochs,
+        device=args.device,
+        out=args.out,
+        backbone_weights=args.backbone_weights,
+        freeze=args.freeze,
+    )
+    for path in train_many(args.root, job):
+        print(f"wrote {path}")
+    return 0

@@ -1,0 +1,60 @@
+"""``garnet-viz view ROOT --sequence S``: one sequence frame by frame."""
+
+from __future__ import annotations
+
+import argparse
+
+from garnet_viz.commands.args import (
+    add_checkpoints,
+    add_modality,
+    add_output_args,
+    add_root,
+    add_rule_args,
+    add_task,
+    rules_from_args,
+    sink_from_args,
+    tasks_from_arg,
+)
+
+NAME = "view"
+HELP = "one sequence frame by frame: frames, maps, decision points, votes"
+
+
+def add_view_arguments(parser: argparse.ArgumentParser, task_default: str) -> None:
+    """What every view command takes: the data, networks, task, rules and sink."""
+    add_root(parser)
+    add_checkpoints(parser)
+    add_task(parser, task_default)
+    add_modality(parser)
+    add_rule_args(parser)
+    add_output_args(parser)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_view_arguments(parser, "both")
+    parser.add_argument("--sequence", required=True, help="e.g. shirts_2_video_03")
+    parser.add_argument(
+        "--fold", type=int, default=None, help="whose map to use (default: the fold testing it)"
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    from garnet_viz.pipeline.database import open_database
+    from garnet_viz.pipeline.models import load_embeddings
+    from garnet_viz.pipeline.views import sequence_view
+    from garnet_viz.viz.view import deliver
+
+    rules, sink = rules_from_args(args), sink_from_args(args)
+    db = open_database(args.root)
+    embeddings = load_embeddings(args.root, args.checkpoints, db)
+    view = sequence_view(
+        db,
+        embeddings,
+        args.sequence,
+        tasks=tasks_from_arg(args.task),
+        rules=rules,
+        fold=args.fold,
+        modality=args.modality,
+    )
+    deliver([view], sink, args.sequence)
+    return 0

@@ -1,0 +1,159 @@
+"""Evaluating a database's networks: per-video results, the training table, the maps a
+view shows, and what the results were computed from."""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from garnet_viz.analysis.evaluation import (
+    FoldMap,
+    clipping_warnings,
+    evaluate_maps,
+    fold_map,
+    fold_maps,
+)
+from garnet_viz.analysis.report import evaluation_report
+from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.data.labels import class_names
+from garnet_viz.data.synth.database import is_simulated
+from garnet_viz.model.triplets import triplet_accuracy
+from garnet_viz.pipeline.database import Database, open_database
+from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
+
+
+def label_functions(db: Database):
+    """(classes_of(task), label_of(task)(garment_id)) for the database's current labels."""
+
+    def label_of(task: str):
+        return lambda gid: db.labels.label(task, gid)
+
+    return class_names, label_of
+
+
+@dataclass
+class Evaluation:
+    """Everything one evaluation computed, and from what."""
+
+    db: Database
+    embeddings: pd.DataFrame
+    per_video: pd.DataFrame
+    rules: DecisionRules
+    warnings: list[str]
+
+    def only_folds(self, folds: Sequence[int]) -> Evaluation:
+        """The same evaluation restricted to some folds."""
+        keep = self.embeddings.fold.isin(folds)
+        return Evaluation(
+            self.db,
+            self.embeddings[keep],
+            self.per_video[self.per_video.fold.isin(folds)],
+            self.rules,
+            self.warnings,
+        )
+
+    def tables(self, checkpoints: str | Path) -> dict[str, pd.DataFrame]:
+        """The report's tables, with each network's training figures."""
+        tables = evaluation_report(
+            self.per_video, self.embeddings, *label_functions(self.db), self.rules
+        )
+        training = training_table(self.db, checkpoints, self.embeddings)
+        folds = self.embeddings.fold.unique()
+        tables["training"] = training[training.index.get_level_values("fold").isin(folds)]
+        return tables
+
+    def meta(self) -> dict:
+        """What the results were computed from: data, labels, rules, warnings."""
+        db = self.db
+        return {
+            "root": str(db.index.root),
+            "simulated": is_simulated(db.index.root),
+            "database_fingerprint": db.index.fingerprint,
+            "labels": db.labels.source,
+            "label_fingerprint": db.labels.fingerprint,
+            **self.rules.as_dict(),
+            "warnings": self.warnings,
+        }
+
+
+def run_evaluation(
+    root,
+    checkpoints: str | Path,
+    rules: DecisionRules = DecisionRules(),
+    db: Database | None = None,
+) -> Evaluation:
+    """Per-video results of every usable checkpoint; a region clipped by the authors'
+    fixed grid is reported on stderr and kept in the results' meta."""
+    db = db or open_database(root)
+    embeddings = load_embeddings(root, checkpoints, db)
+    maps = fold_maps(embeddings, *label_functions(db), rules)
+    warnings = clipping_warnings(maps)
+    for line in warnings:
+        print(f"warning: {line}", file=sys.stderr)
+    return Evaluation(db, embeddings, evaluate_maps(maps, rules), rules, warnings)
+
+
+def training_table(db: Database, checkpoints: str | Path, embeddings: pd.DataFrame) -> pd.DataFrame:
+    """Per task, modality and fold: training seconds and epochs, and triplet accuracy on
+    the training frames, on the validation videos (last epoch) and on the held-out
+    garments (0.5 is chance): how well each network generalises, beside its cost."""
+    rows = []
+    for _, meta in usable_checkpoint_metas(db, checkpoints):
+        part = embeddings[
+            (embeddings.task == meta["task"])
+            & (embeddings.fold == meta["fold"])
+            & (embeddings.modality == meta["modality"])
+        ]
+        if part.empty:
+            continue
+        label = part.garment_id.map(lambda gid, task=meta["task"]: db.labels.label(task, gid))
+        accuracy = {
+            split: triplet_accuracy(
+                part.loc[part.split == split, ["x", "y"]].to_numpy(),
+                label[part.split == split].to_numpy(),
+            )
+            for split in ("train", "test")
+        }
+        rows.append(
+            {
+                **{k: meta[k] for k in ("task", "modality", "fold", "config", "input_size")},
+                "epochs": meta["epochs"],
+                "train_seconds": round(meta["train_seconds"], 1),
+                "train_triplet_accuracy": round(accuracy["train"], 3),
+                "val_triplet_accuracy": round(meta["history"][-1]["val_triplet_accuracy"], 3),
+                "held_out_triplet_accuracy": round(accuracy["test"], 3),
+            }
+        )
+    if not rows:
+        return pd.DataFrame(index=pd.MultiIndex.from_tuples([], names=["task", "modality", "fold"]))
+    return pd.DataFrame(rows).set_index(["task", "modality", "fold"]).sort_index()
+
+
+def view_maps(
+    db: Database,
+    embeddings: pd.DataFrame,
+    tasks: Sequence[str],
+    fold: int,
+    modality: str,
+    rules: DecisionRules,
+) -> dict[str, FoldMap]:
+    """Each task's map on one fold, refusing tasks or folds that were not trained."""
+    classes_of, label_of = label_functions(db)
+    maps = {}
+    for task in tasks:
+        part = embeddings[
+            (embeddings.task == task)
+            & (embeddings.fold == fold)
+            & (embeddings.modality == modality)
+        ]
+        if part.empty:
+            raise FileNotFoundError(
+                f"no {modality} checkpoint for {task}, fold {fold}: "
+                f"train it with garnet-viz train --task {task} --fold {fold}"
+            )
+        maps[task] = fold_map(part, classes_of(task), label_of(task), rules)
+    return maps

@@ -1,0 +1,113 @@
+"""Trained networks of a database: finding the usable checkpoints, training what is
+missing, and the cached points of every frame."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from garnet_viz.data.tasks import get_task
+from garnet_viz.model.checkpoints import incompatibility, read_checkpoint
+from garnet_viz.model.configs import get_config
+from garnet_viz.model.embeddings import embed_database
+from garnet_viz.model.training import TrainRequest, train
+from garnet_viz.pipeline.database import Database, open_database
+
+
+@dataclass(frozen=True)
+class TrainJob:
+    """Which networks to train and how: tasks x folds (None: all folds) of one config."""
+
+    tasks: Sequence[str]
+    folds: Sequence[int] | None = None
+    config: str = "cpu"
+    modality: str = "depth"
+    epochs: int | None = None
+    device: str = "cpu"
+    out: Path = Path("checkpoints")
+    backbone_weights: Path | None = None
+    freeze: bool = False
+
+    def requests(self, db: Database) -> list[TrainRequest]:
+        """One request per task and fold, validated before anything trains."""
+        config = get_config(self.config, self.epochs)
+        numbers = self.folds or db.fold_numbers
+        return [
+            TrainRequest(
+                task,
+                db.fold(k),
+                config,
+                self.modality,
+                self.device,
+                Path(self.out),
+                self.backbone_weights,
+                self.freeze,
+            )
+            for task in self.tasks
+            for k in numbers
+        ]
+
+
+def train_many(root, job: TrainJob, *, progress: bool = True) -> list[Path]:
+    """Train every network of the job; returns the checkpoint paths."""
+    db = open_database(root)
+    return [train(db.index, db.labels, r, progress) for r in job.requests(db)]
+
+
+def ensure_models(db: Database, job: TrainJob, report=print) -> list[Path]:
+    """Train the job's networks that have no checkpoint usable with this database and its
+    current labels; returns the ones trained."""
+    trained = []
+    for request in job.requests(db):
+        path = request.path
+        if path.is_file() and usable(read_checkpoint(path)["meta"], db):
+            continue
+        config = request.config
+        report(
+            f"[2/4] training {request.task} fold {request.fold.number} ({config.name} config: "
+            f"{config.epochs} epochs of {config.steps_per_epoch} steps; a few minutes on "
+            "2 cores) ..."
+        )
+        trained.append(train(db.index, db.labels, request))
+    return trained
+
+
+def usable(meta: dict, db: Database, check_labels: bool = True) -> bool:
+    """Whether a checkpoint was trained on this database (and, for a versioned task,
+    these labels)."""
+    labels = db.labels.fingerprint if get_task(meta["task"]).versioned else None
+    return incompatibility(meta, db.index.fingerprint, labels, check_labels) is None
+
+
+def checkpoint_paths(folder: str | Path) -> list[Path]:
+    """The finished checkpoints in a folder (not the ``.partial`` ones)."""
+    folder = Path(folder)
+    paths = sorted(p for p in folder.glob("*.pt") if not p.name.endswith(".partial.pt"))
+    if not paths:
+        raise FileNotFoundError(f"no checkpoint (*.pt) in {folder}: run garnet-viz train first")
+    return paths
+
+
+def usable_checkpoint_metas(db: Database, folder: str | Path) -> list[tuple[Path, dict]]:
+    """(path, metadata) of the checkpoints in ``folder`` trained on this database (others
+    are left alone; labels are checked where the points are used); each file read once."""
+    found = [(p, read_checkpoint(p)["meta"]) for p in checkpoint_paths(folder)]
+    return [(p, m) for p, m in found if usable(m, db, check_labels=False)]
+
+
+def load_embeddings(
+    root, checkpoints: str | Path, db: Database | None = None, *, check_labels: bool = True
+) -> pd.DataFrame:
+    """Points of every frame for every usable checkpoint, cached beside the checkpoints.
+
+    ``check_labels=False`` accepts weight networks trained on other labels (relabelling).
+    """
+    db = db or open_database(root)
+    paths = [p for p, _ in usable_checkpoint_metas(db, checkpoints)]
+    if not paths:
+        raise FileNotFoundError(f"no checkpoint in {checkpoints} was trained on {db.index.root}")
+    fingerprint = db.labels.fingerprint if check_labels else None
+    return embed_database(db.index, paths, fingerprint, Path(checkpoints) / "embeddings")
