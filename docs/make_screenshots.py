@@ -4,11 +4,15 @@ python docs/make_screenshots.py datasets/garnet-sim --checkpoints checkpoints
 """
 
 import argparse
+import sys
 import tempfile
 from pathlib import Path
 
-from garnet_viz.cli import main as garnet_viz
-from garnet_viz.viz.browser import screenshot_recording
+sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))  # the browser driver
+
+from browser import screenshot_recording  # noqa: E402
+
+from garnet_viz.cli import main as garnet_viz  # noqa: E402
 
 
 def main() -> None:

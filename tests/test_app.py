@@ -2,13 +2,11 @@
 
 import json
 
-from trained_fixture import make_trained
-
 from garnet_viz.commands.app import main
 
 
-def test_app_runs_end_to_end_and_reuses_everything(tmp_path, capsys):
-    root = make_trained(tmp_path / "db", tmp_path / "ck", folds=(1,))
+def test_app_runs_end_to_end_and_reuses_everything(trained_copy, tmp_path, capsys):
+    root, _ = trained_copy
     checkpoints = sorted((tmp_path / "ck").glob("*.pt"))
     mtimes = [p.stat().st_mtime_ns for p in checkpoints]
     args = [

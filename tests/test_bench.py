@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from garnet_viz.cli import main
 
 FIGURES = {
@@ -26,6 +28,7 @@ FIGURES = {
 }
 
 
+@pytest.mark.slow
 def test_bench_quick_writes_every_figure(tmp_path):
     out = tmp_path / "bench.json"
     assert main(["bench", "--quick", "--out", str(out)]) == 0

@@ -2,7 +2,6 @@
 
 import pytest
 from browser import chromium_path, colour_share, screenshot_recording
-from trained_fixture import make_trained
 
 from garnet_viz.cli import main
 from garnet_viz.viz.style import PALETTE
@@ -12,9 +11,10 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def test_served_sequence_view_renders_data(tmp_path):
+@pytest.mark.slow
+def test_served_sequence_view_renders_data(trained, tmp_path):
     pytest.importorskip("playwright")
-    root = make_trained(tmp_path / "db", tmp_path / "ck", folds=(1,))
+    root, checkpoints = trained
     rrd = tmp_path / "seq.rrd"
     assert (
         main(
@@ -22,7 +22,7 @@ def test_served_sequence_view_renders_data(tmp_path):
                 "view",
                 str(root),
                 "--checkpoints",
-                str(tmp_path / "ck"),
+                str(checkpoints),
                 "--sequence",
                 "towels_1_video_01",
                 "--save",

@@ -6,7 +6,7 @@ import time
 
 import numpy as np
 import pytest
-from trained_fixture import make_trained
+from rrd_table import read_rrd
 
 from garnet_viz.analysis.decisions import decide_video
 from garnet_viz.analysis.evaluation import DecisionRules
@@ -23,12 +23,6 @@ from garnet_viz.pipeline.live import (
 from garnet_viz.pipeline.models import load_embeddings
 
 SEQUENCE = "towels_1_video_02"  # tested in fold 1
-
-
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    base = tmp_path_factory.mktemp("live")
-    return make_trained(base / "db", base / "ck", folds=(1,)), base / "ck"
 
 
 @pytest.mark.parametrize(
@@ -146,9 +140,8 @@ def test_live_command_replays_and_logs(trained, tmp_path, capsys):
     )
     text = capsys.readouterr().out
     assert "shape:" in text and "weight:" in text
-    import rerun as rr
-
-    table = rr.chunk.RrdReader(out).stream().collect().reader(index="frame").to_pandas()
+    assert "latency, frame read to vote: shape: median" in text and "p99" in text
+    table = read_rrd(out)
     assert len(table["/shape/latency_ms:Scalars:scalars"].dropna()) == 24
     dps = table["/shape/map/live/decision_point:Points2D:positions"].dropna()
     assert len(dps) == 24 and np.isfinite(np.asarray(dps.iloc[-1][0])).all()

@@ -3,7 +3,7 @@
 import numpy as np
 import pandas as pd
 import pytest
-from trained_fixture import make_trained
+from rrd_table import read_rrd
 
 from garnet_viz.analysis.evaluation import DecisionRules, fold_map
 from garnet_viz.cli import main
@@ -44,6 +44,20 @@ def test_every_edit_is_a_version_and_revert_is_byte_identical(tmp_path):
     assert labels_payload(third.labels) == labels_payload(first.labels)
     assert third.labels.fingerprint == first.labels.fingerprint
     assert store.read(2).note == "towel is thick"  # nothing lost
+    assert store.unchanged(first.labels) and not store.unchanged(second.labels)
+
+
+def test_label_files_honour_the_umask_so_a_lab_can_share_them(tmp_path):
+    import os
+
+    old = os.umask(0o022)
+    try:
+        store = LabelStore(tmp_path / "labels")
+        store.commit(LABELS, "initial")
+    finally:
+        os.umask(old)
+    for path in (tmp_path / "labels").iterdir():
+        assert path.stat().st_mode & 0o777 == 0o644, path
 
 
 def test_a_crash_while_writing_leaves_the_previous_version_current(tmp_path, monkeypatch):
@@ -117,14 +131,8 @@ def test_moving_one_garment_changes_exactly_its_clusters():
     assert before[medium].is_empty and not after[medium].is_empty
 
 
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    base = tmp_path_factory.mktemp("relabel")
-    return make_trained(base / "db", base / "ck", folds=(1, 2)), base / "ck"
-
-
-def test_relabel_command_versions_and_reports(trained, capsys):
-    root, checkpoints = trained
+def test_relabel_command_versions_and_reports(trained_copy, capsys):
+    root, checkpoints = trained_copy
     common = [str(root), "--checkpoints", str(checkpoints)]
     assert main(["relabel", *common, "--set", "towels_1=medium", "--note", "thick"]) == 0
     out = capsys.readouterr().out
@@ -134,17 +142,22 @@ def test_relabel_command_versions_and_reports(trained, capsys):
     assert main(["relabel", *common, "--list"]) == 0
     listing = capsys.readouterr().out
     assert "v1" in listing and "* v2" in listing and "thick" in listing
-    assert main(["relabel", *common, "--revert", "1", "--no-recompute"]) == 0
-    assert main(["relabel", *common, "--diff", "1", "3"]) == 0
+    assert main(["relabel", *common, "--revert", "v1", "--no-recompute"]) == 0  # as listed
+    assert main(["relabel", *common, "--diff", "v1", "3"]) == 0
     assert "0 garment(s) differ" in capsys.readouterr().out
+    assert main(["relabel", *common, "--show", "v2"]) == 0
+    assert "towels_1       medium" in capsys.readouterr().out
+    assert main(["relabel", *common, "--revert", "1"]) == 0  # v3 holds v1's labels already
+    assert "labels unchanged" in capsys.readouterr().out
+    assert sorted(p.name for p in (root / "labels").glob("v*.json"))[-1] == "v0003.json"
+    assert main(["relabel", *common, "--show", "version3"]) == 2
+    assert "expected a number such as 3 or v3" in capsys.readouterr().err
     assert main(["relabel", *common, "--thresholds", "300,175"]) == 2
     assert "not increasing" in capsys.readouterr().err
 
 
-def test_relabel_suggests_and_logs_before_and_after(trained, tmp_path, capsys):
-    import rerun as rr
-
-    root, checkpoints = trained
+def test_relabel_suggests_and_logs_before_and_after(trained_copy, tmp_path, capsys):
+    root, checkpoints = trained_copy
     common = [str(root), "--checkpoints", str(checkpoints)]
     assert main(["relabel", *common, "--suggest"]) == 0
     out = capsys.readouterr().out
@@ -166,7 +179,7 @@ def test_relabel_suggests_and_logs_before_and_after(trained, tmp_path, capsys):
         )
         == 0
     )
-    table = rr.chunk.RrdReader(rrd).stream().collect().reader(index="frame").to_pandas()
+    table = read_rrd(rrd)
     for root_path in ("/relabel/before", "/relabel/after", ""):
         assert f"{root_path}/fold1/weight/map/train:Points2D:class_ids" in table.columns
     assert "/weight/votes/light:Scalars:scalars" in table.columns  # the open sequence view

@@ -42,9 +42,6 @@ def test_garments_table_has_grams_and_bins_across_shapes(tiny_db):
     assert {"density_gsm", "edge_damping", "thickness_m", "area_m2"} <= set(table.columns)
     full = pd.DataFrame([g.row() for g in make_garments(4)])
     assert full.groupby("shape").grams.nunique().eq(4).all()  # instances differ
-    default = read_garments_table(tiny_db / "garments.csv")
-    for weight_bin, rows in default.groupby("weight_bin"):
-        assert rows["shape"].nunique() >= 1, weight_bin
 
 
 def test_default_bins_cut_across_shapes():

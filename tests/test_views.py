@@ -3,28 +3,9 @@
 import argparse
 
 import numpy as np
-import pytest
-import rerun as rr
-from trained_fixture import make_trained
+from rrd_table import read_rrd, values
 
 from garnet_viz.cli import main
-
-
-@pytest.fixture(scope="module")
-def trained(tmp_path_factory):
-    base = tmp_path_factory.mktemp("views")
-    root = make_trained(base / "db", base / "ck")
-    return root, base / "ck"
-
-
-def read_rrd(path):
-    """The recording as a DataFrame with one row per frame and one column per component."""
-    return rr.chunk.RrdReader(path).stream().collect().reader(index="frame").to_pandas()
-
-
-def values(table, column):
-    """The non-null cells of a column, each as a numpy array (points as (n, 2))."""
-    return [np.array([np.asarray(x).tolist() for x in v]) for v in table[column].dropna()]
 
 
 def test_sequence_view_logs_frames_maps_decisions_and_votes(trained, tmp_path):
@@ -71,7 +52,11 @@ def test_sequence_view_logs_frames_maps_decisions_and_votes(trained, tmp_path):
         ]
         assert len(shares) >= len(classes) + 1  # every class and the 80% line
     text = " ".join(str(v) for v in table["/info/sequence:TextDocument:text"].dropna())
-    assert "towels_2_video_02" in text and "**Data: real (not simulated)**" in text and "weight bin heavy" in text
+    assert (
+        "towels_2_video_02" in text
+        and "**Data: real (not simulated)**" in text
+        and "weight bin heavy" in text
+    )
 
 
 def test_fold_grid_logs_each_fold_on_one_recording(trained, tmp_path):

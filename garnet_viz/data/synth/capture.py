@@ -181,17 +181,9 @@ def gripper_height(t: float, duration: float, start_z: float) -> tuple[float, bo
     return LIFT_HEIGHT, t < release
 
 
-def simulate_capture(
-    garment: Garment, rng: np.random.Generator, frames: int = 60, size=(160, 120)
-) -> CaptureFrames:
-    """Simulate and render one capture; deterministic for the same garment and rng state."""
-    points, triangles = flat_mesh(garment)
-    start = crumple(points, rng, garment.thickness_m)
-    grasp = grasp_vertex(points, rng)
-    model = mujoco.MjModel.from_xml_string(scene_xml(garment, start, triangles, size))
-    data = mujoco.MjData(model)
-    model.eq_obj2id[0] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"cloth_{grasp}")
-    model.eq_data[0, :6] = 0  # anchors at the gripper's and the grasped vertex's origins
+def _stepper(model, data, garment: Garment, points: np.ndarray):
+    """One physics step with what MuJoCo's flex lacks here: quadratic air drag per vertex
+    (not scaled by mass) and damped bending springs between vertices two cells apart."""
     n = len(points)
     vertex_area = garment.area_m2 * garment.layers / n
     drag = garment.drag * vertex_area
@@ -217,8 +209,12 @@ def simulate_capture(
         data.qfrc_applied[:] = force.ravel()
         mujoco.mj_step(model, data)
 
-    for _ in range(int(0.3 / TIMESTEP)):  # let the crumpled garment settle on the table
-        step()
+    return step
+
+
+def _film(model, data, step, frames: int, size) -> tuple[np.ndarray, ...]:
+    """Lift, hold and drop along the gripper's path, rendering a frame every 0.1 s;
+    (depth, grey, lowest vertex height, mean vertex height) per frame."""
     grasp_body = model.eq_obj2id[0]
     start_xy = data.xpos[grasp_body, :2].copy()
     start_z = float(data.xpos[grasp_body, 2])
@@ -245,7 +241,24 @@ def simulate_capture(
             mean[f] = data.xpos[2:, 2].mean()
     finally:
         renderer.close()
-    return CaptureFrames(depth, grey, lowest, mean, grasp)
+    return depth, grey, lowest, mean
+
+
+def simulate_capture(
+    garment: Garment, rng: np.random.Generator, frames: int = 60, size=(160, 120)
+) -> CaptureFrames:
+    """Simulate and render one capture; deterministic for the same garment and rng state."""
+    points, triangles = flat_mesh(garment)
+    start = crumple(points, rng, garment.thickness_m)
+    grasp = grasp_vertex(points, rng)
+    model = mujoco.MjModel.from_xml_string(scene_xml(garment, start, triangles, size))
+    data = mujoco.MjData(model)
+    model.eq_obj2id[0] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"cloth_{grasp}")
+    model.eq_data[0, :6] = 0  # anchors at the gripper's and the grasped vertex's origins
+    step = _stepper(model, data, garment, points)
+    for _ in range(int(0.3 / TIMESTEP)):  # let the crumpled garment settle on the table
+        step()
+    return CaptureFrames(*_film(model, data, step, frames, size), grasp)
 
 
 def _render(renderer: mujoco.Renderer, data: mujoco.MjData, option) -> tuple[np.ndarray, ...]:
