@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from garnet_viz.commands.args import add_output_args, add_rule_args, rules_from_args, sink_from_args
-from garnet_viz.pipeline.database import DEFAULT_ROOT
+from garnet_viz.data.layout import DEFAULT_ROOT
 
 NAME = "app"
 HELP = (

@@ -21,7 +21,7 @@ HELP = "decide frames one by one as they arrive: a replayed sequence or a folder
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from garnet_viz.model.inference import RUNTIMES
+    from garnet_viz.model.configs import RUNTIMES
 
     parser.add_argument("root", type=Path, help="the database the networks were trained on")
     add_checkpoints(parser)

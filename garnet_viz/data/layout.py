@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from pathlib import Path
 
+# Where ``python app.py`` simulates the default database.
+DEFAULT_ROOT = Path("datasets/garnet-sim")
 SHAPES: tuple[str, ...] = ("jeans", "shirts", "sweaters", "towels", "t-shirts")
 WEIGHT_BINS: tuple[str, ...] = ("light", "medium", "heavy")
 MODALITIES: tuple[str, ...] = ("depth", "rgb")

@@ -13,6 +13,8 @@ import dataclasses
 from dataclasses import asdict, dataclass
 
 MININGS = ("random-offline", "batch-all")
+# How the live path runs a network (``garnet_viz.model.inference``).
+RUNTIMES = ("onnx", "torchscript")
 # The authors' statistics of their masked depth folder.
 PAPER_MEAN, PAPER_STD = 0.00586554, 0.03234654
 

@@ -24,9 +24,8 @@ from typing import Protocol
 import numpy as np
 import torch
 
+from garnet_viz.model.configs import RUNTIMES
 from garnet_viz.model.network import GarNet
-
-RUNTIMES = ("onnx", "torchscript")
 
 
 class PointNetwork(Protocol):

@@ -11,14 +11,13 @@ from garnet_viz.data.folds import Fold, make_folds
 from garnet_viz.data.index import DatabaseIndex, index_database
 from garnet_viz.data.label_store import LabelStore
 from garnet_viz.data.labels import LabelSet, default_label_set
+from garnet_viz.data.layout import DEFAULT_ROOT
 from garnet_viz.data.synth.database import (
     SynthConfig,
     is_simulated,
     pending_captures,
     synthesise_database,
 )
-
-DEFAULT_ROOT = Path("datasets/garnet-sim")
 
 
 @dataclass

@@ -11,9 +11,11 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import rerun as rr
-import rerun.blueprint as rrb
+if TYPE_CHECKING:  # the command line parses its options without loading rerun
+    import rerun as rr
+    import rerun.blueprint as rrb
 
 SINK_MODES = ("save", "serve", "connect", "spawn")
 DEFAULT_GRPC_URL = "rerun+http://127.0.0.1:9876/proxy"
