@@ -11,6 +11,8 @@ from collections.abc import Mapping, Sequence
 
 import pandas as pd
 
+from garnet_viz.data.tasks import versioned_task
+
 
 def relabel_suggestions(
     per_video: pd.DataFrame,
@@ -19,9 +21,10 @@ def relabel_suggestions(
     method: str = "DP",
 ) -> pd.DataFrame:
     """One row per garment with held-out results, most doubtful first."""
-    part = per_video[(per_video.task == "weight") & (per_video.method == method)]
+    task = versioned_task().name
+    part = per_video[(per_video.task == task) & (per_video.method == method)]
     if part.empty:
-        raise ValueError("no weight results to suggest from: train and evaluate weight first")
+        raise ValueError(f"no {task} results to suggest from: train and evaluate {task} first")
     shares = part.groupby("garment_id")[[f"share_{c}" for c in classes]].mean()
     shares.columns = list(classes)
     rows = []
