@@ -10,10 +10,11 @@ from garnet_viz.commands import (
     folds,
     index,
     live,
+    probe,
     relabel,
     synth,
     train,
     view,
 )
 
-COMMANDS = (index, synth, train, embed, evaluate, view, folds, relabel, live, bench, app)
+COMMANDS = (index, synth, probe, train, embed, evaluate, view, folds, relabel, live, bench, app)

@@ -1,0 +1,38 @@
+"""``garnet-viz probe ROOT``: how much of a task the frames carry, without a network."""
+
+from __future__ import annotations
+
+import argparse
+
+from garnet_viz.commands.args import add_modality, add_root, add_task, folds_arg
+
+NAME = "probe"
+HELP = "linear pixel probe and silhouette forest on held-out garments (no network)"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_root(parser)
+    add_task(parser, "shape", every=False)
+    parser.add_argument("--fold", type=folds_arg, default=None, help="K, K,L or all (default)")
+    add_modality(parser)
+
+
+def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from garnet_viz.data.probes import probe_frames, run_probes
+    from garnet_viz.data.tasks import get_task
+    from garnet_viz.pipeline.database import data_kind, open_database
+
+    db = open_database(args.root)
+    folds = [db.fold(k) for k in args.fold] if args.fold else db.folds
+    data = probe_frames(db.index, args.modality)
+    labels = np.array([db.labels.label(args.task, g) for g in data.garment_id])
+    table = run_probes(data, labels, folds)
+    chance = 1 / len(get_task(args.task).classes)
+    print(
+        f"{args.task} from {args.modality} frames of held-out garments, {data_kind(args.root)} "
+        f"data ({args.root}); chance {chance:.0%}; hanging = frames 16-35"
+    )
+    print(table.to_string())
+    return 0

@@ -1,0 +1,107 @@
+"""How much of a task the frames carry, measured without a network, on held-out garments.
+
+Two probes, trained on a fold's training garments and tested on its test garments, like
+GarNet: a linear probe on raw pixels (each depth frame resized to 32x32, PCA to 64
+components, logistic regression) and a random forest on 8 silhouette features (height,
+width, area, fill, three row widths, top row). If neither beats chance, no network trained
+on the same frames will; the simulator is tuned by these figures, not by the network's.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pandas as pd
+from sklearn.decomposition import PCA
+from sklearn.ensemble import RandomForestClassifier
+from sklearn.linear_model import LogisticRegression
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from garnet_viz.data.folds import Fold
+from garnet_viz.data.frames import load_frames_parallel
+from garnet_viz.data.index import DatabaseIndex
+
+HANGING = (16, 35)  # frames while the garment hangs from the gripper (1.6-3.5 s)
+PIXEL_SIZE = 32
+PROBES = ("pixels", "silhouette")
+
+
+@dataclass
+class ProbeFrames:
+    """Every depth frame of a database, small, with its garment and frame number."""
+
+    images: np.ndarray  # (N, 32, 32) float32 in 0..1
+    silhouettes: np.ndarray  # (N, 8)
+    garment_id: np.ndarray
+    frame: np.ndarray
+
+
+def silhouette_features(image: np.ndarray) -> np.ndarray:
+    """Height, width, area, fill of the bounding box, widths at 25/50/75% of the height
+    and the top row, in pixels of the stored frame (zeros for an empty frame)."""
+    ys, xs = np.nonzero(image)
+    if len(ys) == 0:
+        return np.zeros(8)
+    top, bottom, left, right = ys.min(), ys.max(), xs.min(), xs.max()
+    height, width = bottom - top + 1, right - left + 1
+    rows = [top + round(q * (height - 1)) for q in (0.25, 0.5, 0.75)]
+    widths = [np.count_nonzero(image[r]) for r in rows]
+    return np.array([height, width, len(ys), len(ys) / (height * width), *widths, top], float)
+
+
+def probe_frames(index: DatabaseIndex, modality: str = "depth") -> ProbeFrames:
+    """Load every frame of ``modality`` once: 32x32 pixels and silhouette features."""
+    frames = index.frames[index.frames.modality == modality].sort_values(["sequence", "frame"])
+    size = (int(index.sequences.width.iloc[0]), int(index.sequences.height.iloc[0]))
+    stored = load_frames_parallel(list(frames.path), size)
+    small = np.stack(
+        [cv2.resize(f, (PIXEL_SIZE, PIXEL_SIZE), interpolation=cv2.INTER_AREA) for f in stored]
+    )
+    return ProbeFrames(
+        small.astype(np.float32) / 255,
+        np.stack([silhouette_features(f) for f in stored]),
+        frames.garment_id.to_numpy(),
+        frames.frame.to_numpy(),
+    )
+
+
+def _model(probe: str, seed: int):
+    if probe == "pixels":
+        return make_pipeline(
+            StandardScaler(),
+            PCA(64, random_state=seed),
+            LogisticRegression(max_iter=2000, C=0.1),
+        )
+    return RandomForestClassifier(300, min_samples_leaf=5, random_state=seed, n_jobs=-1)
+
+
+def probe_fold(
+    data: ProbeFrames, labels: np.ndarray, fold: Fold, probe: str, seed: int = 0
+) -> dict[str, float]:
+    """Accuracy of one probe on the fold's held-out frames, all and hanging."""
+    features = data.images.reshape(len(data.images), -1) if probe == "pixels" else data.silhouettes
+    train = np.isin(data.garment_id, fold.train)
+    test = np.isin(data.garment_id, fold.test)
+    model = _model(probe, seed).fit(features[train], labels[train])
+    right = model.predict(features[test]) == labels[test]
+    hanging = (data.frame[test] >= HANGING[0]) & (data.frame[test] <= HANGING[1])
+    return {"all_frames": float(right.mean()), "hanging_frames": float(right[hanging].mean())}
+
+
+def run_probes(
+    data: ProbeFrames, labels: np.ndarray, folds: Sequence[Fold], probes=PROBES
+) -> pd.DataFrame:
+    """One row per probe and fold, and a mean row per probe; accuracies in 0..1."""
+    rows = [
+        {"probe": probe, "fold": str(fold.number), **probe_fold(data, labels, fold, probe)}
+        for probe in probes
+        for fold in folds
+    ]
+    table = pd.DataFrame(rows)
+    means = table.groupby("probe", sort=False)[["all_frames", "hanging_frames"]].mean()
+    means = means.reset_index().assign(fold="mean")
+    return pd.concat([table, means], ignore_index=True).set_index(["probe", "fold"]).round(3)
