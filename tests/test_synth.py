@@ -133,15 +133,18 @@ def test_bending_springs_keep_a_hanging_towel_wide():
     assert width(runs[0]) > 1.3 * width(runs[1])
 
 
-def test_grasps_land_near_the_garment_centre():
-    from garnet_viz.data.synth.capture import flat_mesh, grasp_vertex
+def test_grasps_land_on_the_front_near_the_garment_centre():
+    from garnet_viz.data.synth.capture import grasp_vertex
+    from garnet_viz.data.synth.mesh import garment_mesh
 
-    points, _ = flat_mesh(make_garments(4)[4])  # a shirt: sleeves far from the centre
+    mesh = garment_mesh(make_garments(4)[4])  # a shirt: sleeves far from the centre
+    points, front = mesh.points, mesh.front
     distance = np.linalg.norm(points[:, :2] - points[:, :2].mean(0), axis=1)
     rng = np.random.default_rng(0)
-    grasped = {grasp_vertex(points, rng) for _ in range(300)}
+    grasped = {grasp_vertex(points, rng, front) for _ in range(300)}
     assert len(grasped) > 10  # random among many vertices
-    assert distance[list(grasped)].max() <= np.quantile(distance, 0.41)
+    assert set(grasped) <= set(front)  # never the back layer, under the front
+    assert distance[list(grasped)].max() <= np.quantile(distance[front], 0.41)
 
 
 def test_a_folder_of_another_simulator_version_is_not_resumed(tmp_path):

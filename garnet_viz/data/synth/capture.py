@@ -1,7 +1,8 @@
 """One simulated grasp-and-drop capture of a garment: MuJoCo flex cloth, rendered depth.
 
-The garment lies on a table (folded at most once, turned at random), a gripper grasps a random
-vertex near its centre, lifts it to about 1 m, holds it, and lets it fall back. Bending springs
+The garment (front and back joined at the seams, or one layer for a towel) lies on a table
+(folded at most once, turned at random), a gripper grasps a random front vertex near its
+centre, lifts it to about 1 m, holds it, and lets it fall back. Bending springs
 keep a hanging garment's width. Mass alone would change nothing (gravity, inertia and the
 inextensible edges all scale with it), so each vertex also feels quadratic air drag that does
 not: light garments fall slower and swing less freely.
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from garnet_viz.data.synth.garments import Garment
+from garnet_viz.data.synth.mesh import GarmentMesh, garment_mesh
 
 
 def offscreen_backend() -> str:
@@ -32,7 +34,9 @@ import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)
 
 # Recorded in simulation.json: a folder written by another version is not resumed.
 # 2: bending springs, at most one fold on the table, grasps near the garment's centre.
-SIMULATOR_VERSION = 2
+# 3: front and back layers joined at the seams (sleeves and legs are tubes), grasped on
+#    the front.
+SIMULATOR_VERSION = 3
 FPS = 10
 TIMESTEP = 0.004
 LIFT_HEIGHT = 1.0
@@ -52,41 +56,6 @@ class CaptureFrames:
     lowest_z: np.ndarray  # (T,) height of the garment's lowest vertex, metres
     mean_z: np.ndarray  # (T,) mean height of its vertices, metres
     grasp_vertex: int
-
-
-def flat_mesh(garment: Garment) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (n, 3) at the corners of the outline's cells and two triangles per cell."""
-    mask = garment.mask()
-    rows, cols = mask.shape
-    corner = np.zeros((rows + 1, cols + 1), bool)
-    for dr in (0, 1):
-        for dc in (0, 1):
-            corner[dr : dr + rows, dc : dc + cols] |= mask
-    ids = -np.ones(corner.shape, int)
-    ids[corner] = np.arange(corner.sum())
-    r, c = np.nonzero(corner)
-    points = np.stack([c * garment.cell, -r * garment.cell, np.zeros(len(r))], axis=1)
-    points[:, :2] -= points[:, :2].mean(axis=0)
-    cr, cc = np.nonzero(mask)
-    a, b = ids[cr, cc], ids[cr, cc + 1]
-    d, e = ids[cr + 1, cc], ids[cr + 1, cc + 1]
-    triangles = np.concatenate([np.stack([a, b, e], 1), np.stack([a, e, d], 1)])
-    return points, triangles
-
-
-def bend_pairs(points: np.ndarray, cell: float) -> np.ndarray:
-    """Pairs of vertices two cells apart along a grid line, the middle vertex present: the
-    classic mass-spring bending springs, since MuJoCo refuses flex bending stiffness with
-    inextensible (equality) edges under its implicit integrators."""
-    grid = np.rint(points[:, :2] / cell).astype(int)
-    key = {tuple(g): i for i, g in enumerate(grid)}
-    pairs = []
-    for i, (x, y) in enumerate(grid):
-        for dx, dy in ((1, 0), (0, 1)):
-            mid, far = key.get((x + dx, y + dy)), key.get((x + 2 * dx, y + 2 * dy))
-            if mid is not None and far is not None:
-                pairs.append((i, far))
-    return np.array(pairs, int).reshape(-1, 2)
 
 
 def crumple(points: np.ndarray, rng: np.random.Generator, thickness: float) -> np.ndarray:
@@ -112,13 +81,14 @@ def crumple(points: np.ndarray, rng: np.random.Generator, thickness: float) -> n
 GRASP_SHARE = 0.4
 
 
-def grasp_vertex(points: np.ndarray, rng: np.random.Generator) -> int:
-    """A random vertex among the 40% of the flat garment's vertices nearest its centre,
-    where a gripper reaching into a spread garment lands; an edge grasp hangs most garments
-    as the same narrow ribbon (measured in docs/simulator.md)."""
-    distance = np.linalg.norm(points[:, :2] - points[:, :2].mean(0), axis=1)
-    inner = np.argsort(distance, kind="stable")[: max(1, round(GRASP_SHARE * len(points)))]
-    return int(rng.choice(inner))
+def grasp_vertex(points: np.ndarray, rng: np.random.Generator, reachable=None) -> int:
+    """A random vertex among the 40% of the ``reachable`` vertices (default: all) nearest
+    the flat garment's centre, where a gripper reaching into a spread garment lands; an edge
+    grasp hangs most garments as the same narrow ribbon (measured in docs/simulator.md)."""
+    reachable = np.arange(len(points)) if reachable is None else np.asarray(reachable)
+    distance = np.linalg.norm(points[reachable, :2] - points[:, :2].mean(0), axis=1)
+    keep = max(1, round(GRASP_SHARE * len(reachable)))
+    return int(rng.choice(reachable[np.argsort(distance, kind="stable")[:keep]]))
 
 
 def _camera_xyaxes() -> str:
@@ -181,13 +151,13 @@ def gripper_height(t: float, duration: float, start_z: float) -> tuple[float, bo
     return LIFT_HEIGHT, t < release
 
 
-def _stepper(model, data, garment: Garment, points: np.ndarray):
+def _stepper(model, data, garment: Garment, mesh: GarmentMesh):
     """One physics step with what MuJoCo's flex lacks here: quadratic air drag per vertex
     (not scaled by mass) and damped bending springs between vertices two cells apart."""
+    points, pairs = mesh.points, mesh.bend_pairs
     n = len(points)
     vertex_area = garment.area_m2 * garment.layers / n
     drag = garment.drag * vertex_area
-    pairs = bend_pairs(points, garment.cell)
     rest = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
     vertex_mass = garment.grams / 1000.0 / n
     k = garment.bending * vertex_mass  # explicit springs, stable: k / m * dt^2 = 0.05 at 3,000/s^2
@@ -248,14 +218,14 @@ def simulate_capture(
     garment: Garment, rng: np.random.Generator, frames: int = 60, size=(160, 120)
 ) -> CaptureFrames:
     """Simulate and render one capture; deterministic for the same garment and rng state."""
-    points, triangles = flat_mesh(garment)
-    start = crumple(points, rng, garment.thickness_m)
-    grasp = grasp_vertex(points, rng)
-    model = mujoco.MjModel.from_xml_string(scene_xml(garment, start, triangles, size))
+    mesh = garment_mesh(garment)
+    start = crumple(mesh.points, rng, garment.thickness_m)
+    grasp = grasp_vertex(mesh.points, rng, mesh.front)
+    model = mujoco.MjModel.from_xml_string(scene_xml(garment, start, mesh.triangles, size))
     data = mujoco.MjData(model)
     model.eq_obj2id[0] = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"cloth_{grasp}")
     model.eq_data[0, :6] = 0  # anchors at the gripper's and the grasped vertex's origins
-    step = _stepper(model, data, garment, points)
+    step = _stepper(model, data, garment, mesh)
     for _ in range(int(0.3 / TIMESTEP)):  # let the crumpled garment settle on the table
         step()
     return CaptureFrames(*_film(model, data, step, frames, size), grasp)
