@@ -1,0 +1,47 @@
+"""The probes measure what frames carry: they find a class drawn into the pixels and stay
+at chance on frames that carry none, always on held-out garments."""
+
+import numpy as np
+
+from garnet_viz.data.folds import make_folds
+from garnet_viz.data.probes import ProbeFrames, run_probes, silhouette_features
+
+GARMENTS = [f"{s}_{g}" for s in ("jeans", "towels") for g in (1, 2, 3, 4)]
+
+
+def frames_with(rng, informative: bool) -> tuple[ProbeFrames, np.ndarray]:
+    """40 frames per garment; the class is a tall or a wide blob, or noise only."""
+    images, sil, gids, frame, labels = [], [], [], [], []
+    for gid in GARMENTS:
+        label = int(gid.startswith("towels"))
+        for f in range(1, 41):
+            image = (rng.random((32, 32)) < 0.05).astype(np.float32)
+            if informative:
+                h, w = (20, 6) if label == 0 else (6, 20)
+                y, x = rng.integers(2, 32 - max(h, w) - 1, 2)
+                image[y : y + h, x : x + w] = 1.0
+            images.append(image)
+            sil.append(silhouette_features((image * 255).astype(np.uint8)))
+            gids.append(gid)
+            frame.append(f)
+            labels.append(label)
+    data = ProbeFrames(np.stack(images), np.stack(sil), np.array(gids), np.array(frame))
+    return data, np.array(labels)
+
+
+def test_probes_find_a_visible_class_and_not_an_invisible_one():
+    rng = np.random.default_rng(0)
+    folds = make_folds(GARMENTS)[:2]
+    seen = run_probes(*frames_with(rng, True), folds)
+    unseen = run_probes(*frames_with(rng, False), folds)
+    for probe in ("pixels", "silhouette"):
+        assert seen.loc[(probe, "mean"), "hanging_frames"] >= 0.95
+        assert 0.25 <= unseen.loc[(probe, "mean"), "all_frames"] <= 0.75  # chance is 0.5
+
+
+def test_silhouette_features_of_a_rectangle():
+    image = np.zeros((20, 30), np.uint8)
+    image[5:15, 10:16] = 200
+    height, width, area, fill, *widths, top = silhouette_features(image)
+    assert (height, width, area, fill, top) == (10, 6, 60, 1.0, 5)
+    assert widths == [6, 6, 6]
