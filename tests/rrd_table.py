@@ -4,9 +4,19 @@ import numpy as np
 import rerun as rr
 
 
-def read_rrd(path):
-    """The recording as a DataFrame with one row per frame and one column per component."""
-    return rr.chunk.RrdReader(path).stream().collect().reader(index="frame").to_pandas()
+def read_rrd(path, recording: str | None = None):
+    """A recording of the file (the only one, or the one of that name) as a DataFrame with
+    one row per frame and one column per component."""
+    reader = rr.chunk.RrdReader(path)
+    store = None
+    if recording is not None:
+        store = next(s for s in reader.recordings() if s.recording_id == recording)
+    return reader.stream(store=store).collect().reader(index="frame").to_pandas()
+
+
+def recording_names(path) -> list[str]:
+    """The names of the recordings a file holds."""
+    return [s.recording_id for s in rr.chunk.RrdReader(path).recordings()]
 
 
 def values(table, column):

@@ -2,6 +2,8 @@
 
 import json
 
+from rrd_table import read_rrd, recording_names
+
 from garnet_viz.commands.app import main
 
 
@@ -32,8 +34,15 @@ def test_app_runs_end_to_end_and_reuses_everything(trained_copy, tmp_path, capsy
     for column in ("train", "val", "held_out"):
         assert training[f"{column}_triplet_accuracy"].between(0, 1).all()
     assert (training.train_seconds > 0).all() and (training.epochs == 2).all()
-    assert (tmp_path / "app.rrd").stat().st_size > 0
     report = json.loads((tmp_path / "results" / "evaluation.json").read_text())
+    names = recording_names(tmp_path / "app.rrd")
+    sequences = {r["sequence"] for r in report["per_video"] if r["fold"] == 1}
+    assert names[0] == "garnet_viz" and set(names[1:]) == sequences  # every test sequence
+    one = read_rrd(tmp_path / "app.rrd", sorted(sequences)[0])
+    assert len(one["/camera/depth:EncodedDepthImage:blob"].dropna()) == 24  # stored PNGs
+    overview = read_rrd(tmp_path / "app.rrd", "garnet_viz")
+    index = " ".join(map(str, overview["/info/videos:TextDocument:text"].dropna()))
+    assert all(s in index for s in sequences) and "wrong predictions first" in index
     assert report["meta"]["simulated"] is False and report["meta"]["mode"] == "exact"
     assert {r["task"] for r in report["per_video"]} == {"shape", "weight"}
     caches = list((tmp_path / "ck" / "embeddings").glob("*.parquet"))

@@ -33,7 +33,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--all-folds", action="store_true", help="train and show all folds")
     parser.add_argument("--epochs", type=int, default=None, help="override the cpu config's")
     parser.add_argument(
-        "--sequence", default=None, help="sequence to show (default: the first test sequence)"
+        "--sequence", default=None, help="show only this test sequence (default: all of them)"
     )
     add_rule_args(parser)
     parser.add_argument("--workers", type=int, default=None, help="simulator processes")
@@ -77,13 +77,21 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _open_views(result, sequence: str | None, sink) -> None:
-    from garnet_viz.pipeline.views import app_views
-    from garnet_viz.viz.view import APP_ID, deliver
+    from garnet_viz.pipeline.views import inspection_recordings
+    from garnet_viz.viz.view import deliver_recordings
 
-    sequence = sequence or sorted(result.per_video.sequence)[0]
-    print(f"[4/4] opening the views: {sequence} frame by frame, and the folds side by side")
-    views = app_views(result.db, result.embeddings, sequence, rules=result.rules)
-    path = deliver(views, sink, APP_ID)
+    recordings = inspection_recordings(
+        result.db, result.embeddings, result.per_video, rules=result.rules
+    )
+    if sequence is not None:
+        recordings = [r for i, r in enumerate(recordings) if i == 0 or r.name == sequence]
+        if len(recordings) == 1:
+            raise KeyError(f"{sequence!r} is not a test sequence of the shown folds")
+    print(
+        f"[4/4] opening the views: {len(recordings) - 1} test sequences, each a recording named "
+        "by it, and an overview (the videos' table, the folds side by side)"
+    )
+    path = deliver_recordings(recordings, sink)
     if sink.mode == "save":
         print(f"      saved {path}; open it with: rerun {path}")
 

@@ -32,7 +32,11 @@ def add_view_arguments(parser: argparse.ArgumentParser, task_default: str) -> No
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_view_arguments(parser, "both")
-    parser.add_argument("--sequence", required=True, help="e.g. shirts_2_video_03")
+    which = parser.add_mutually_exclusive_group(required=True)
+    which.add_argument("--sequence", help="e.g. shirts_2_video_03")
+    which.add_argument(
+        "--all", action="store_true", help="every test sequence, each a recording, and an index"
+    )
     parser.add_argument(
         "--fold", type=int, default=None, help="whose map to use (default: the fold testing it)"
     )
@@ -45,6 +49,8 @@ def run(args: argparse.Namespace) -> int:
     from garnet_viz.viz.view import deliver
 
     rules, sink = rules_from_args(args), sink_from_args(args)
+    if args.all:
+        return _all(args, rules, sink)
     db = open_database(args.root)
     embeddings = load_embeddings(args.root, args.checkpoints, db)
     view = sequence_view(
@@ -57,4 +63,22 @@ def run(args: argparse.Namespace) -> int:
         modality=args.modality,
     )
     deliver([view], sink, args.sequence)
+    return 0
+
+
+def _all(args: argparse.Namespace, rules, sink) -> int:
+    from garnet_viz.pipeline.evaluation import run_evaluation
+    from garnet_viz.pipeline.views import inspection_recordings
+    from garnet_viz.viz.view import deliver_recordings
+
+    result = run_evaluation(args.root, args.checkpoints, rules)
+    tasks = set(tasks_from_arg(args.task))
+    embeddings = result.embeddings[
+        result.embeddings.task.isin(tasks) & (result.embeddings.modality == args.modality)
+    ]
+    recordings = inspection_recordings(
+        result.db, embeddings, result.per_video, rules=rules, modality=args.modality
+    )
+    deliver_recordings(recordings, sink)
+    print(f"{len(recordings) - 1} test sequences, each a recording, and the overview")
     return 0

@@ -85,7 +85,7 @@ def ensure_default_database(root: Path, workers: int | None = None, report=print
     if root != DEFAULT_ROOT or pending_captures(root, SynthConfig()) == 0:
         return
     report(
-        f"[1/4] simulating the default database into {root} (MuJoCo cloth; about 80 s on "
+        f"[1/4] simulating the default database into {root} (MuJoCo cloth; about 3 minutes on "
         "2 cores; resumes if interrupted) ..."
     )
     start = time.perf_counter()

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -12,7 +13,6 @@ import pandas as pd
 from garnet_viz.analysis.decisions import VideoDecision, decide_video
 from garnet_viz.analysis.evaluation import FoldMap, decide_fold
 from garnet_viz.analysis.rules import DecisionRules
-from garnet_viz.data.frames import load_frames
 from garnet_viz.data.labels import LabelSet
 from garnet_viz.data.tasks import task_names, versioned_task
 from garnet_viz.pipeline.database import (
@@ -22,9 +22,11 @@ from garnet_viz.pipeline.database import (
     label_version,
 )
 from garnet_viz.pipeline.evaluation import view_maps
-from garnet_viz.viz.blueprints import bounds, folds_layout, sequence_layout
+from garnet_viz.viz import entities
+from garnet_viz.viz.blueprints import bounds, folds_layout, index_layout, sequence_layout
+from garnet_viz.viz.logging import log_text
 from garnet_viz.viz.recordings import SequenceInput, log_fold_grid, log_sequence_view
-from garnet_viz.viz.view import View
+from garnet_viz.viz.view import APP_ID, Recording, View
 
 
 def info_markdown(
@@ -59,18 +61,14 @@ def info_markdown(
     return "\n".join(lines)
 
 
-def sequence_frames(db: Database, sequence: str) -> dict[str, np.ndarray]:
-    """The sequence's frames at their stored size, per modality present."""
-    frames = {}
-    row = db.index.sequences.loc[sequence]
-    for modality in ("depth", "rgb"):
-        rows = db.index.frames[
-            (db.index.frames.sequence == sequence) & (db.index.frames.modality == modality)
-        ]
-        if not rows.empty:
-            paths = list(rows.sort_values("frame").path)
-            frames[modality] = load_frames(paths, (int(row.width), int(row.height)))
-    return frames
+def sequence_pngs(db: Database, sequence: str) -> dict[str, list[bytes]]:
+    """The sequence's stored PNG files, per modality present, in frame order: logged as
+    they are, with no decoding."""
+    frames = db.index.frames[db.index.frames.sequence == sequence].sort_values("frame")
+    return {
+        modality: [Path(path).read_bytes() for path in rows.path]
+        for modality, rows in frames.groupby("modality")
+    }
 
 
 def sequence_view(
@@ -85,19 +83,29 @@ def sequence_view(
 ) -> View:
     """One sequence frame by frame on the maps of ``fold`` (default: the fold testing it)."""
     fold = fold or fold_of_sequence(db, sequence)
-    maps = view_maps(db, embeddings, tasks, fold, modality, rules)
-    has_rgb = "rgb" in db.index.sequences.loc[sequence, "modalities"]
+    return sequence_view_on(
+        db, sequence, view_maps(db, embeddings, tasks, fold, modality, rules), rules
+    )
+
+
+def sequence_view_on(
+    db: Database, sequence: str, maps: dict[str, FoldMap], rules: DecisionRules
+) -> View:
+    """One sequence frame by frame on maps already made (shared by many sequences)."""
+    row = db.index.sequences.loc[sequence]
+    has_rgb = "rgb" in row["modalities"]
+    meter = 1000.0 if int(row.get("bit_depth", 8)) == 16 else 255.0
 
     def log(rec) -> None:
         decisions = {
             t: decide_video(m.regions, m.test_points(sequence), rules) for t, m in maps.items()
         }
-        frames = sequence_frames(db, sequence)
+        pngs = sequence_pngs(db, sequence)
         info = info_markdown(db, sequence, decisions, maps, rules)
-        seq = SequenceInput(sequence, frames.get("depth"), frames.get("rgb"), info)
+        seq = SequenceInput(sequence, pngs.get("depth"), pngs.get("rgb"), info, meter)
         log_sequence_view(rec, seq, maps, decisions, rules)
 
-    return View("sequence", sequence_layout(tasks, has_rgb), log)
+    return View("sequence", sequence_layout(list(maps), has_rgb), log)
 
 
 def folds_view(
@@ -168,11 +176,69 @@ def relabel_views(
     return views
 
 
-def app_views(
-    db: Database, embeddings: pd.DataFrame, sequence: str, *, rules: DecisionRules
-) -> list[View]:
-    """What ``python app.py`` opens: the sequence with every task, then each task's folds."""
+def video_index(per_video: pd.DataFrame, tasks: Sequence[str]) -> pd.DataFrame:
+    """One row per test video (decision points): truth, prediction, stop frame and the
+    winning share per task, the videos with a wrong prediction first."""
+    dp = per_video[per_video.method == "DP"]
+    parts = []
+    for task in tasks:
+        part = dp[dp.task == task].set_index(["sequence", "fold"])
+        shares = part.filter(like="share_").max(axis=1)
+        parts.append(
+            pd.DataFrame(
+                {
+                    f"{task} truth": part.truth,
+                    f"{task} predicted": part.prediction,
+                    f"{task} stop": part.stop_frame.astype("Int64"),
+                    f"{task} share": shares.round(2),
+                    f"{task} right": part.correct,
+                }
+            )
+        )
+    table = pd.concat(parts, axis=1).reset_index()
+    table["wrong"] = ~table[[f"{t} right" for t in tasks]].all(axis=1)
+    table = table.sort_values(["wrong", "fold", "sequence"], ascending=[False, True, True])
+    return table.drop(columns=[f"{t} right" for t in tasks])
+
+
+def markdown_table(table: pd.DataFrame) -> str:
+    """A table as Markdown (pandas needs the tabulate package for this)."""
+    cells = [[str(c) for c in table.columns]]
+    cells += [["" if pd.isna(v) else str(v) for v in row] for row in table.itertuples(index=False)]
+    lines = ["| " + " | ".join(row) + " |" for row in cells]
+    return "\n".join([lines[0], "| " + " | ".join("---" for _ in table.columns) + " |", *lines[1:]])
+
+
+def index_view(db: Database, table: pd.DataFrame, rules: DecisionRules) -> View:
+    """The per-video table to pick a recording from (each sequence is a recording named
+    by it in the viewer's list)."""
+    text = (
+        f"## Test videos, wrong predictions first\n**Data: {data_kind(db.index.root)}** "
+        f"({db.index.root}); {rules.describe()}. Pick a sequence by its name in the "
+        "viewer's recording list.\n\n" + markdown_table(table)
+    )
+    return View("videos", index_layout(), lambda rec: log_text(rec, entities.VIDEO_INDEX, text))
+
+
+def inspection_recordings(
+    db: Database,
+    embeddings: pd.DataFrame,
+    per_video: pd.DataFrame,
+    *,
+    rules: DecisionRules,
+    modality: str = "depth",
+) -> list[Recording]:
+    """What ``python app.py`` opens: an overview recording (the video index and each task's
+    folds side by side), then one recording per test sequence of the shown folds, named by
+    the sequence, each on the maps of the fold that tests it (made once per fold)."""
     present = set(embeddings.task)
     tasks = [t for t in task_names() if t in present]
-    views = [sequence_view(db, embeddings, sequence, tasks=tasks, rules=rules)]
-    return views + [folds_view(db, embeddings, task, rules=rules) for task in tasks]
+    per_video = per_video[per_video.modality == modality]
+    overview = [index_view(db, video_index(per_video, tasks), rules)]
+    overview += [folds_view(db, embeddings, task, rules=rules) for task in tasks]
+    recordings = [Recording(APP_ID, overview)]
+    for fold in sorted(int(k) for k in embeddings.fold.unique()):
+        maps = view_maps(db, embeddings, tasks, fold, modality, rules)
+        sequences = sorted(next(iter(maps.values())).test.sequence.unique())
+        recordings += [Recording(s, [sequence_view_on(db, s, maps, rules)]) for s in sequences]
+    return recordings

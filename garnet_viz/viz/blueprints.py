@@ -99,6 +99,11 @@ def folds_layout(
     )
 
 
+def index_layout() -> rrb.TextDocumentView:
+    """The per-video table of the overview recording."""
+    return rrb.TextDocumentView(origin=entities.VIDEO_INDEX, name="test videos")
+
+
 def blueprint(*layouts) -> rrb.Blueprint:
     """Layouts as tabs (or one layout), with the time panel on the 10 Hz frame timeline."""
     root = layouts[0] if len(layouts) == 1 else rrb.Tabs(*layouts)

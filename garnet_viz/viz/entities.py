@@ -10,7 +10,7 @@ from __future__ import annotations
 CAMERA_DEPTH = "/camera/depth"
 CAMERA_RGB = "/camera/rgb"
 SEQUENCE_INFO = "/info/sequence"
-LIVE_INFO = "/info/live"
+VIDEO_INDEX = "/info/videos"
 
 
 def task_map(task: str, root: str = "") -> str:

@@ -163,20 +163,30 @@ def log_vote_curves(
         )
 
 
-def log_depth_frames(rec: rr.RecordingStream, path: str, frames: np.ndarray) -> None:
-    """The sequence's 8-bit frames (background 0) as depth images with a fixed range."""
-    for t, frame in enumerate(frames):
-        rec.set_time(TIMELINE, sequence=t + 1)
-        rec.log(path, rr.DepthImage(frame, meter=255.0, depth_range=(1.0, 255.0), colormap="turbo"))
-    rec.reset_time()
+def log_depth_pngs(rec: rr.RecordingStream, path: str, pngs: list[bytes], meter: float) -> None:
+    """The sequence's depth PNGs as stored (no decoding), kept as depth: 8-bit masked
+    frames with ``meter=255`` (background 0), 16-bit millimetres with ``meter=1000``."""
+    rec.send_columns(
+        path,
+        _frames(len(pngs)),
+        rr.EncodedDepthImage.columns(blob=pngs, media_type=["image/png"] * len(pngs)),
+    )
+    rec.log(
+        path,
+        rr.EncodedDepthImage.from_fields(
+            meter=meter, colormap="turbo", depth_range=(1.0, 255.0 if meter == 255 else 5000.0)
+        ),
+        static=True,
+    )
 
 
-def log_grey_frames(rec: rr.RecordingStream, path: str, frames: np.ndarray) -> None:
-    """The sequence's grey (RGB-converted) frames."""
-    for t, frame in enumerate(frames):
-        rec.set_time(TIMELINE, sequence=t + 1)
-        rec.log(path, rr.Image(frame, color_model="L"))
-    rec.reset_time()
+def log_grey_pngs(rec: rr.RecordingStream, path: str, pngs: list[bytes]) -> None:
+    """The sequence's grey (RGB-converted) PNGs as stored."""
+    rec.send_columns(
+        path,
+        _frames(len(pngs)),
+        rr.EncodedImage.columns(blob=pngs, media_type=["image/png"] * len(pngs)),
+    )
 
 
 def log_text(rec: rr.RecordingStream, path: str, markdown: str) -> None:

@@ -20,8 +20,8 @@ from garnet_viz.viz.logging import (
     TIMELINE,
     hide_labels,
     log_decisions,
-    log_depth_frames,
-    log_grey_frames,
+    log_depth_pngs,
+    log_grey_pngs,
     log_map,
     log_series_styles,
     log_text,
@@ -31,12 +31,14 @@ from garnet_viz.viz.logging import (
 
 @dataclass
 class SequenceInput:
-    """What the sequence view shows besides the maps: frames and the info panel's text."""
+    """What the sequence view shows besides the maps: the stored PNG frames (depth with
+    its units per metre) and the info panel's text."""
 
     sequence: str
-    depth: np.ndarray | None
-    rgb: np.ndarray | None
+    depth_png: list[bytes] | None
+    rgb_png: list[bytes] | None
     info: str
+    depth_meter: float = 255.0
 
 
 def log_sequence_view(
@@ -47,10 +49,10 @@ def log_sequence_view(
     rules: DecisionRules,
 ) -> None:
     """Frames, each task's map with the sequence's points and decisions, vote curves, info."""
-    if seq.depth is not None:
-        log_depth_frames(rec, entities.CAMERA_DEPTH, seq.depth)
-    if seq.rgb is not None:
-        log_grey_frames(rec, entities.CAMERA_RGB, seq.rgb)
+    if seq.depth_png:
+        log_depth_pngs(rec, entities.CAMERA_DEPTH, seq.depth_png, seq.depth_meter)
+    if seq.rgb_png:
+        log_grey_pngs(rec, entities.CAMERA_RGB, seq.rgb_png)
     for task, fold in maps.items():
         points = fold.test_points(seq.sequence)
         truth = int(fold.test[fold.test.sequence == seq.sequence].label.iloc[0])

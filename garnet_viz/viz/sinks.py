@@ -7,7 +7,6 @@ import os
 import shutil
 import subprocess
 import sys
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,8 +67,15 @@ def rerun_command() -> list[str]:
 
 
 def serve_file(path: Path, bind: str, web_port: int, grpc_port: int) -> subprocess.Popen:
-    """Serve a saved recording in the web viewer; returns the viewer process."""
-    command = [
+    """Serve a saved recording in the web viewer; returns the viewer process. (It keeps a
+    core busy while idle in rerun 0.41: see docs/rerun-idle-serve.md; the views are served
+    by ``start_server`` and sending instead.)"""
+    command = [*_serve_command(bind, web_port, grpc_port), str(path)]
+    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+
+def _serve_command(bind: str, web_port: int, grpc_port: int) -> list[str]:
+    return [
         *rerun_command(),
         "--bind",
         bind,
@@ -78,41 +84,47 @@ def serve_file(path: Path, bind: str, web_port: int, grpc_port: int) -> subproce
         str(web_port),
         "--port",
         str(grpc_port),
-        str(path),
     ]
-    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
-def viewer_url(bind: str, web_port: int, grpc_port: int) -> str:
-    """The address to open in a browser."""
-    host = "127.0.0.1" if bind in ("127.0.0.1", "0.0.0.0", "localhost") else bind
-    return f"http://{host}:{web_port}/?url=rerun%2Bhttp://{host}:{grpc_port}/proxy"
+def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
+    """Start the web viewer and its gRPC server with no file, and wait until the gRPC port
+    accepts connections; recordings are then sent to it (idle, it costs no CPU)."""
+    import socket
+
+    command = _serve_command(sink.bind, sink.web_port, sink.grpc_port)
+    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    host = "127.0.0.1" if sink.bind in ("0.0.0.0", "localhost") else sink.bind
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            raise RuntimeError(f"the viewer server exited with code {process.returncode}")
+        try:
+            with socket.create_connection((host, sink.grpc_port), timeout=0.5):
+                return process
+        except OSError:
+            time.sleep(0.1)
+    process.terminate()
+    raise RuntimeError(f"the viewer server did not open port {sink.grpc_port} in {timeout_s} s")
 
 
-def open_sink(rec: rr.RecordingStream, sink: Sink, blueprint: rrb.Blueprint) -> Path | None:
-    """Point the recording at the sink with its blueprint; returns the .rrd being written
-    (a temporary one when serving)."""
-    path = sink.path if sink.mode == "save" else None
-    if sink.mode == "serve":
-        path = Path(tempfile.mkdtemp(prefix="garnet_viz_")) / "recording.rrd"
-    if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        rec.save(path, default_blueprint=blueprint)
-    elif sink.mode == "connect":
-        rec.connect_grpc(sink.url, default_blueprint=blueprint)
-    else:
-        rec.spawn(default_blueprint=blueprint)
-    return path
+def served_url(sink: Sink) -> str:
+    """The gRPC address recordings are sent to when serving."""
+    host = "127.0.0.1" if sink.bind in ("0.0.0.0", "localhost") else sink.bind
+    return f"rerun+http://{host}:{sink.grpc_port}/proxy"
 
 
-def close_sink(rec: rr.RecordingStream, sink: Sink, path: Path | None) -> None:
-    """Flush; a file is closed, and a served one is served until Ctrl-C."""
-    rec.flush()
-    if path is not None:
-        rec.disconnect()
-    if sink.mode != "serve":
-        return
-    process = serve_file(path, sink.bind, sink.web_port, sink.grpc_port)
+def merge_rrd(parts: list[Path], out: Path) -> Path:
+    """Several recordings' .rrd files as one file that holds them all (``rerun rrd merge``
+    keeps each recording apart)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    command = [*rerun_command(), "rrd", "merge", *map(str, parts), "-o", str(out)]
+    subprocess.run(command, check=True, capture_output=True)
+    return out
+
+
+def wait_for_ctrl_c(process: subprocess.Popen, sink: Sink) -> None:
+    """Print the viewer's address and keep serving until Ctrl-C or the server exits."""
     print(
         f"serving the viewer at {viewer_url(sink.bind, sink.web_port, sink.grpc_port)} "
         f"(bound to {sink.bind}); Ctrl-C to stop"
@@ -122,3 +134,31 @@ def close_sink(rec: rr.RecordingStream, sink: Sink, path: Path | None) -> None:
             time.sleep(0.5)
     except KeyboardInterrupt:
         process.terminate()
+
+
+def viewer_url(bind: str, web_port: int, grpc_port: int) -> str:
+    """The address to open in a browser."""
+    host = "127.0.0.1" if bind in ("127.0.0.1", "0.0.0.0", "localhost") else bind
+    return f"http://{host}:{web_port}/?url=rerun%2Bhttp://{host}:{grpc_port}/proxy"
+
+
+def open_sink(rec: rr.RecordingStream, sink: Sink, blueprint: rrb.Blueprint) -> Path | None:
+    """Point the recording at the sink with its blueprint; returns the .rrd being written.
+    Serving sends to the server ``start_server`` started (the caller's job)."""
+    if sink.mode == "save":
+        sink.path.parent.mkdir(parents=True, exist_ok=True)
+        rec.save(sink.path, default_blueprint=blueprint)
+        return sink.path
+    if sink.mode in ("connect", "serve"):
+        url = sink.url if sink.mode == "connect" else served_url(sink)
+        rec.connect_grpc(url, default_blueprint=blueprint)
+    else:
+        rec.spawn(default_blueprint=blueprint)
+    return None
+
+
+def close_sink(rec: rr.RecordingStream, sink: Sink, path: Path | None) -> None:
+    """Flush, and close a file."""
+    rec.flush()
+    if path is not None:
+        rec.disconnect()

@@ -1,12 +1,15 @@
 """A view: a named layout and the function that logs what it shows, delivered as one.
 
 Every view of the tool (a sequence, the folds side by side, a relabel's before and after,
-the live stream) is a ``View``; ``deliver`` puts any number of them into one recording
-as tabs and sends it to a sink, so there is one way out for all of them.
+the live stream) is a ``View``; a ``Recording`` holds views as tabs under one name (the
+viewer lists recordings by name), and ``deliver_recordings`` sends any number of them to
+a sink, so there is one way out for all of them. Serving starts the web viewer with no
+file and sends the recordings to it: a served file keeps a core busy in rerun 0.41.
 """
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -15,7 +18,14 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from garnet_viz.viz.blueprints import blueprint
-from garnet_viz.viz.sinks import Sink, close_sink, open_sink
+from garnet_viz.viz.sinks import (
+    Sink,
+    close_sink,
+    merge_rrd,
+    open_sink,
+    start_server,
+    wait_for_ctrl_c,
+)
 
 APP_ID = "garnet_viz"
 
@@ -31,7 +41,9 @@ class View:
 
 def recording(name: str) -> rr.RecordingStream:
     """A recording of this application, named ``name`` in the viewer."""
-    return rr.RecordingStream(APP_ID, recording_id=name)
+    rec = rr.RecordingStream(APP_ID, recording_id=name)
+    rec.send_recording_name(name)
+    return rec
 
 
 def open_views(rec: rr.RecordingStream, views: Sequence[View], sink: Sink) -> Path | None:
@@ -43,10 +55,41 @@ def open_views(rec: rr.RecordingStream, views: Sequence[View], sink: Sink) -> Pa
     return path
 
 
-def deliver(views: Sequence[View], sink: Sink, name: str) -> Path | None:
-    """Log the views into one recording (tabs when several) and finish it at the sink;
-    returns the .rrd path if one was written."""
-    rec = recording(name)
-    path = open_views(rec, views, sink)
+@dataclass(frozen=True)
+class Recording:
+    """Views shown together (as tabs) under one name in the viewer's recording list."""
+
+    name: str
+    views: Sequence[View]
+
+
+def _send(recording_: Recording, sink: Sink) -> Path | None:
+    rec = recording(recording_.name)
+    path = open_views(rec, recording_.views, sink)
     close_sink(rec, sink, path)
     return path
+
+
+def deliver_recordings(recordings: Sequence[Recording], sink: Sink) -> Path | None:
+    """Send every recording to the sink (saved: one file holding them all, each under its
+    name); when serving, serve until Ctrl-C. Returns the .rrd path if one was written."""
+    server = start_server(sink) if sink.mode == "serve" else None
+    path = None
+    if sink.mode == "save" and len(recordings) > 1:
+        with tempfile.TemporaryDirectory(prefix="garnet_viz_") as folder:
+            parts = [
+                _send(r, Sink("save", Path(folder) / f"{i:04d}.rrd"))
+                for i, r in enumerate(recordings)
+            ]
+            path = merge_rrd(parts, sink.path)
+    else:
+        for r in recordings:
+            path = _send(r, sink) or path
+    if server is not None:
+        wait_for_ctrl_c(server, sink)
+    return path
+
+
+def deliver(views: Sequence[View], sink: Sink, name: str) -> Path | None:
+    """Log the views into one recording (tabs when several) and deliver it."""
+    return deliver_recordings([Recording(name, views)], sink)
