@@ -25,6 +25,8 @@ FIGURES = {
     "live_latency_256_2core_torchscript_ms",
     "live_latency_64_1core_onnx_every_100ms_ms",
     "live_latency_256_2core_onnx_every_100ms_ms",
+    "serve_idle_cpu_percent",
+    "serve_file_idle_cpu_percent",
 }
 
 

@@ -122,3 +122,24 @@ def test_evaluate_records_the_stop_rule_and_grid_and_decides_at_the_last_frame(
     assert "stop rule final" in capsys.readouterr().out
     assert main([*command, "--paper-grid", "authors", "--mode", "exact"]) == 2  # refused
     assert "paper-mode" in capsys.readouterr().err
+
+
+def test_view_all_saves_every_test_sequence_as_a_named_recording(trained, tmp_path):
+    from rrd_table import recording_names
+
+    from garnet_viz.pipeline.database import open_database
+
+    root, checkpoints = trained
+    out = tmp_path / "all.rrd"
+    assert (
+        main(["view", str(root), "--checkpoints", str(checkpoints), "--all", "--save", str(out)])
+        == 0
+    )
+    db = open_database(root)
+    tested = {
+        s for s, row in db.index.sequences.iterrows() if row.garment_id.endswith(("_1", "_2"))
+    }
+    names = recording_names(out)
+    assert names[0] == "garnet_viz" and set(names[1:]) == tested and len(names) == len(tested) + 1
+    one = read_rrd(out, "towels_2_video_02")  # tested by fold 2, on fold 2's maps
+    assert "/weight/map/regions/heavy:LineStrips2D:strips" in one.columns

@@ -416,6 +416,93 @@ def live_agreement_check() -> dict | None:
     return {task: vars(a) for task, a in found.items()}
 
 
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def process_cpu_percent(pid: int, seconds: float) -> float:
+    """Share of one core a process (and its threads) used over ``seconds`` (Linux)."""
+
+    def ticks() -> int:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return int(fields[11]) + int(fields[12])  # utime + stime
+
+    start, t0 = ticks(), time.perf_counter()
+    time.sleep(seconds)
+    return 100.0 * (ticks() - start) / os.sysconf("SC_CLK_TCK") / (time.perf_counter() - t0)
+
+
+def _small_recording(rec: rr.RecordingStream) -> None:
+    rec.log("/map/points", rr.Points2D(np.random.default_rng(0).normal(size=(1000, 2))))
+    rec.flush()
+
+
+def bench_serve_idle(settle_s: float = 3.0, measure_s: float = 10.0) -> list[dict]:
+    """CPU of the served web viewer with no browser connected, once it has settled: as
+    served now (the viewer started with no file, the recording sent to it) and, for the
+    record, a saved file given to the same binary (rerun 0.41 spins on it)."""
+    from garnet_viz.viz.sinks import Sink, serve_file, served_url, start_server
+
+    figures = []
+    with tempfile.TemporaryDirectory() as folder:
+        sink = Sink("serve", web_port=_free_port(), grpc_port=_free_port())
+        server = start_server(sink)
+        try:
+            rec = rr.RecordingStream("garnet_viz_bench")
+            rec.connect_grpc(served_url(sink))
+            _small_recording(rec)
+            time.sleep(settle_s)
+            sent = process_cpu_percent(server.pid, measure_s)
+            rec.disconnect()
+        finally:
+            server.terminate()
+            server.wait()
+        path = Path(folder) / "small.rrd"
+        rec = rr.RecordingStream("garnet_viz_bench")
+        rec.save(path)
+        _small_recording(rec)
+        rec.disconnect()
+        server = serve_file(path, "127.0.0.1", _free_port(), _free_port())
+        try:
+            time.sleep(settle_s)
+            from_file = process_cpu_percent(server.pid, measure_s)
+        finally:
+            server.terminate()
+            server.wait()
+    for name, value in (
+        ("serve_idle_cpu_percent", sent),
+        ("serve_file_idle_cpu_percent", from_file),
+    ):
+        figures.append(
+            figure(name, "% of a core", [value], settle_s=settle_s, measured_s=measure_s)
+        )
+    return figures
+
+
+def bench_inspection_all_folds(repeats: int) -> list[dict] | None:
+    """``python app.py --all-folds`` with everything made: every test sequence of the four
+    folds saved as recordings, the start time and the file's size; None without the
+    default database's four folds of checkpoints."""
+    from garnet_viz.commands import app
+
+    if len(_default_database_checkpoints()) < 8:
+        return None
+    with tempfile.TemporaryDirectory() as folder:
+        rrd = Path(folder) / "app.rrd"
+        args = ["--all-folds", "--save", str(rrd), "--results", folder]
+        app.main(args)  # a warm embedding cache
+        samples = seconds(lambda: app.main(args), repeats)
+        size_mb = rrd.stat().st_size / 1e6
+    return [
+        figure("app_second_start_all_folds_s", "s", samples, sequences=200, views="saved .rrd"),
+        figure("app_all_folds_rrd_mb", "MB", [size_mb], sequences=200),
+    ]
+
+
 def run_benchmarks(quick: bool = False) -> dict:
     """Every figure; ``quick`` shrinks inputs and repeats to finish in about a minute."""
     repeats = 3 if quick else 7
@@ -432,9 +519,12 @@ def run_benchmarks(quick: bool = False) -> dict:
         figures.append(bench_live_latency(256, 2, 5 if quick else 100, runtime))
     figures.append(bench_live_latency(64, 1, 10 if quick else 100, "onnx", 0.1))
     figures.append(bench_live_latency(256, 2, 5 if quick else 50, "onnx", 0.1))
+    if Path("/proc").is_dir():
+        figures += bench_serve_idle(measure_s=5.0 if quick else 10.0)
     checks = {}
     if not quick:
         figures += [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]
+        figures += bench_inspection_all_folds(3) or []
         checks["live_onnx_vs_float32_decisions"] = live_agreement_check()
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
