@@ -15,13 +15,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_root(parser)
     add_checkpoints(parser)
     parser.add_argument("--out", type=Path, default=None, help="also write the table (CSV)")
+    parser.add_argument(
+        "--precision",
+        choices=("fp32", "bf16"),
+        default="fp32",
+        help="bf16: bfloat16 autocast (AMX CPUs); prints whether every test video's "
+        "decision is the same as in fp32",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.models import load_embeddings
 
-    table = load_embeddings(args.root, args.checkpoints)
+    table = load_embeddings(args.root, args.checkpoints, precision=args.precision)
     print(table.groupby(["task", "fold", "modality", "split"]).size().to_string())
+    if args.precision != "fp32":
+        from garnet_viz.pipeline.evaluation import precision_agreement
+
+        print("decisions against fp32 (exact 95% regions, decision points):")
+        print(precision_agreement(args.root, args.checkpoints).to_string())
     if args.out:
         table.to_csv(args.out, index=False)
         print(f"wrote {args.out}")

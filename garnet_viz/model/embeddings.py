@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Sequence
+from copy import deepcopy as copy_module
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +21,8 @@ from garnet_viz.model.checkpoints import check_compatible, load_checkpoint
 from garnet_viz.model.inference import inference_model
 from garnet_viz.model.network import GarNet
 
+PRECISIONS = ("fp32", "bf16")
+
 
 @torch.inference_mode()
 def embed_frames(
@@ -29,19 +32,36 @@ def embed_frames(
     std: float,
     device: str = "cpu",
     batch: int = 256,
+    precision: str = "fp32",
 ) -> np.ndarray:
     """Points (N, 2) float32 of uint8 frames (N, H, W) at the network's input size.
 
-    Runs a frozen, inference-optimised trace of the network (the same points to float
-    tolerance, faster on CPU); the model passed in is left as it was.
+    ``fp32`` runs a frozen, inference-optimised trace of the network (the same points to
+    float tolerance, faster on CPU). ``bf16`` runs the network under bfloat16 autocast,
+    channels-last (fast on CPUs with AMX); its points differ by about 1e-2, so it is used
+    only where the decisions were checked to be the same (``docs/performance.md``). The
+    model passed in is left as it was.
     """
-    fast = inference_model(model)
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision {precision!r}: expected one of {PRECISIONS}")
+    run = inference_model(model) if precision == "fp32" else _bf16_runner(model)
     out = np.empty((len(frames), 2), np.float32)
     for start in range(0, len(frames), batch):
         chunk = torch.from_numpy(frames[start : start + batch]).to(device, torch.float32)
         x = (chunk.div_(255).unsqueeze(1) - mean) / std
-        out[start : start + batch] = fast(x).float().cpu().numpy()
+        out[start : start + batch] = run(x).float().cpu().numpy()
     return out
+
+
+def _bf16_runner(model: GarNet):
+    copy = copy_module(model).eval().to(memory_format=torch.channels_last)
+
+    @torch.inference_mode()
+    def run(x: torch.Tensor) -> torch.Tensor:
+        with torch.autocast(x.device.type, dtype=torch.bfloat16):
+            return copy(x.contiguous(memory_format=torch.channels_last))
+
+    return run
 
 
 def _cache_key(paths: Sequence[Path], database_fingerprint: str) -> str:
@@ -57,6 +77,7 @@ def embed_database(
     checkpoints: Sequence[str | Path],
     label_fingerprint: str | None,
     cache_dir: str | Path | None = None,
+    precision: str = "fp32",
 ) -> pd.DataFrame:
     """Points of every frame of every sequence, for each checkpoint (task, fold, modality).
 
@@ -70,7 +91,9 @@ def embed_database(
         raise ValueError("no checkpoints given to embed with")
     cache = None
     if cache_dir is not None:
-        cache = Path(cache_dir) / f"embeddings_{_cache_key(paths, index.fingerprint)}.parquet"
+        suffix = "" if precision == "fp32" else f"_{precision}"
+        key = _cache_key(paths, index.fingerprint)
+        cache = Path(cache_dir) / f"embeddings_{key}{suffix}.parquet"
         if cache.is_file():
             return pd.read_parquet(cache)
     tables, loaded = [], {}
@@ -85,7 +108,7 @@ def embed_database(
             rows = rows.sort_values(["sequence", "frame"]).reset_index(drop=True)
             loaded[key] = rows, load_frames_parallel(list(rows.path), meta["input_size"])
         rows, frames = loaded[key]
-        points = embed_frames(model, frames, meta["mean"], meta["std"])
+        points = embed_frames(model, frames, meta["mean"], meta["std"], precision=precision)
         train = set(meta["train_garments"])
         tables.append(
             pd.DataFrame(

@@ -123,6 +123,42 @@ def bench_inference(size: int, batch: int, repeats: int) -> list[dict]:
     ]
 
 
+def bench_embedding_precision(size: int, frames: int, repeats: int) -> list[dict]:
+    """Embedding ``frames`` uint8 frames (``embed_frames``, batch 256) in fp32 (TorchScript)
+    and in bf16 (autocast, channels-last), measured back to back in one run."""
+    from garnet_viz.model.embeddings import embed_frames
+
+    model = GarNet(size).eval()
+    images = np.random.default_rng(0).integers(0, 256, (frames, size, size), dtype=np.uint8)
+    out = []
+    for precision in ("fp32", "bf16"):
+        embed_frames(model, images[:256], 0.1, 0.2, precision=precision)  # warm-up
+        samples = seconds(
+            lambda p=precision: embed_frames(model, images, 0.1, 0.2, precision=p), repeats
+        )
+        out.append(
+            figure(
+                f"embed_{frames}_frames_{size}_{precision}_s",
+                "s",
+                samples,
+                input_size=size,
+                frames=frames,
+            )
+        )
+    return out
+
+
+def precision_agreement_check() -> dict | None:
+    """bf16 against fp32 decisions on every test video of the default database's folds;
+    None where it has no checkpoints yet."""
+    from garnet_viz.pipeline.evaluation import precision_agreement
+
+    if not _default_database_checkpoints():
+        return None
+    table = precision_agreement(DEFAULT_ROOT, Path("checkpoints"))
+    return {task: row.to_dict() for task, row in table.iterrows()}
+
+
 def bench_training(config_name: str, steps: int, batch: int | None = None) -> dict:
     config = get_config(config_name)
     model = GarNet(config.input_size)
@@ -509,6 +545,8 @@ def run_benchmarks(quick: bool = False) -> dict:
     figures = [bench_synth(quick)]
     figures += bench_inference(64, 256, repeats)
     figures += bench_inference(256, 32 if not quick else 8, repeats)
+    figures += bench_embedding_precision(64, 1024 if quick else 12000, 1 if quick else 3)
+    figures += bench_embedding_precision(256, 64 if quick else 12000, 1)
     figures.append(bench_training("cpu", 2 if quick else 5))
     figures.append(bench_training("paper", 1 if quick else 3, 4 if quick else None))
     figures += bench_analysis(repeats)
@@ -526,6 +564,7 @@ def run_benchmarks(quick: bool = False) -> dict:
         figures += [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]
         figures += bench_inspection_all_folds(3) or []
         checks["live_onnx_vs_float32_decisions"] = live_agreement_check()
+        checks["embedding_bf16_vs_fp32_decisions"] = precision_agreement_check()
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "quick": quick,

@@ -157,3 +157,42 @@ def view_maps(
             )
         maps[task] = fold_map(part, classes_of(task), label_of(task), rules)
     return maps
+
+
+def precision_agreement(
+    root,
+    checkpoints: str | Path,
+    rules: DecisionRules = DecisionRules(),
+    db: Database | None = None,
+) -> pd.DataFrame:
+    """Per task: test videos, how many get the same (prediction, stop frame) from decision
+    points when every frame is embedded in bfloat16 as in float32 (regions included), and
+    the largest point difference: the check behind offering bf16."""
+    db = db or open_database(root)
+    tables = {p: load_embeddings(root, checkpoints, db, precision=p) for p in ("fp32", "bf16")}
+    results = {
+        p: evaluate_maps(fold_maps(t, *label_functions(db), rules), rules)
+        for p, t in tables.items()
+    }
+    keys = ["task", "modality", "fold", "method", "sequence"]
+    both = results["fp32"].merge(results["bf16"], on=keys, suffixes=("_fp32", "_bf16"))
+    both = both[both.method == "DP"]
+    same = (both.prediction_fp32 == both.prediction_bf16) & (
+        both.stop_frame_fp32.fillna(-1) == both.stop_frame_bf16.fillna(-1)
+    )
+    difference = (tables["fp32"][["x", "y"]] - tables["bf16"][["x", "y"]]).abs().max(axis=1)
+    spread = tables["fp32"].groupby("task")[["x", "y"]].agg(lambda v: v.max() - v.min()).max(axis=1)
+    rows = []
+    for task, part in both.assign(same=same).groupby("task"):
+        worst = float(difference[tables["fp32"].task == task].max())
+        rows.append(
+            {
+                "task": task,
+                "videos": len(part),
+                "same_decisions": int(part.same.sum()),
+                "max_point_difference": round(worst, 5),
+                "max_difference_of_map_extent": round(worst / float(spread[task]), 5),
+                "differing": list(part.sequence[~part.same]),
+            }
+        )
+    return pd.DataFrame(rows).set_index("task")

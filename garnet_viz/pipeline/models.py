@@ -99,15 +99,22 @@ def usable_checkpoint_metas(db: Database, folder: str | Path) -> list[tuple[Path
 
 
 def load_embeddings(
-    root, checkpoints: str | Path, db: Database | None = None, *, check_labels: bool = True
+    root,
+    checkpoints: str | Path,
+    db: Database | None = None,
+    *,
+    check_labels: bool = True,
+    precision: str = "fp32",
 ) -> pd.DataFrame:
     """Points of every frame for every usable checkpoint, cached beside the checkpoints.
 
-    ``check_labels=False`` accepts weight networks trained on other labels (relabelling).
+    ``check_labels=False`` accepts weight networks trained on other labels (relabelling);
+    ``precision="bf16"`` embeds under bfloat16 autocast (cached apart).
     """
     db = db or open_database(root)
     paths = [p for p, _ in usable_checkpoint_metas(db, checkpoints)]
     if not paths:
         raise FileNotFoundError(f"no checkpoint in {checkpoints} was trained on {db.index.root}")
     fingerprint = db.labels.fingerprint if check_labels else None
-    return embed_database(db.index, paths, fingerprint, Path(checkpoints) / "embeddings")
+    cache = Path(checkpoints) / "embeddings"
+    return embed_database(db.index, paths, fingerprint, cache, precision)
