@@ -41,9 +41,10 @@ def evaluation_report(
                 per_video, task, modality, method, classes
             )
     tables["early_stop"] = stop_statistics(per_video)
-    tables["mass_ablation"] = mass_ablation(
-        embeddings, classes_of, label_of, masses, rules
-    ).pivot_table(index=["task", "column"], columns="mass", values="accuracy")
+    if masses:
+        tables["mass_ablation"] = mass_ablation(
+            embeddings, classes_of, label_of, masses, rules
+        ).pivot_table(index=["task", "column"], columns="mass", values="accuracy")
     return tables
 
 

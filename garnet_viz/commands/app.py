@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     print("[3/4] evaluating (embeddings are cached beside the checkpoints) ...")
     result = run_evaluation(args.root, args.checkpoints, rules_from_args(args), db)
     result = result.only_folds(folds)
-    tables = result.tables(args.checkpoints)
+    tables = result.tables(args.checkpoints, ablation=False)  # garnet-viz evaluate has it
     shown = {k: v for k, v in tables.items() if k.startswith("accuracy") or k == "training"}
     print(
         format_report(
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
         )
     )
     write_report(tables, result.per_video, result.meta(), args.results)
-    print(f"      all tables in {args.results}/")
+    print(f"      all tables in {args.results}/ (the region-mass ablation: garnet-viz evaluate)")
     if not args.no_view:
         _open_views(result, args.sequence, sink)
     return 0
@@ -81,7 +81,7 @@ def _open_views(result, sequence: str | None, sink) -> None:
     from garnet_viz.viz.view import deliver_recordings
 
     recordings = inspection_recordings(
-        result.db, result.embeddings, result.per_video, rules=result.rules
+        result.db, result.embeddings, result.per_video, rules=result.rules, made=result.maps
     )
     if sequence is not None:
         recordings = [r for i, r in enumerate(recordings) if i == 0 or r.name == sequence]

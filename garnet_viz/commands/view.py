@@ -77,7 +77,12 @@ def _all(args: argparse.Namespace, rules, sink) -> int:
         result.embeddings.task.isin(tasks) & (result.embeddings.modality == args.modality)
     ]
     recordings = inspection_recordings(
-        result.db, embeddings, result.per_video, rules=rules, modality=args.modality
+        result.db,
+        embeddings,
+        result.per_video,
+        rules=rules,
+        modality=args.modality,
+        made=result.maps,
     )
     deliver_recordings(recordings, sink)
     print(f"{len(recordings) - 1} test sequences, each a recording, and the overview")

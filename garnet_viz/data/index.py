@@ -6,6 +6,7 @@ Indexing never decodes images and never raises on a bad file: each fault becomes
 
 from __future__ import annotations
 
+import functools
 import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -34,9 +35,10 @@ class DatabaseIndex:
     extras: list[str] = field(default_factory=list)
     problems: list[Problem] = field(default_factory=list)
 
-    @property
+    @functools.cached_property
     def fingerprint(self) -> str:
-        """A short hash of the file list and sizes: changes when the data changes."""
+        """A short hash of the file list and sizes: changes when the data changes (computed
+        once per index: it hashes every file's name)."""
         digest = hashlib.sha256()
         for row in self.frames.sort_values(["modality", "name"]).itertuples():
             digest.update(f"{row.modality}/{row.name}:{row.bytes}\n".encode())

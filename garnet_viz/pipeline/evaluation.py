@@ -17,7 +17,7 @@ from garnet_viz.analysis.evaluation import (
     fold_map,
     fold_maps,
 )
-from garnet_viz.analysis.report import evaluation_report
+from garnet_viz.analysis.report import ABLATION_MASSES, evaluation_report
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.labels import class_names
 from garnet_viz.data.synth.database import is_simulated
@@ -44,6 +44,7 @@ class Evaluation:
     per_video: pd.DataFrame
     rules: DecisionRules
     warnings: list[str]
+    maps: dict[tuple[str, int, str], FoldMap]  # (task, fold, modality): regions made once
 
     def only_folds(self, folds: Sequence[int]) -> Evaluation:
         """The same evaluation restricted to some folds."""
@@ -54,12 +55,15 @@ class Evaluation:
             self.per_video[self.per_video.fold.isin(folds)],
             self.rules,
             self.warnings,
+            {key: m for key, m in self.maps.items() if key[1] in folds},
         )
 
-    def tables(self, checkpoints: str | Path) -> dict[str, pd.DataFrame]:
-        """The report's tables, with each network's training figures."""
+    def tables(self, checkpoints: str | Path, *, ablation: bool = True) -> dict[str, pd.DataFrame]:
+        """The report's tables, with each network's training figures; ``ablation=False``
+        leaves out the region-mass ablation (seven more evaluations)."""
+        masses = ABLATION_MASSES if ablation else ()
         tables = evaluation_report(
-            self.per_video, self.embeddings, *label_functions(self.db), self.rules
+            self.per_video, self.embeddings, *label_functions(self.db), self.rules, masses
         )
         training = training_table(self.db, checkpoints, self.embeddings)
         folds = self.embeddings.fold.unique()
@@ -94,7 +98,7 @@ def run_evaluation(
     warnings = clipping_warnings(maps)
     for line in warnings:
         print(f"warning: {line}", file=sys.stderr)
-    return Evaluation(db, embeddings, evaluate_maps(maps, rules), rules, warnings)
+    return Evaluation(db, embeddings, evaluate_maps(maps, rules), rules, warnings, maps)
 
 
 def training_table(db: Database, checkpoints: str | Path, embeddings: pd.DataFrame) -> pd.DataFrame:

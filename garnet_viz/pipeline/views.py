@@ -117,14 +117,16 @@ def folds_view(
     modality: str = "depth",
     root: str = "",
     name: str | None = None,
+    made: dict | None = None,
 ) -> View:
     """Every trained fold's map of one task side by side on one scale, with its test
-    videos' decisions; its entities under ``root``."""
+    videos' decisions; its entities under ``root``. ``made``: maps already made, by
+    (task, fold, modality)."""
     chosen = embeddings[(embeddings.task == task) & (embeddings.modality == modality)]
     folds = sorted(int(k) for k in chosen.fold.unique())
     if not folds:
         raise FileNotFoundError(f"no {modality} {task} checkpoint was found to show")
-    maps = [view_maps(db, embeddings, [task], k, modality, rules)[task] for k in folds]
+    maps = [_fold_maps(db, embeddings, [task], k, modality, rules, made)[task] for k in folds]
     points = np.concatenate([m.train[["x", "y"]].to_numpy() for m in maps])
     info = (
         f"**{task}** maps of folds {', '.join(map(str, folds))} on **{data_kind(db.index.root)}"
@@ -201,6 +203,13 @@ def video_index(per_video: pd.DataFrame, tasks: Sequence[str]) -> pd.DataFrame:
     return table.drop(columns=[f"{t} right" for t in tasks])
 
 
+def _fold_maps(db, embeddings, tasks, fold, modality, rules, made) -> dict[str, FoldMap]:
+    """Each task's map of one fold: from ``made`` where it holds them, else made now."""
+    if made is not None and all((t, fold, modality) in made for t in tasks):
+        return {t: made[(t, fold, modality)] for t in tasks}
+    return view_maps(db, embeddings, tasks, fold, modality, rules)
+
+
 def markdown_table(table: pd.DataFrame) -> str:
     """A table as Markdown (pandas needs the tabulate package for this)."""
     cells = [[str(c) for c in table.columns]]
@@ -227,6 +236,7 @@ def inspection_recordings(
     *,
     rules: DecisionRules,
     modality: str = "depth",
+    made: dict | None = None,
 ) -> list[Recording]:
     """What ``python app.py`` opens: an overview recording (the video index and each task's
     folds side by side), then one recording per test sequence of the shown folds, named by
@@ -235,10 +245,10 @@ def inspection_recordings(
     tasks = [t for t in task_names() if t in present]
     per_video = per_video[per_video.modality == modality]
     overview = [index_view(db, video_index(per_video, tasks), rules)]
-    overview += [folds_view(db, embeddings, task, rules=rules) for task in tasks]
+    overview += [folds_view(db, embeddings, t, rules=rules, made=made) for t in tasks]
     recordings = [Recording(APP_ID, overview)]
     for fold in sorted(int(k) for k in embeddings.fold.unique()):
-        maps = view_maps(db, embeddings, tasks, fold, modality, rules)
+        maps = _fold_maps(db, embeddings, tasks, fold, modality, rules, made)
         sequences = sorted(next(iter(maps.values())).test.sequence.unique())
         recordings += [Recording(s, [sequence_view_on(db, s, maps, rules)]) for s in sequences]
     return recordings

@@ -158,7 +158,7 @@ def open_sink(rec: rr.RecordingStream, sink: Sink, blueprint: rrb.Blueprint) -> 
 
 
 def close_sink(rec: rr.RecordingStream, sink: Sink, path: Path | None) -> None:
-    """Flush, and close a file."""
+    """Flush, then close the file or the connection (a viewer keeps what it was sent; an
+    open connection per recording kept this process busy while serving)."""
     rec.flush()
-    if path is not None:
-        rec.disconnect()
+    rec.disconnect()
