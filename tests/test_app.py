@@ -39,7 +39,7 @@ def test_app_runs_end_to_end_and_reuses_everything(trained_copy, tmp_path, capsy
     sequences = {r["sequence"] for r in report["per_video"] if r["fold"] == 1}
     assert names[0] == "garnet_viz" and set(names[1:]) == sequences  # every test sequence
     one = read_rrd(tmp_path / "app.rrd", sorted(sequences)[0])
-    assert len(one["/camera/depth:EncodedDepthImage:blob"].dropna()) == 24  # stored PNGs
+    assert len(one["/camera/rgb:EncodedImage:blob"].dropna()) == 24  # the stored PNGs
     overview = read_rrd(tmp_path / "app.rrd", "garnet_viz")
     index = " ".join(map(str, overview["/info/videos:TextDocument:text"].dropna()))
     assert all(s in index for s in sequences) and "wrong predictions first" in index

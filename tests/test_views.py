@@ -28,7 +28,7 @@ def test_sequence_view_logs_frames_maps_decisions_and_votes(trained, tmp_path):
     )
     table = read_rrd(out)
     assert table.frame.tolist() == list(range(1, 25))
-    assert len(table["/camera/depth:EncodedDepthImage:blob"].dropna()) == 24
+    assert len(table["/camera/depth:DepthImage:buffer"].dropna()) == 24
     assert len(table["/camera/rgb:EncodedImage:blob"].dropna()) == 24
     # fold 2 trains on the *_1 garments: jeans_1 heavy, towels_1 and t-shirts_1 light
     for task, classes in (("shape", {0, 3, 4}), ("weight", {0, 2})):

@@ -7,6 +7,7 @@ import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pandas as pd
 
@@ -61,6 +62,11 @@ def info_markdown(
     return "\n".join(lines)
 
 
+def read_frame_bytes(png: bytes) -> np.ndarray:
+    """A stored PNG frame decoded as it is (8 or 16 bits, one channel)."""
+    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_UNCHANGED)
+
+
 def sequence_pngs(db: Database, sequence: str) -> dict[str, list[bytes]]:
     """The sequence's stored PNG files, per modality present, in frame order: logged as
     they are, with no decoding."""
@@ -94,7 +100,6 @@ def sequence_view_on(
     """One sequence frame by frame on maps already made (shared by many sequences)."""
     row = db.index.sequences.loc[sequence]
     has_rgb = "rgb" in row["modalities"]
-    meter = 1000.0 if int(row.get("bit_depth", 8)) == 16 else 255.0
 
     def log(rec) -> None:
         decisions = {
@@ -102,7 +107,10 @@ def sequence_view_on(
         }
         pngs = sequence_pngs(db, sequence)
         info = info_markdown(db, sequence, decisions, maps, rules)
-        seq = SequenceInput(sequence, pngs.get("depth"), pngs.get("rgb"), info, meter)
+        depth = [read_frame_bytes(b) for b in pngs["depth"]] if "depth" in pngs else None
+        seq = SequenceInput(
+            sequence, None if depth is None else np.stack(depth), pngs.get("rgb"), info
+        )
         log_sequence_view(rec, seq, maps, decisions, rules)
 
     return View("sequence", sequence_layout(list(maps), has_rgb), log)

@@ -20,7 +20,7 @@ from garnet_viz.viz.logging import (
     TIMELINE,
     hide_labels,
     log_decisions,
-    log_depth_pngs,
+    log_depth_frames,
     log_grey_pngs,
     log_map,
     log_series_styles,
@@ -31,14 +31,13 @@ from garnet_viz.viz.logging import (
 
 @dataclass
 class SequenceInput:
-    """What the sequence view shows besides the maps: the stored PNG frames (depth with
-    its units per metre) and the info panel's text."""
+    """What the sequence view shows besides the maps: the depth frames (T, H, W), the grey
+    frames' stored PNGs and the info panel's text."""
 
     sequence: str
-    depth_png: list[bytes] | None
+    depth: np.ndarray | None
     rgb_png: list[bytes] | None
     info: str
-    depth_meter: float = 255.0
 
 
 def log_sequence_view(
@@ -49,8 +48,8 @@ def log_sequence_view(
     rules: DecisionRules,
 ) -> None:
     """Frames, each task's map with the sequence's points and decisions, vote curves, info."""
-    if seq.depth_png:
-        log_depth_pngs(rec, entities.CAMERA_DEPTH, seq.depth_png, seq.depth_meter)
+    if seq.depth is not None:
+        log_depth_frames(rec, entities.CAMERA_DEPTH, seq.depth)
     if seq.rgb_png:
         log_grey_pngs(rec, entities.CAMERA_RGB, seq.rgb_png)
     for task, fold in maps.items():
