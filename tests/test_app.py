@@ -37,7 +37,7 @@ def test_app_runs_end_to_end_and_reuses_everything(trained_copy, tmp_path, capsy
     report = json.loads((tmp_path / "results" / "evaluation.json").read_text())
     names = recording_names(tmp_path / "app.rrd")
     sequences = {r["sequence"] for r in report["per_video"] if r["fold"] == 1}
-    assert names[0] == "garnet_viz" and set(names[1:]) == sequences  # every test sequence
+    assert sorted(names) == sorted({"garnet_viz"} | sequences)  # the overview, every sequence
     one = read_rrd(tmp_path / "app.rrd", sorted(sequences)[0])
     assert len(one["/camera/rgb:EncodedImage:blob"].dropna()) == 24  # the stored PNGs
     overview = read_rrd(tmp_path / "app.rrd", "garnet_viz")

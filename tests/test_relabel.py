@@ -179,10 +179,11 @@ def test_relabel_suggests_and_logs_before_and_after(trained_copy, tmp_path, caps
         )
         == 0
     )
-    table = read_rrd(rrd)
+    table = read_rrd(rrd, "garnet_viz")  # the overview recording, updated in place
     for root_path in ("/relabel/before", "/relabel/after", ""):
         assert f"{root_path}/fold1/weight/map/train:Points2D:class_ids" in table.columns
-    assert "/weight/votes/light:Scalars:scalars" in table.columns  # the open sequence view
+    sequence = read_rrd(rrd, "jeans_1_video_01")  # the open sequence's recording
+    assert "/weight/votes/light:Scalars:scalars" in sequence.columns
     # fold 1 trains on the *_2 garments: jeans_2 moved from medium (1) to light (0)
     before = np.concatenate(
         table["/relabel/before/fold1/weight/map/train:Points2D:class_ids"]

@@ -140,6 +140,6 @@ def test_view_all_saves_every_test_sequence_as_a_named_recording(trained, tmp_pa
         s for s, row in db.index.sequences.iterrows() if row.garment_id.endswith(("_1", "_2"))
     }
     names = recording_names(out)
-    assert names[0] == "garnet_viz" and set(names[1:]) == tested and len(names) == len(tested) + 1
+    assert sorted(names) == sorted({"garnet_viz"} | tested)
     one = read_rrd(out, "towels_2_video_02")  # tested by fold 2, on fold 2's maps
     assert "/weight/map/regions/heavy:LineStrips2D:strips" in one.columns

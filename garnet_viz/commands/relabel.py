@@ -148,13 +148,13 @@ def run(args: argparse.Namespace) -> int:
 def _show(args: argparse.Namespace, old: Version, new: Version, rules) -> None:
     from garnet_viz.pipeline.database import open_database
     from garnet_viz.pipeline.models import load_embeddings
-    from garnet_viz.pipeline.views import relabel_views
-    from garnet_viz.viz.view import APP_ID, deliver
+    from garnet_viz.pipeline.views import relabel_recordings
+    from garnet_viz.viz.view import deliver_recordings
 
     db = open_database(args.root, new.labels)
     embeddings = load_embeddings(args.root, args.checkpoints, db, check_labels=False)
-    views = relabel_views(db, embeddings, old.labels, rules=rules, sequence=args.sequence)
-    deliver(views, sink_from_args(args), APP_ID)
+    recordings = relabel_recordings(db, embeddings, old.labels, rules=rules, sequence=args.sequence)
+    deliver_recordings(recordings, sink_from_args(args))
 
 
 def _retrain(args: argparse.Namespace, folds: list[int]) -> None:

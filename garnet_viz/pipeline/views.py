@@ -27,7 +27,7 @@ from garnet_viz.viz import entities
 from garnet_viz.viz.blueprints import bounds, folds_layout, index_layout, sequence_layout
 from garnet_viz.viz.logging import log_text
 from garnet_viz.viz.recordings import SequenceInput, log_fold_grid, log_sequence_view
-from garnet_viz.viz.view import APP_ID, Recording, View
+from garnet_viz.viz.view import OVERVIEW, OVERVIEW_APP_ID, Recording, View
 
 
 def info_markdown(
@@ -149,17 +149,17 @@ def folds_view(
     return View(name or f"{task}: folds", layout, log)
 
 
-def relabel_views(
+def relabel_recordings(
     db: Database,
     embeddings: pd.DataFrame,
     old: LabelSet,
     *,
     rules: DecisionRules,
     sequence: str | None = None,
-) -> list[View]:
-    """The relabelled task's folds under ``db``'s (new) labels at the app's entity paths,
-    so an open app view updates in place, then a before / after pair in their own tabs,
-    and ``sequence``'s view of that task when given."""
+) -> list[Recording]:
+    """The relabelled task's folds under ``db``'s (new) labels at the overview's entity
+    paths, so an open app view updates in place, then a before / after pair in their own
+    tabs; and ``sequence``'s recording again under the new labels when given."""
     task = versioned_task().name
     before = dataclasses.replace(db, labels=old)
     views = [
@@ -181,9 +181,12 @@ def relabel_views(
             name=f"{task}: after the relabel",
         ),
     ]
+    recordings = [Recording(OVERVIEW, views, OVERVIEW_APP_ID)]
     if sequence:
-        views.insert(0, sequence_view(db, embeddings, sequence, tasks=[task], rules=rules))
-    return views
+        tasks = [t for t in task_names() if t in set(embeddings.task)]
+        view = sequence_view(db, embeddings, sequence, tasks=tasks, rules=rules)
+        recordings.append(Recording(sequence, [view]))
+    return recordings
 
 
 def video_index(per_video: pd.DataFrame, tasks: Sequence[str]) -> pd.DataFrame:
@@ -254,7 +257,7 @@ def inspection_recordings(
     per_video = per_video[per_video.modality == modality]
     overview = [index_view(db, video_index(per_video, tasks), rules)]
     overview += [folds_view(db, embeddings, t, rules=rules, made=made) for t in tasks]
-    recordings = [Recording(APP_ID, overview)]
+    recordings = [Recording(OVERVIEW, overview, OVERVIEW_APP_ID)]
     for fold in sorted(int(k) for k in embeddings.fold.unique()):
         maps = _fold_maps(db, embeddings, tasks, fold, modality, rules, made)
         sequences = sorted(next(iter(maps.values())).test.sequence.unique())

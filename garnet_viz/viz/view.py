@@ -28,6 +28,10 @@ from garnet_viz.viz.sinks import (
 )
 
 APP_ID = "garnet_viz"
+# The viewer keeps one blueprint per application, so the overview (videos' table, folds)
+# is an application of its own beside the sequences' (each sequence a recording of it).
+OVERVIEW_APP_ID = "garnet_viz_overview"
+OVERVIEW = "garnet_viz"  # the overview's recording name
 
 
 @dataclass(frozen=True)
@@ -39,9 +43,9 @@ class View:
     log: Callable[[rr.RecordingStream], None]
 
 
-def recording(name: str) -> rr.RecordingStream:
-    """A recording of this application, named ``name`` in the viewer."""
-    rec = rr.RecordingStream(APP_ID, recording_id=name)
+def recording(name: str, application: str = APP_ID) -> rr.RecordingStream:
+    """A recording of ``application``, named ``name`` in the viewer."""
+    rec = rr.RecordingStream(application, recording_id=name)
     rec.send_recording_name(name)
     return rec
 
@@ -61,10 +65,11 @@ class Recording:
 
     name: str
     views: Sequence[View]
+    application: str = APP_ID
 
 
 def _send(recording_: Recording, sink: Sink) -> Path | None:
-    rec = recording(recording_.name)
+    rec = recording(recording_.name, recording_.application)
     path = open_views(rec, recording_.views, sink)
     close_sink(rec, sink, path)
     return path
@@ -90,6 +95,6 @@ def deliver_recordings(recordings: Sequence[Recording], sink: Sink) -> Path | No
     return path
 
 
-def deliver(views: Sequence[View], sink: Sink, name: str) -> Path | None:
+def deliver(views: Sequence[View], sink: Sink, name: str, application: str = APP_ID) -> Path | None:
     """Log the views into one recording (tabs when several) and deliver it."""
-    return deliver_recordings([Recording(name, views)], sink)
+    return deliver_recordings([Recording(name, views, application)], sink)
