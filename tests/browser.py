@@ -8,14 +8,13 @@ Chromium renders Rerun's web viewer with WebGL2 on SwiftShader; a one-shot
 from __future__ import annotations
 
 import shutil
-import socket
 import time
 from pathlib import Path
 
 import cv2
 import numpy as np
 
-from garnet_viz.viz.sinks import serve_file, viewer_url
+from garnet_viz.viz.sinks import free_port, serve_file, viewer_url
 
 CHROMIUM_FLAGS = [
     "--headless",
@@ -29,13 +28,6 @@ CHROMIUM_FLAGS = [
     "--use-angle=swiftshader",
     "--enable-unsafe-swiftshader",
 ]
-
-
-def free_port() -> int:
-    """A TCP port free on 127.0.0.1 now."""
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def chromium_path() -> str | None:

@@ -131,15 +131,9 @@ class OnlineDecider:
             self.counts[v] += 1
         shares = self.counts / self.t
         holds = self.t >= self.rules.min_frame and shares.max() >= self.rules.threshold
-        if self.rules.stop_rule == "final":
-            self.prediction, self.stop_frame = (
-                (int(shares.argmax()), self.t)
-                if holds
-                else (
-                    UNKNOWN,
-                    None,
-                )
-            )
+        if self.rules.stop_rule == "final":  # reset every frame, as the authors' loop does
+            self.prediction = int(shares.argmax()) if holds else UNKNOWN
+            self.stop_frame = self.t if holds else None
         elif self.stop_frame is None and holds:
             self.prediction, self.stop_frame = int(shares.argmax()), self.t
         return voter[0], v, shares

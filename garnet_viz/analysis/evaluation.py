@@ -111,8 +111,7 @@ class FoldDecisions:
     """Every test video of one fold decided by its decision points, cut to the shortest
     video's length so they line up frame by frame (the folds view's curves)."""
 
-    sequences: list[str]
-    truths: np.ndarray  # (V,) class index
+    truths: np.ndarray  # (V,) class index, the videos in sequence-name order
     decision_points: np.ndarray  # (T, V, 2)
     votes: np.ndarray  # (T, V)
 
@@ -123,12 +122,11 @@ class FoldDecisions:
 
 def decide_fold(fold: FoldMap, rules: DecisionRules) -> FoldDecisions:
     """The decision points and votes of every test video of a fold."""
-    groups = [(s, g) for s, g in fold.test.groupby("sequence", sort=True)]
-    n = min(len(g) for _, g in groups)
-    decided = [decide_video(fold.regions, g[["x", "y"]].to_numpy()[:n], rules) for _, g in groups]
+    groups = [g for _, g in fold.test.groupby("sequence", sort=True)]
+    n = min(len(g) for g in groups)
+    decided = [decide_video(fold.regions, g[["x", "y"]].to_numpy()[:n], rules) for g in groups]
     return FoldDecisions(
-        [s for s, _ in groups],
-        np.array([int(g.label.iloc[0]) for _, g in groups]),
+        np.array([int(g.label.iloc[0]) for g in groups]),
         np.stack([d.points for d in decided], axis=1),
         np.stack([d.votes for d in decided], axis=1),
     )

@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
     print("[3/4] evaluating (embeddings are cached beside the checkpoints) ...")
     result = run_evaluation(args.root, args.checkpoints, rules_from_args(args), db)
     result = result.only_folds(folds)
-    tables = result.tables(args.checkpoints, ablation=False)  # garnet-viz evaluate has it
+    tables = result.tables(ablation=False)  # garnet-viz evaluate has it
     shown = {k: v for k, v in tables.items() if k.startswith("accuracy") or k == "training"}
     print(
         format_report(

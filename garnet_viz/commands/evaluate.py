@@ -24,7 +24,7 @@ def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.evaluation import run_evaluation
 
     result = run_evaluation(args.root, args.checkpoints, rules_from_args(args))
-    tables = result.tables(args.checkpoints)
+    tables = result.tables()
     db = result.db
     header = (
         f"GarNet evaluation on {data_kind(db.index.root)} data ({db.index.root}), "

@@ -452,14 +452,6 @@ def live_agreement_check() -> dict | None:
     return {task: vars(a) for task, a in found.items()}
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
-
-
 def process_cpu_percent(pid: int, seconds: float) -> float:
     """Share of one core a process (and its threads) used over ``seconds`` (Linux)."""
 
@@ -481,11 +473,11 @@ def bench_serve_idle(settle_s: float = 3.0, measure_s: float = 10.0) -> list[dic
     """CPU of the served web viewer with no browser connected, once it has settled: as
     served now (the viewer started with no file, the recording sent to it) and, for the
     record, a saved file given to the same binary (rerun 0.41 spins on it)."""
-    from garnet_viz.viz.sinks import Sink, serve_file, served_url, start_server
+    from garnet_viz.viz.sinks import Sink, free_port, serve_file, served_url, start_server
 
     figures = []
     with tempfile.TemporaryDirectory() as folder:
-        sink = Sink("serve", web_port=_free_port(), grpc_port=_free_port())
+        sink = Sink("serve", web_port=free_port(), grpc_port=free_port())
         server = start_server(sink)
         try:
             rec = rr.RecordingStream("garnet_viz_bench")
@@ -502,7 +494,7 @@ def bench_serve_idle(settle_s: float = 3.0, measure_s: float = 10.0) -> list[dic
         rec.save(path)
         _small_recording(rec)
         rec.disconnect()
-        server = serve_file(path, "127.0.0.1", _free_port(), _free_port())
+        server = serve_file(path, "127.0.0.1", free_port(), free_port())
         try:
             time.sleep(settle_s)
             from_file = process_cpu_percent(server.pid, measure_s)

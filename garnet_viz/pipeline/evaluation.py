@@ -45,6 +45,7 @@ class Evaluation:
     rules: DecisionRules
     warnings: list[str]
     maps: dict[tuple[str, int, str], FoldMap]  # (task, fold, modality): regions made once
+    checkpoints: list[tuple[Path, dict]]  # (path, metadata) of the networks, read once
 
     def only_folds(self, folds: Sequence[int]) -> Evaluation:
         """The same evaluation restricted to some folds."""
@@ -56,18 +57,17 @@ class Evaluation:
             self.rules,
             self.warnings,
             {key: m for key, m in self.maps.items() if key[1] in folds},
+            [(p, m) for p, m in self.checkpoints if m["fold"] in folds],
         )
 
-    def tables(self, checkpoints: str | Path, *, ablation: bool = True) -> dict[str, pd.DataFrame]:
+    def tables(self, *, ablation: bool = True) -> dict[str, pd.DataFrame]:
         """The report's tables, with each network's training figures; ``ablation=False``
         leaves out the region-mass ablation (seven more evaluations)."""
         masses = ABLATION_MASSES if ablation else ()
         tables = evaluation_report(
             self.per_video, self.embeddings, *label_functions(self.db), self.rules, masses
         )
-        training = training_table(self.db, checkpoints, self.embeddings)
-        folds = self.embeddings.fold.unique()
-        tables["training"] = training[training.index.get_level_values("fold").isin(folds)]
+        tables["training"] = training_table(self.db, self.checkpoints, self.embeddings)
         return tables
 
     def meta(self) -> dict:
@@ -93,20 +93,25 @@ def run_evaluation(
     """Per-video results of every usable checkpoint; a region clipped by the authors'
     fixed grid is reported on stderr and kept in the results' meta."""
     db = db or open_database(root)
-    embeddings = load_embeddings(root, checkpoints, db)
+    metas = usable_checkpoint_metas(db, checkpoints)
+    embeddings = load_embeddings(root, checkpoints, db, metas=metas)
     maps = fold_maps(embeddings, *label_functions(db), rules)
     warnings = clipping_warnings(maps)
     for line in warnings:
         print(f"warning: {line}", file=sys.stderr)
-    return Evaluation(db, embeddings, evaluate_maps(maps, rules), rules, warnings, maps)
+    per_video = evaluate_maps(maps, rules)
+    return Evaluation(db, embeddings, per_video, rules, warnings, maps, metas)
 
 
-def training_table(db: Database, checkpoints: str | Path, embeddings: pd.DataFrame) -> pd.DataFrame:
-    """Per task, modality and fold: training seconds and epochs, and triplet accuracy on
-    the training frames, on the validation videos (last epoch) and on the held-out
-    garments (0.5 is chance): how well each network generalises, beside its cost."""
+def training_table(
+    db: Database, checkpoints: list[tuple[Path, dict]], embeddings: pd.DataFrame
+) -> pd.DataFrame:
+    """Per task, modality and fold of the (path, metadata) ``checkpoints`` that have points
+    in ``embeddings``: training seconds and epochs, and triplet accuracy on the training
+    frames, on the validation videos (last epoch) and on the held-out garments (0.5 is
+    chance): how well each network generalises, beside its cost."""
     rows = []
-    for _, meta in usable_checkpoint_metas(db, checkpoints):
+    for _, meta in checkpoints:
         part = embeddings[
             (embeddings.task == meta["task"])
             & (embeddings.fold == meta["fold"])

@@ -266,13 +266,13 @@ def live_session(
         fold = fold or fold_of_sequence(db, source.sequence)
         frames = frames_of_sequence(db.index.frame_paths(source.sequence), source.rate)
     perceiver = build_perceiver(root, checkpoints, tasks, fold, "depth", rules, db, runtime)
-    rec = path = None
+    rec = None
     if sink is not None:
         rec = recording("live")
-        path = open_views(rec, [live_view(perceiver)], sink)
+        open_views(rec, [live_view(perceiver)], sink)
     result = run_live(perceiver, frames, rec, keep_observing=keep_observing, report=report)
     if rec is not None:
-        close_sink(rec, sink, path)
+        close_sink(rec)
     return perceiver, result
 
 

@@ -105,14 +105,17 @@ def load_embeddings(
     *,
     check_labels: bool = True,
     precision: str = "fp32",
+    metas: list[tuple[Path, dict]] | None = None,
 ) -> pd.DataFrame:
     """Points of every frame for every usable checkpoint, cached beside the checkpoints.
 
     ``check_labels=False`` accepts weight networks trained on other labels (relabelling);
-    ``precision="bf16"`` embeds under bfloat16 autocast (cached apart).
+    ``precision="bf16"`` embeds under bfloat16 autocast (cached apart); ``metas``, the
+    ``usable_checkpoint_metas`` already read, saves reading every checkpoint again.
     """
     db = db or open_database(root)
-    paths = [p for p, _ in usable_checkpoint_metas(db, checkpoints)]
+    metas = usable_checkpoint_metas(db, checkpoints) if metas is None else metas
+    paths = [p for p, _ in metas]
     if not paths:
         raise FileNotFoundError(f"no checkpoint in {checkpoints} was trained on {db.index.root}")
     fingerprint = db.labels.fingerprint if check_labels else None

@@ -7,13 +7,13 @@ import dataclasses
 from collections.abc import Sequence
 from pathlib import Path
 
-import cv2
 import numpy as np
 import pandas as pd
 
 from garnet_viz.analysis.decisions import VideoDecision, decide_video
 from garnet_viz.analysis.evaluation import FoldMap, decide_fold
 from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.data.frames import load_frames
 from garnet_viz.data.labels import LabelSet
 from garnet_viz.data.tasks import task_names, versioned_task
 from garnet_viz.pipeline.database import (
@@ -62,19 +62,18 @@ def info_markdown(
     return "\n".join(lines)
 
 
-def read_frame_bytes(png: bytes) -> np.ndarray:
-    """A stored PNG frame decoded as it is (8 or 16 bits, one channel)."""
-    return cv2.imdecode(np.frombuffer(png, np.uint8), cv2.IMREAD_UNCHANGED)
-
-
-def sequence_pngs(db: Database, sequence: str) -> dict[str, list[bytes]]:
-    """The sequence's stored PNG files, per modality present, in frame order: logged as
-    they are, with no decoding."""
+def sequence_frames(db: Database, sequence: str) -> tuple[np.ndarray | None, list[bytes] | None]:
+    """The sequence's depth frames, decoded at their stored size (8-bit, as the networks
+    see them), and its grey frames' stored PNG bytes, logged as they are."""
     frames = db.index.frames[db.index.frames.sequence == sequence].sort_values("frame")
-    return {
-        modality: [Path(path).read_bytes() for path in rows.path]
-        for modality, rows in frames.groupby("modality")
-    }
+    paths = {modality: list(rows.path) for modality, rows in frames.groupby("modality")}
+    row = db.index.sequences.loc[sequence]
+    depth = paths.get("depth")
+    rgb = paths.get("rgb")
+    return (
+        None if depth is None else load_frames(depth, (int(row.width), int(row.height))),
+        None if rgb is None else [Path(path).read_bytes() for path in rgb],
+    )
 
 
 def sequence_view(
@@ -105,12 +104,9 @@ def sequence_view_on(
         decisions = {
             t: decide_video(m.regions, m.test_points(sequence), rules) for t, m in maps.items()
         }
-        pngs = sequence_pngs(db, sequence)
+        depth, rgb_png = sequence_frames(db, sequence)
         info = info_markdown(db, sequence, decisions, maps, rules)
-        depth = [read_frame_bytes(b) for b in pngs["depth"]] if "depth" in pngs else None
-        seq = SequenceInput(
-            sequence, None if depth is None else np.stack(depth), pngs.get("rgb"), info
-        )
+        seq = SequenceInput(sequence, depth, rgb_png, info)
         log_sequence_view(rec, seq, maps, decisions, rules)
 
     return View("sequence", sequence_layout(list(maps), has_rgb), log)

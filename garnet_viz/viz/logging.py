@@ -164,27 +164,21 @@ def log_vote_curves(
 
 
 def log_depth_frames(rec: rr.RecordingStream, path: str, frames: np.ndarray) -> None:
-    """The sequence's depth frames (T, H, W) as depth images, in one column: 8-bit masked
-    frames (background 0) at 255 units a metre, 16-bit at 1,000 (millimetres). Raw pixels,
-    not the stored PNGs: an 8-bit PNG logged as an EncodedDepthImage rendered without its
-    colour range in rerun 0.41's web viewer here."""
+    """The sequence's 8-bit depth frames (T, H, W; background 0) as depth images with a
+    fixed range, in one column. Raw pixels, not the stored PNGs: an 8-bit PNG logged as an
+    EncodedDepthImage rendered without its colour range in rerun 0.41's web viewer here."""
     n, height, width = frames.shape
-    eight_bit = frames.dtype == np.uint8
     rec.log(
         path,
         rr.DepthImage.from_fields(
-            format=rr.components.ImageFormat(
-                width, height, channel_datatype="U8" if eight_bit else "U16"
-            ),
-            meter=255.0 if eight_bit else 1000.0,
-            depth_range=(1.0, 255.0) if eight_bit else (1.0, float(frames.max() or 1)),
+            format=rr.components.ImageFormat(width, height, channel_datatype="U8"),
+            meter=255.0,
+            depth_range=(1.0, 255.0),
             colormap="turbo",
         ),
         static=True,
     )
-    rec.send_columns(
-        path, _frames(n), rr.DepthImage.columns(buffer=frames.reshape(n, -1).view(np.uint8))
-    )
+    rec.send_columns(path, _frames(n), rr.DepthImage.columns(buffer=frames.reshape(n, -1)))
 
 
 def log_grey_pngs(rec: rr.RecordingStream, path: str, pngs: list[bytes]) -> None:

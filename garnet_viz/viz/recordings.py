@@ -31,8 +31,8 @@ from garnet_viz.viz.logging import (
 
 @dataclass
 class SequenceInput:
-    """What the sequence view shows besides the maps: the depth frames (T, H, W), the grey
-    frames' stored PNGs and the info panel's text."""
+    """What the sequence view shows besides the maps: the 8-bit depth frames (T, H, W),
+    the grey frames' stored PNGs and the info panel's text."""
 
     sequence: str
     depth: np.ndarray | None

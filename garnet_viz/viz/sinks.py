@@ -87,6 +87,20 @@ def _serve_command(bind: str, web_port: int, grpc_port: int) -> list[str]:
     ]
 
 
+def free_port() -> int:
+    """A TCP port free on 127.0.0.1 now."""
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def _reachable_host(bind: str) -> str:
+    """The address this machine reaches a server bound to ``bind`` at."""
+    return "127.0.0.1" if bind in ("127.0.0.1", "0.0.0.0", "localhost") else bind
+
+
 def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
     """Start the web viewer and its gRPC server with no file, and wait until the gRPC port
     accepts connections; recordings are then sent to it (idle, it costs no CPU)."""
@@ -94,7 +108,7 @@ def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
 
     command = _serve_command(sink.bind, sink.web_port, sink.grpc_port)
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    host = "127.0.0.1" if sink.bind in ("0.0.0.0", "localhost") else sink.bind
+    host = _reachable_host(sink.bind)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if process.poll() is not None:
@@ -110,8 +124,7 @@ def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
 
 def served_url(sink: Sink) -> str:
     """The gRPC address recordings are sent to when serving."""
-    host = "127.0.0.1" if sink.bind in ("0.0.0.0", "localhost") else sink.bind
-    return f"rerun+http://{host}:{sink.grpc_port}/proxy"
+    return f"rerun+http://{_reachable_host(sink.bind)}:{sink.grpc_port}/proxy"
 
 
 def merge_rrd(parts: list[Path], out: Path) -> Path:
@@ -138,7 +151,7 @@ def wait_for_ctrl_c(process: subprocess.Popen, sink: Sink) -> None:
 
 def viewer_url(bind: str, web_port: int, grpc_port: int) -> str:
     """The address to open in a browser."""
-    host = "127.0.0.1" if bind in ("127.0.0.1", "0.0.0.0", "localhost") else bind
+    host = _reachable_host(bind)
     return f"http://{host}:{web_port}/?url=rerun%2Bhttp://{host}:{grpc_port}/proxy"
 
 
@@ -157,7 +170,7 @@ def open_sink(rec: rr.RecordingStream, sink: Sink, blueprint: rrb.Blueprint) -> 
     return None
 
 
-def close_sink(rec: rr.RecordingStream, sink: Sink, path: Path | None) -> None:
+def close_sink(rec: rr.RecordingStream) -> None:
     """Flush, then close the file or the connection (a viewer keeps what it was sent; an
     open connection per recording kept this process busy while serving)."""
     rec.flush()

@@ -71,7 +71,7 @@ class Recording:
 def _send(recording_: Recording, sink: Sink) -> Path | None:
     rec = recording(recording_.name, recording_.application)
     path = open_views(rec, recording_.views, sink)
-    close_sink(rec, sink, path)
+    close_sink(rec)
     return path
 
 
