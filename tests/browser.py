@@ -60,7 +60,21 @@ def screenshot_recording(
     return out
 
 
-def colour_share(png: Path, colour: tuple[int, int, int], tolerance: int = 12) -> float:
-    """Share of the picture's pixels within ``tolerance`` of an RGB colour."""
+def colour_share(
+    png: Path,
+    colour: tuple[int, int, int],
+    tolerance: int = 12,
+    box: tuple[int, int, int, int] | None = None,
+) -> float:
+    """Share of the picture's pixels (within ``box`` = x0, y0, x1, y1 if given) within
+    ``tolerance`` of an RGB colour."""
     image = cv2.imread(str(png))[:, :, ::-1].astype(int)
+    if box is not None:
+        x0, y0, x1, y1 = box
+        image = image[y0:y1, x0:x1]
     return float((np.abs(image - np.array(colour)).max(axis=2) <= tolerance).mean())
+
+
+def launch(playwright):
+    """Debian's chromium, headless, with the flags the web viewer renders under."""
+    return playwright.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_FLAGS)

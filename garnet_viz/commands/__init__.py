@@ -3,6 +3,7 @@
 prints."""
 
 from garnet_viz.commands import (
+    annotate,
     app,
     bench,
     embed,
@@ -17,4 +18,18 @@ from garnet_viz.commands import (
     view,
 )
 
-COMMANDS = (index, synth, probe, train, embed, evaluate, view, folds, relabel, live, bench, app)
+COMMANDS = (
+    index,
+    synth,
+    probe,
+    train,
+    embed,
+    evaluate,
+    view,
+    folds,
+    relabel,
+    annotate,
+    live,
+    bench,
+    app,
+)

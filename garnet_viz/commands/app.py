@@ -10,6 +10,7 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
+from garnet_viz.commands.annotate import add_page_args
 from garnet_viz.commands.args import add_output_args, add_rule_args, rules_from_args, sink_from_args
 from garnet_viz.data.layout import DEFAULT_ROOT
 
@@ -38,7 +39,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_rule_args(parser)
     parser.add_argument("--workers", type=int, default=None, help="simulator processes")
     parser.add_argument("--no-view", action="store_true", help="stop after the evaluation")
+    parser.add_argument(
+        "--annotate",
+        action="store_true",
+        help="instead of the views, the annotation page: click a garment, change its weight bin",
+    )
     add_output_args(parser)
+    add_page_args(parser, viewer_options=False)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -71,9 +78,22 @@ def run(args: argparse.Namespace) -> int:
     )
     write_report(tables, result.per_video, result.meta(), args.results)
     print(f"      all tables in {args.results}/ (the region-mass ablation: garnet-viz evaluate)")
-    if not args.no_view:
+    if args.annotate:
+        _annotate(args, result)
+    elif not args.no_view:
         _open_views(result, args.sequence, sink)
     return 0
+
+
+def _annotate(args: argparse.Namespace, result) -> None:
+    from garnet_viz.commands.annotate import serve_session
+    from garnet_viz.pipeline.annotation import AnnotationSession
+
+    print("[4/4] opening the annotation page (weight bins) ...")
+    session = AnnotationSession(
+        args.root, args.checkpoints, result.rules, db=result.db, embeddings=result.embeddings
+    )
+    serve_session(session, args.bind, args.port, args.grpc_port)
 
 
 def _open_views(result, sequence: str | None, sink) -> None:

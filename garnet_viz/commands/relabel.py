@@ -96,7 +96,7 @@ def _print_report(report) -> None:
         print(report.changed_videos.to_string(index=False))
 
 
-def _new_labels(store: LabelStore, args: argparse.Namespace):
+def _new_labels(store: LabelStore, current: Version, args: argparse.Namespace):
     from garnet_viz.pipeline.relabel import LabelEdit, edited_labels
 
     if args.revert is not None:
@@ -108,7 +108,7 @@ def _new_labels(store: LabelStore, args: argparse.Namespace):
         args.from_table,
         args.note,
     )
-    return edited_labels(store.current().labels, edit), edit.describe()
+    return edited_labels(current.labels, edit), edit.describe()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -128,8 +128,8 @@ def run(args: argparse.Namespace) -> int:
         _print_suggestions(args, store.current(), rules)
         return 0
     old = store.current()
-    labels, note = _new_labels(store, args)
-    new = commit_edit(store, labels, note)
+    labels, note = _new_labels(store, old, args)
+    new = commit_edit(store, labels, note, expected_head=old.number)
     if new is None:
         print(f"labels unchanged (the same as the current version v{old.number}): no new version")
         return 0

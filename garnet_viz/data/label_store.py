@@ -8,8 +8,11 @@ of an edit leaves the previous version current and intact.
 
 from __future__ import annotations
 
+import contextlib
 import datetime
+import fcntl
 import json
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -19,6 +22,13 @@ from garnet_viz.data.layout import WEIGHT_BINS
 from garnet_viz.data.problems import LabelError
 
 HEAD = "HEAD"
+LOCK = ".lock"
+ANY_HEAD = -1  # commit on top of whatever version is current
+
+
+class StaleLabels(LabelError):
+    """An edit made on a version that is no longer current (another session or the CLI
+    committed in between); nothing was written."""
 
 
 @dataclass(frozen=True)
@@ -102,25 +112,47 @@ class LabelStore:
         head = self.head()
         return head is not None and labels_payload(self.read(head).labels) == labels_payload(labels)
 
-    def commit(self, labels: LabelSet, note: str) -> Version:
-        """Store a new version and make it current; returns it."""
-        check_no_empty_bin(labels)
+    @contextlib.contextmanager
+    def locked(self) -> Iterator[None]:
+        """Hold the store's lock (an advisory ``flock`` on ``.lock``): writers in other
+        processes, a second annotation session or the CLI, wait for it."""
         self.folder.mkdir(parents=True, exist_ok=True)
-        number = max(self.numbers(), default=0) + 1
-        doc = {
-            "version": number,
-            "parent": self.head(),
-            "note": note,
-            "time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-            "labels": labels_payload(labels),
-        }
-        write_text_atomic(self._path(number), json.dumps(doc, indent=1))
-        write_text_atomic(self.folder / HEAD, f"{number}\n")
+        with open(self.folder / LOCK, "a") as handle:
+            fcntl.flock(handle, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+
+    def commit(self, labels: LabelSet, note: str, expected_head: int | None = ANY_HEAD) -> Version:
+        """Store a new version and make it current; returns it.
+
+        ``expected_head`` is the version the edit was made on: when another writer has
+        moved HEAD since, nothing is written and ``StaleLabels`` says so (a compare-and-swap
+        under the store's lock, so two writers never lose a version)."""
+        check_no_empty_bin(labels)
+        with self.locked():
+            head = self.head()
+            if expected_head != ANY_HEAD and head != expected_head:
+                raise StaleLabels(
+                    f"{self.folder}: the labels are now version {head}, not {expected_head} "
+                    "(another session or the command line changed them); nothing was written"
+                )
+            number = max(self.numbers(), default=0) + 1
+            doc = {
+                "version": number,
+                "parent": head,
+                "note": note,
+                "time": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+                "labels": labels_payload(labels),
+            }
+            write_text_atomic(self._path(number), json.dumps(doc, indent=1))
+            write_text_atomic(self.folder / HEAD, f"{number}\n")
         return self.read(number)
 
-    def revert(self, number: int) -> Version:
+    def revert(self, number: int, expected_head: int | None = ANY_HEAD) -> Version:
         """A new version whose labels are exactly those of version ``number``."""
-        return self.commit(self.read(number).labels, f"revert to version {number}")
+        return self.commit(self.read(number).labels, f"revert to version {number}", expected_head)
 
     def diff(self, a: int, b: int) -> list[tuple[str, str | None, str | None]]:
         """(garment, bin in a, bin in b) for every garment whose bin differs."""
@@ -153,6 +185,8 @@ def with_overrides(labels: LabelSet, overrides: dict[str, str]) -> LabelSet:
         if weight_bin not in WEIGHT_BINS:
             raise LabelError(f"{gid}={weight_bin}: bin must be one of {', '.join(WEIGHT_BINS)}")
         weight[gid] = weight_bin
+    if weight == dict(labels.weight):  # every garment already in that bin: nothing to edit
+        return labels
     return LabelSet(
         weight, "edited", labels.thresholds if not overrides else None, dict(labels.grams)
     )

@@ -30,6 +30,7 @@ from garnet_viz.viz import entities
 from garnet_viz.viz.blueprints import live_layout
 from garnet_viz.viz.logging import TIMELINE, log_map, log_series_styles
 from garnet_viz.viz.sinks import Sink, close_sink
+from garnet_viz.viz.style import class_colours
 from garnet_viz.viz.view import View, open_views, recording
 
 
@@ -130,7 +131,12 @@ def log_step(rec: rr.RecordingStream, perceiver: LivePerceiver, steps: dict[str,
         vote_id = 255 if step.vote == UNKNOWN else step.vote
         rec.log(
             f"{live}/decision_point",
-            rr.Points2D([step.decision_point], class_ids=[vote_id], radii=-6.0),
+            rr.Points2D(
+                [step.decision_point],
+                class_ids=[vote_id],
+                colors=class_colours([vote_id]),
+                radii=-6.0,
+            ),
         )
         for k, name in enumerate(state.map.classes):
             rec.log(f"{entities.votes(task)}/{name}", rr.Scalars(step.shares[k]))

@@ -15,6 +15,7 @@ import pandas as pd
 from garnet_viz.analysis.evaluation import accuracy_table, evaluate
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.label_store import (
+    ANY_HEAD,
     LabelStore,
     Version,
     parse_overrides,
@@ -66,12 +67,15 @@ def edited_labels(current: LabelSet, edit: LabelEdit) -> LabelSet:
     raise ValueError("an edit needs thresholds, bins by hand, or a garments table")
 
 
-def commit_edit(store: LabelStore, labels: LabelSet, note: str) -> Version | None:
+def commit_edit(
+    store: LabelStore, labels: LabelSet, note: str, expected_head: int | None = ANY_HEAD
+) -> Version | None:
     """Store ``labels`` as a new version; None (and nothing written) when they are the
-    current version's already."""
+    current version's already. ``expected_head``: the version the edit was made on
+    (``StaleLabels`` if another writer moved on since)."""
     if store.unchanged(labels):
         return None
-    return store.commit(labels, note)
+    return store.commit(labels, note, expected_head)
 
 
 @dataclass

@@ -78,18 +78,20 @@ def live_layout(tasks: Sequence[str]) -> rrb.Horizontal:
 def folds_layout(
     folds: Sequence[int],
     task: str,
-    view_bounds: rrb.VisualBounds2D,
+    view_bounds: rrb.VisualBounds2D | Sequence[rrb.VisualBounds2D],
     root: str = "",
     name: str | None = None,
 ):
-    """One column per fold: its map (shared scale) above its per-class accuracy curves."""
+    """One column per fold: its map above its per-class accuracy curves; ``view_bounds``
+    one scale shared by every map, or one per fold."""
+    each = view_bounds if isinstance(view_bounds, Sequence) else [view_bounds] * len(folds)
     columns = [
         rrb.Vertical(
-            map_view(entities.fold_map(k, task, root), f"fold {k} {task} map", view_bounds),
+            map_view(entities.fold_map(k, task, root), f"fold {k} {task} map", scale),
             share_view(entities.fold_correct(k, task, root), f"fold {k} correct votes"),
             row_shares=[3, 2],
         )
-        for k in folds
+        for k, scale in zip(folds, each, strict=True)
     ]
     return rrb.Vertical(
         rrb.Horizontal(*columns),

@@ -11,6 +11,7 @@ CAMERA_DEPTH = "/camera/depth"
 CAMERA_RGB = "/camera/rgb"
 SEQUENCE_INFO = "/info/sequence"
 VIDEO_INDEX = "/info/videos"
+READ_ONLY_MAPS = "/shape_maps"  # the annotation session's shape folds, beside the weight's
 
 
 def task_map(task: str, root: str = "") -> str:
@@ -76,3 +77,8 @@ def fold_correct(fold: int, task: str, root: str = "") -> str:
 def folds_info(root: str = "") -> str:
     """The folds grid's text panel."""
     return f"{root}/info/folds"
+
+
+def map_selected(map_path: str) -> str:
+    """The selected garment's points, highlighted on a map."""
+    return f"{map_path}/selected"

@@ -15,7 +15,7 @@ from garnet_viz.analysis.decisions import UNKNOWN, VideoDecision
 from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.viz import entities
-from garnet_viz.viz.style import annotation_context, class_colour
+from garnet_viz.viz.style import annotation_context, class_colour, class_colours
 
 TIMELINE = "frame"
 # Negative radii are screen pixels in Rerun: sizes stay readable at any map scale.
@@ -33,7 +33,8 @@ def hide_labels(rec: rr.RecordingStream, path: str) -> None:
 
 
 def log_map(rec: rr.RecordingStream, path: str, fold: FoldMap) -> None:
-    """Static: class names and colours, the training points, every region's contours."""
+    """Static: class names and colours, the training points, every region's contours (an
+    empty region's old contours cleared, so a relabel leaves none behind)."""
     rec.log(path, annotation_context(fold.classes), static=True)
     train = fold.train
     rec.log(
@@ -41,19 +42,26 @@ def log_map(rec: rr.RecordingStream, path: str, fold: FoldMap) -> None:
         rr.Points2D(
             train[["x", "y"]].to_numpy(),
             class_ids=train.label,
+            colors=class_colours(train.label),
             radii=TRAIN_RADIUS,
             show_labels=False,
         ),
         static=True,
     )
     for k, region in enumerate(fold.regions.regions):
-        if region.is_empty:
+        if region.is_empty:  # clear what an earlier label version drew there
+            for entity in (
+                entities.map_region(path, region.name),
+                entities.map_centre(path, region.name),
+            ):
+                rec.log(entity, rr.Clear(recursive=False), static=True)
             continue
         rec.log(
             entities.map_region(path, region.name),
             rr.LineStrips2D(
                 region.contours,
                 class_ids=[k] * len(region.contours),
+                colors=class_colours([k] * len(region.contours)),
                 radii=LINE_RADIUS,
                 show_labels=False,
             ),
@@ -61,7 +69,13 @@ def log_map(rec: rr.RecordingStream, path: str, fold: FoldMap) -> None:
         )
         rec.log(
             entities.map_centre(path, region.name),
-            rr.Points2D([region.centre], class_ids=[k], radii=CENTRE_RADIUS, labels=[region.name]),
+            rr.Points2D(
+                [region.centre],
+                class_ids=[k],
+                colors=class_colours([k]),
+                radii=CENTRE_RADIUS,
+                labels=[region.name],
+            ),
             static=True,
         )
 
@@ -82,7 +96,10 @@ def log_decisions(
         f"{path}/points",
         time,
         rr.Points2D.columns(
-            positions=points, class_ids=np.full(n, truth), radii=np.full(n, POINT_RADIUS)
+            positions=points,
+            class_ids=np.full(n, truth),
+            colors=class_colours(np.full(n, truth)),
+            radii=np.full(n, POINT_RADIUS),
         ),
     )
     dp = decision.points
@@ -90,7 +107,12 @@ def log_decisions(
     rec.send_columns(
         f"{path}/decision_point",
         time,
-        rr.Points2D.columns(positions=dp, class_ids=vote_ids, radii=np.full(n, DP_RADIUS)),
+        rr.Points2D.columns(
+            positions=dp,
+            class_ids=vote_ids,
+            colors=class_colours(vote_ids),
+            radii=np.full(n, DP_RADIUS),
+        ),
     )
     trails = [dp[: t + 1] for t in range(n)]
     rec.send_columns(

@@ -27,6 +27,7 @@ from garnet_viz.viz.logging import (
     log_text,
     log_vote_curves,
 )
+from garnet_viz.viz.style import class_colours
 
 
 @dataclass
@@ -82,6 +83,7 @@ def log_fold_grid(
             rr.Points2D.columns(
                 positions=decisions.decision_points.reshape(-1, 2),
                 class_ids=np.tile(decisions.truths, n),
+                colors=class_colours(np.tile(decisions.truths, n)),
                 radii=np.full(n * videos, POINT_RADIUS),
             ).partition(np.full(n, videos)),
         )

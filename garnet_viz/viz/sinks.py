@@ -104,27 +104,44 @@ def _reachable_host(bind: str) -> str:
 def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
     """Start the web viewer and its gRPC server with no file, and wait until the gRPC port
     accepts connections; recordings are then sent to it (idle, it costs no CPU)."""
+    command = _serve_command(sink.bind, sink.web_port, sink.grpc_port)
+    return _start_listening(command, _reachable_host(sink.bind), sink.grpc_port, timeout_s)
+
+
+def start_grpc_server(bind: str, port: int, timeout_s: float = 30.0) -> subprocess.Popen:
+    """Start a gRPC server alone (no web viewer of its own: a page embeds the viewer), and
+    wait until it accepts connections."""
+    command = [*rerun_command(), "--serve-grpc", "--bind", bind, "--port", str(port)]
+    return _start_listening(command, _reachable_host(bind), port, timeout_s)
+
+
+def _start_listening(
+    command: list[str], host: str, port: int, timeout_s: float
+) -> subprocess.Popen:
     import socket
 
-    command = _serve_command(sink.bind, sink.web_port, sink.grpc_port)
     process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    host = _reachable_host(sink.bind)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if process.poll() is not None:
             raise RuntimeError(f"the viewer server exited with code {process.returncode}")
         try:
-            with socket.create_connection((host, sink.grpc_port), timeout=0.5):
+            with socket.create_connection((host, port), timeout=0.5):
                 return process
         except OSError:
             time.sleep(0.1)
     process.terminate()
-    raise RuntimeError(f"the viewer server did not open port {sink.grpc_port} in {timeout_s} s")
+    raise RuntimeError(f"the viewer server did not open port {port} in {timeout_s} s")
+
+
+def grpc_url(bind: str, port: int) -> str:
+    """The gRPC address of a server bound to ``bind`` at ``port``."""
+    return f"rerun+http://{_reachable_host(bind)}:{port}/proxy"
 
 
 def served_url(sink: Sink) -> str:
     """The gRPC address recordings are sent to when serving."""
-    return f"rerun+http://{_reachable_host(sink.bind)}:{sink.grpc_port}/proxy"
+    return grpc_url(sink.bind, sink.grpc_port)
 
 
 def merge_rrd(parts: list[Path], out: Path) -> Path:

@@ -1,0 +1,71 @@
+"""``garnet-viz annotate ROOT``: the annotation session in the browser, on 127.0.0.1."""
+
+from __future__ import annotations
+
+import argparse
+
+from garnet_viz.commands.args import add_checkpoints, add_root, add_rule_args, rules_from_args
+
+NAME = "annotate"
+HELP = (
+    "annotate weight bins in the browser: click a garment on the map, change its bin or the "
+    "gram thresholds, watch the clusters move (every edit a label version)"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_root(parser)
+    add_checkpoints(parser)
+    add_rule_args(parser)
+    add_page_args(parser)
+
+
+def add_page_args(parser: argparse.ArgumentParser, viewer_options: bool = True) -> None:
+    """Where the page and its viewer server listen (``app.py --annotate`` has its own
+    --bind and --grpc-port already)."""
+    parser.add_argument("--port", type=int, default=9092, help="the annotation page's port")
+    if viewer_options:
+        parser.add_argument(
+            "--bind", default="127.0.0.1", help="address to bind (default: this machine only)"
+        )
+        parser.add_argument(
+            "--grpc-port", type=int, default=0, help="the viewer server's port (default: free)"
+        )
+
+
+def run(args: argparse.Namespace) -> int:
+    from garnet_viz.pipeline.annotation import AnnotationSession
+
+    print(f"loading {args.root}: index, labels, embeddings of {args.checkpoints} ...")
+    session = AnnotationSession(args.root, args.checkpoints, rules_from_args(args))
+    serve_session(session, args.bind, args.port, args.grpc_port)
+    return 0
+
+
+def serve_session(session, bind: str, port: int, grpc_port: int = 0) -> None:
+    """Start the viewer server and the page for a session; serve until Ctrl-C."""
+    from garnet_viz.pipeline.annotation import connect_session
+    from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
+    from garnet_viz.web.server import AnnotationServer
+
+    grpc_port = grpc_port or free_port()
+    viewer_server = start_grpc_server(bind, grpc_port)
+    rec = None
+    try:
+        url = grpc_url(bind, grpc_port)
+        rec = connect_session(session, url)
+        page = AnnotationServer(session, url, bind, port)
+        print(
+            f"annotating {session.root} ({session.version.note}, labels "
+            f"v{session.version.number}) at {page.url} (bound to {bind}); Ctrl-C to stop"
+        )
+        try:
+            page.serve_forever()
+        except KeyboardInterrupt:
+            pass
+        finally:
+            page.server_close()
+    finally:
+        if rec is not None:
+            rec.disconnect()
+        viewer_server.terminate()

@@ -1,0 +1,407 @@
+"""An annotation session: the database, embeddings and label store held in memory, so a
+weight-bin edit made where the researcher looks is stored, recomputed and shown again in
+well under a second (a ``relabel`` command re-indexes and reloads all of it each time).
+
+The session is plain Python, driven by whatever page hosts it (``garnet_viz.web``): it
+turns a viewer's selection into a garment, turns an edit into a new label version through
+the same store as the CLI (atomic, versioned, compare-and-swap on HEAD), and re-logs the
+weight maps into the open recording. Every method returns the panel's new state.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pandas as pd
+
+from garnet_viz.analysis.evaluation import (
+    FoldDecisions,
+    FoldMap,
+    accuracy_table,
+    decide_fold,
+    evaluate_maps,
+    fold_map,
+)
+from garnet_viz.analysis.label_quality import relabel_suggestions
+from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.data.frames import load_frames
+from garnet_viz.data.label_store import (
+    LabelStore,
+    StaleLabels,
+    Version,
+    with_overrides,
+    with_thresholds,
+)
+from garnet_viz.data.labels import LabelSet
+from garnet_viz.data.problems import LabelError
+from garnet_viz.data.tasks import get_task, versioned_task
+from garnet_viz.pipeline.database import Database, data_kind, open_database
+from garnet_viz.pipeline.models import load_embeddings
+from garnet_viz.pipeline.relabel import commit_edit, open_store
+from garnet_viz.viz import entities
+from garnet_viz.viz.annotation import ANNOTATE_APP_ID, annotation_blueprint, log_highlight
+
+THUMBNAILS = 4  # frames of the selected garment shown in the panel
+
+
+@dataclass
+class TaskMaps:
+    """One task's fold maps as shown, their test videos' decisions, and which garment
+    each shown point is (entity path -> garment per instance), for picking."""
+
+    maps: list[FoldMap]
+    decided: list[FoldDecisions]
+    garments_at: dict[str, np.ndarray]
+
+
+def task_maps(
+    embeddings: pd.DataFrame, db: Database, task: str, rules: DecisionRules, root: str = ""
+) -> TaskMaps:
+    """Every trained fold's map of ``task`` under ``db``'s labels (depth modality)."""
+    part = embeddings[(embeddings.task == task) & (embeddings.modality == "depth")]
+    if part.empty:
+        raise FileNotFoundError(f"no depth {task} checkpoint: train one with --task {task}")
+    classes = get_task(task).classes
+    maps = [
+        fold_map(group, classes, lambda gid: db.labels.label(task, gid), rules)
+        for _, group in part.groupby("fold", sort=True)
+    ]
+    decided = [decide_fold(m, rules) for m in maps]
+    garments_at = {}
+    for m in maps:
+        path = entities.fold_map(m.fold, task, root)
+        garments_at[entities.map_train(path)] = m.train.garment_id.to_numpy()
+        videos = m.test.groupby("sequence", sort=True).garment_id.first().to_numpy()
+        garments_at[entities.fold_test_decisions(m.fold, task, root)] = videos
+    return TaskMaps(maps, decided, garments_at)
+
+
+def garment_of_selection(event: dict, garments_at: dict[str, np.ndarray]) -> str | None:
+    """The garment a viewer ``selection_change`` event points at (its first item on a
+    shown point), or None. A test decision point's instance is its video's index in the
+    frame (the frame's points are the fold's test videos in name order)."""
+    if event.get("type") != "selection_change":
+        return None
+    for item in event.get("items", []):
+        if item.get("type") != "entity" or item.get("instance_id") is None:
+            continue
+        path = "/" + str(item.get("entity_path", "")).lstrip("/")
+        garments = garments_at.get(path)
+        index = int(item["instance_id"])
+        if garments is not None and 0 <= index < len(garments):
+            return str(garments[index])
+    return None
+
+
+def weight_dp_mean(accuracy: pd.DataFrame) -> float | None:
+    """The weight task's class-mean DP accuracy (%) from an accuracy table."""
+    column = "depth DP"
+    return float(accuracy.loc["average", column]) if column in accuracy else None
+
+
+class AnnotationSession:
+    """One database's annotation state; thread-safe (a page's requests may overlap)."""
+
+    def __init__(
+        self,
+        root: str | Path,
+        checkpoints: str | Path,
+        rules: DecisionRules = DecisionRules(),
+        *,
+        db: Database | None = None,
+        embeddings: pd.DataFrame | None = None,
+    ) -> None:
+        """Load (or take, from a caller that has them: ``app.py``) the database and the
+        embeddings of every usable checkpoint; the labels are the store's current ones."""
+        self.root = Path(root)
+        self.rules = rules
+        self.task = versioned_task()
+        self.store: LabelStore = open_store(root)
+        self.version: Version = self.store.current()
+        self.db = db or open_database(root, self.version.labels)
+        self.db.labels = self.version.labels
+        if embeddings is None:
+            embeddings = load_embeddings(root, checkpoints, self.db, check_labels=False)
+        self.embeddings = embeddings
+        self.shape = self._read_only_maps()
+        self.selected: str | None = None
+        self.message: dict = {"kind": "info", "text": "click a point on a map to select a garment"}
+        self.change = ""
+        self.relog_seconds: float | None = None
+        self.log = None  # set by the host: called with (session, what) after each change
+        self._lock = threading.Lock()
+        self._recompute()
+
+    # ---- what the page shows -------------------------------------------------------
+    def state(self) -> dict:
+        """The panel's state as JSON-ready data (reloads first if another writer moved
+        the labels on)."""
+        with self._lock:
+            head = self.store.head()
+            if head != self.version.number:
+                self._reload(f"the labels changed outside this session: now version {head}")
+            return self._state()
+
+    def _state(self) -> dict:
+        labels = self.version.labels
+        flagged = self._flagged()
+        return {
+            "data": data_kind(self.root),
+            "root": str(self.root),
+            "task": self.task.name,
+            "bins": list(self.task.classes),
+            "version": self._version_entry(self.version),
+            "versions": [self._version_entry(self.store.read(n)) for n in self.store.numbers()],
+            "thresholds": list(labels.thresholds) if labels.thresholds else None,
+            "garments": [
+                {
+                    "garment": g,
+                    "grams": labels.grams.get(g),
+                    "bin": labels.weight[g],
+                    "flagged": g in flagged,
+                }
+                for g in sorted(labels.weight)
+            ],
+            "suggestions": self._suggestions().query("margin > 0").to_dict("records"),
+            "selected": self._selected_panel(),
+            "accuracy": _table_json(self.accuracy),
+            "change": self.change,
+            "message": self.message,
+            "relog_seconds": self.relog_seconds,
+            "folds": [m.fold for m in self.weight.maps],
+        }
+
+    def _version_entry(self, version: Version) -> dict:
+        return {
+            "number": version.number,
+            "parent": version.parent,
+            "time": version.time,
+            "note": version.note,
+            "head": version.number == self.version.number,
+        }
+
+    def _suggestions(self) -> pd.DataFrame:
+        return self.suggestions
+
+    def _flagged(self) -> set[str]:
+        return set(self.suggestions[self.suggestions.margin > 0].garment)
+
+    def _selected_panel(self) -> dict | None:
+        gid = self.selected
+        if gid is None:
+            return None
+        labels = self.version.labels
+        row = self._suggestions().set_index("garment")
+        held_out = row.loc[gid].to_dict() if gid in row.index else {}
+        return {
+            "garment": gid,
+            "grams": labels.grams.get(gid),
+            "bin": labels.weight[gid],
+            "held_out": held_out,
+            "flagged": held_out.get("margin", 0) > 0,
+            "frames": self._thumbnails(gid),
+        }
+
+    def _thumbnails(self, gid: str) -> list[str]:
+        """A few depth frames of the garment's first video, as PNG data URLs."""
+        index = self.db.index
+        sequences = index.sequences[index.sequences.garment_id == gid]
+        if sequences.empty:
+            return []
+        first = sequences.index[0]
+        frames = index.frames[(index.frames.sequence == first) & (index.frames.modality == "depth")]
+        if frames.empty:
+            return []
+        frames = frames.sort_values("frame")
+        picked = frames.iloc[np.linspace(0, len(frames) - 1, THUMBNAILS).round().astype(int)]
+        row = sequences.iloc[0]
+        images = load_frames(list(picked.path), (int(row.width), int(row.height)))
+        urls = []
+        for image in images:
+            coloured = cv2.applyColorMap(image, cv2.COLORMAP_TURBO)
+            coloured[image == 0] = 0
+            ok, png = cv2.imencode(".png", coloured)
+            urls.append("data:image/png;base64," + base64.b64encode(png.tobytes()).decode())
+        return urls
+
+    # ---- what the researcher does --------------------------------------------------
+    def select_from_event(self, event: dict | str) -> dict:
+        """A viewer event: a click on a point selects its garment; others change nothing."""
+        if isinstance(event, str):
+            event = json.loads(event)
+        gid = garment_of_selection(event, {**self.weight.garments_at, **self.shape.garments_at})
+        if gid is None:
+            return self.state()
+        return self.select(gid)
+
+    def select(self, gid: str | None) -> dict:
+        """Select a garment (None clears the selection) and highlight it on every map."""
+        with self._lock:
+            if gid is not None and gid not in self.version.labels.weight:
+                self.message = {"kind": "error", "text": f"unknown garment {gid!r}"}
+                return self._state()
+            self.selected = gid
+            self.message = {"kind": "info", "text": f"selected {gid}" if gid else "cleared"}
+            self._emit("selection")
+            return self._state()
+
+    def set_bin(self, gid: str, weight_bin: str, base: int | None = None) -> dict:
+        """Move one garment to another bin: a new label version, then the maps again."""
+        return self._edit(
+            lambda labels: with_overrides(labels, {gid: weight_bin}), f"{gid}={weight_bin}", base
+        )
+
+    def set_thresholds(self, thresholds, base: int | None = None) -> dict:
+        """Bins from grams at new thresholds: a new label version, then the maps again."""
+        values = tuple(float(t) for t in thresholds)
+        note = "thresholds " + ",".join(f"{v:g}" for v in values)
+        return self._edit(lambda labels: with_thresholds(labels, values), note, base)
+
+    def undo(self, base: int | None = None) -> dict:
+        """Back to the current version's parent, as a new version (nothing is lost)."""
+        parent = self.version.parent
+        if parent is None:
+            with self._lock:
+                self.message = {"kind": "error", "text": "nothing to undo: this is version 1"}
+                return self._state()
+        return self.revert(parent, base)
+
+    def revert(self, number: int, base: int | None = None) -> dict:
+        """A new version equal to version ``number``."""
+
+        def labels_of(_: LabelSet) -> LabelSet:
+            return self.store.read(int(number)).labels
+
+        return self._edit(labels_of, f"revert to version {number}", base)
+
+    def _edit(self, make, note: str, base: int | None) -> dict:
+        """Apply ``make`` to the current labels and commit on top of ``base`` (the version
+        the page showed; default the session's), refusing if another writer moved on."""
+        with self._lock:
+            base = self.version.number if base is None else int(base)
+            try:
+                labels = make(self.version.labels)
+                new = commit_edit(self.store, labels, f"annotate: {note}", expected_head=base)
+            except StaleLabels as err:
+                self._reload(str(err), kind="error")
+                return self._state()
+            except (LabelError, ValueError, KeyError) as err:
+                self.message = {"kind": "error", "text": str(err).strip("'\"")}
+                return self._state()
+            if new is None:
+                self.message = {"kind": "info", "text": f"{note}: labels unchanged, no new version"}
+                return self._state()
+            before, old = weight_dp_mean(self.accuracy), self.version.number
+            self.version = new
+            self._recompute()
+            after = weight_dp_mean(self.accuracy)
+            self.change = (
+                f"v{old} -> v{new.number} ({note}): {self.task.name} DP class mean "
+                f"{_percent(before)} -> {_percent(after)}"
+            )
+            self.message = {"kind": "info", "text": f"wrote label version {new.number}"}
+            self._emit("labels")
+            return self._state()
+
+    # ---- internals -------------------------------------------------------------------
+    def _reload(self, why: str, kind: str = "info") -> None:
+        self.version = self.store.current()
+        self._recompute()
+        self.message = {"kind": kind, "text": f"{why}; reloaded version {self.version.number}"}
+        self._emit("labels")
+
+    def _recompute(self) -> None:
+        """The weight maps, decisions, per-video results and accuracy for the labels."""
+        self.db.labels = self.version.labels
+        self.weight = task_maps(self.embeddings, self.db, self.task.name, self.rules)
+        maps = {(m.task, m.fold, m.modality): m for m in self.weight.maps}
+        self.per_video = evaluate_maps(maps, self.rules)
+        self.accuracy = accuracy_table(self.per_video, self.task.name, self.task.classes)
+        self.suggestions = relabel_suggestions(
+            self.per_video, self.version.labels.weight, self.task.classes
+        )
+
+    def _read_only_maps(self) -> TaskMaps:
+        others = [t for t in self.embeddings.task.unique() if t != self.task.name]
+        if not others:
+            return TaskMaps([], [], {})
+        return task_maps(
+            self.embeddings, self.db, sorted(others)[0], self.rules, entities.READ_ONLY_MAPS
+        )
+
+    def _emit(self, what: str) -> None:
+        if self.log is not None:
+            start = time.perf_counter()
+            self.log(self, what)
+            self.relog_seconds = round(time.perf_counter() - start, 3)
+
+
+def _percent(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.1f}%"
+
+
+def _table_json(table: pd.DataFrame) -> dict:
+    return {
+        "columns": ["class", *map(str, table.columns)],
+        "rows": [
+            [str(i), *(None if pd.isna(v) else float(v) for v in row)]
+            for i, row in table.iterrows()
+        ],
+    }
+
+
+def highlight_points(session: AnnotationSession) -> dict[str, np.ndarray]:
+    """Per map path (every fold of both tasks), the selected garment's points there."""
+    out = {}
+    for shown, root in ((session.weight, ""), (session.shape, entities.READ_ONLY_MAPS)):
+        for m in shown.maps:
+            rows = pd.concat([m.train, m.test])
+            rows = rows[rows.garment_id == session.selected] if session.selected else rows[:0]
+            out[entities.fold_map(m.fold, m.task, root)] = rows[["x", "y"]].to_numpy()
+    return out
+
+
+def session_info(session: AnnotationSession) -> str:
+    """The about panel of the editable maps: data kind, label version, the last change."""
+    version = session.version
+    return (
+        f"**Annotation session** on **{data_kind(session.root)}** data ({session.root}); "
+        f"{session.rules.describe()}; labels v{version.number} ({version.note}). "
+        f"{session.change or 'No edit yet.'} Click a point to select its garment."
+    )
+
+
+def log_session(rec, session: AnnotationSession, what: str) -> None:
+    """Log what changed: ``all`` at the start, ``labels`` after an edit (the weight maps,
+    decisions and curves again), ``selection`` (the highlight); then flush, so the viewer
+    has it when this returns."""
+    from garnet_viz.viz.recordings import log_fold_grid
+
+    if what in ("all", "labels"):
+        log_fold_grid(rec, session.weight.maps, session.weight.decided, session_info(session))
+    if what == "all" and session.shape.maps:
+        info = "Shape maps, read-only: their labels are the garments' categories."
+        shape = session.shape
+        log_fold_grid(rec, shape.maps, shape.decided, info, entities.READ_ONLY_MAPS)
+    log_highlight(rec, highlight_points(session))
+    rec.flush()
+
+
+def connect_session(session: AnnotationSession, url: str, name: str = "annotate"):
+    """A recording of the session sent to the viewer server at ``url``, kept open: every
+    later change of the session is logged into it."""
+    from garnet_viz.viz.view import recording
+
+    rec = recording(name, ANNOTATE_APP_ID)
+    layout = annotation_blueprint(session.weight.maps, session.shape.maps, entities.READ_ONLY_MAPS)
+    rec.connect_grpc(url, default_blueprint=layout)
+    log_session(rec, session, "all")
+    session.log = lambda s, what: log_session(rec, s, what)
+    return rec

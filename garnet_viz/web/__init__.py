@@ -1,0 +1,1 @@
+"""The annotation page: a loopback HTTP server beside the embedded Rerun viewer."""

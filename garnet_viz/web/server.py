@@ -1,0 +1,189 @@
+"""The annotation page: a small HTTP server on 127.0.0.1 that hosts Rerun's web viewer
+next to a panel, and turns the page's requests into ``AnnotationSession`` calls.
+
+Why this host (docs/relabel.md says more): only an embedded web viewer sends selections
+back, and the viewer bundle of the ``rerun-notebook`` wheel (``widget.js`` and its Wasm)
+installs with pip, works offline and runs in headless Chromium. The page gives that
+bundle the few calls it expects from a notebook widget and forwards the viewer's events
+here; no Jupyter or marimo kernel runs.
+
+Security: bound to loopback unless asked; every API request carries the session's token
+(a page of another origin can neither read it nor send the header without a CORS
+preflight, which this server never grants), must name this server as its Host (DNS
+rebinding) and, when it has an Origin, this server's origin.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import secrets
+import shutil
+import threading
+from http import HTTPStatus
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+
+from garnet_viz.pipeline.annotation import AnnotationSession
+
+PAGE = Path(__file__).with_name("annotate.html")
+MAX_BODY = 1 << 20
+TOKEN_HEADER = "X-Garnet-Token"
+
+
+def viewer_assets() -> Path:
+    """The folder holding the web viewer's ``widget.js`` and ``re_viewer_bg.wasm`` (from
+    the rerun-notebook wheel; found without importing it, which would load Jupyter)."""
+    spec = importlib.util.find_spec("rerun_notebook")
+    if spec is None or not spec.submodule_search_locations:
+        raise FileNotFoundError(
+            "the annotation page needs the rerun-notebook package (pip install -e .)"
+        )
+    folder = Path(next(iter(spec.submodule_search_locations))) / "static"
+    for name in ("widget.js", "re_viewer_bg.wasm"):
+        if not (folder / name).is_file():
+            raise FileNotFoundError(f"{folder / name} is missing: reinstall rerun-notebook")
+    return folder
+
+
+class AnnotationServer(ThreadingHTTPServer):
+    """Serves one session's page and API until ``shutdown()``."""
+
+    daemon_threads = True
+
+    def __init__(
+        self, session: AnnotationSession, grpc_url: str, bind: str = "127.0.0.1", port: int = 0
+    ) -> None:
+        super().__init__((bind, port), _Handler)
+        self.session = session
+        self.grpc_url = grpc_url
+        self.token = secrets.token_urlsafe(24)
+        self.assets = viewer_assets()
+        host = "127.0.0.1" if bind in ("0.0.0.0", "127.0.0.1", "localhost") else bind
+        self.origin = f"http://{host}:{self.server_address[1]}"
+        port_ = self.server_address[1]
+        self.hosts = {f"127.0.0.1:{port_}", f"localhost:{port_}", f"{bind}:{port_}"}
+
+    @property
+    def url(self) -> str:
+        """The page's address."""
+        return self.origin + "/"
+
+    def start(self) -> threading.Thread:
+        """Serve in a background thread (tests, the bench); returns it."""
+        thread = threading.Thread(target=self.serve_forever, daemon=True)
+        thread.start()
+        return thread
+
+    def page(self) -> bytes:
+        """The page, with this session's token and gRPC address filled in."""
+        text = PAGE.read_text()
+        text = text.replace("__TOKEN__", json.dumps(self.token))
+        return text.replace("__GRPC_URL__", json.dumps(self.grpc_url)).encode()
+
+    def act(self, action: str, body: dict) -> dict:
+        """One API call: the session method it names, with the page's arguments."""
+        session = self.session
+        base = body.get("base")
+        if action == "state":
+            return session.state()
+        if action == "event":
+            return session.select_from_event(body.get("event", "{}"))
+        if action == "select":
+            return session.select(body.get("garment"))
+        if action == "set_bin":
+            return session.set_bin(str(body.get("garment")), str(body.get("bin")), base)
+        if action == "thresholds":
+            return session.set_thresholds(_thresholds(body.get("thresholds")), base)
+        if action == "undo":
+            return session.undo(base)
+        if action == "revert":
+            return session.revert(int(body.get("version")), base)
+        raise KeyError(action)
+
+
+def _thresholds(values) -> list[float]:
+    if not isinstance(values, list) or not values:
+        raise ValueError(f"thresholds {values!r}: expected a list of grams such as [150, 300]")
+    try:
+        return [float(v) for v in values]
+    except (TypeError, ValueError):
+        raise ValueError(f"thresholds {values!r}: every threshold must be a number") from None
+
+
+class _Handler(BaseHTTPRequestHandler):
+    server: AnnotationServer
+
+    def log_message(self, format: str, *args) -> None:  # noqa: A002 (the base's name)
+        return
+
+    def _send(self, status: int, body: bytes, content_type: str) -> None:
+        self.send_response(status)
+        self.send_header("Content-Type", content_type)
+        self.send_header("Content-Length", str(len(body)))
+        self.send_header("Cache-Control", "no-store")
+        self.end_headers()
+        self.wfile.write(body)
+
+    def _json(self, status: int, data: dict) -> None:
+        self._send(status, json.dumps(data, allow_nan=False).encode(), "application/json")
+
+    def _refused(self) -> str | None:
+        """Why this request may not touch the session, or None."""
+        if self.headers.get("Host") not in self.server.hosts:
+            return f"unexpected Host {self.headers.get('Host')!r}"
+        origin = self.headers.get("Origin")
+        if origin is not None and origin != self.server.origin:
+            return f"cross-origin request from {origin!r}"
+        if not secrets.compare_digest(self.headers.get(TOKEN_HEADER, ""), self.server.token):
+            return "missing or wrong session token"
+        return None
+
+    def do_GET(self) -> None:
+        if self.headers.get("Host") not in self.server.hosts:
+            self._send(HTTPStatus.FORBIDDEN, b"unexpected Host", "text/plain")
+        elif self.path in ("/", "/index.html"):
+            self._send(HTTPStatus.OK, self.server.page(), "text/html; charset=utf-8")
+        elif self.path in ("/widget.js", "/re_viewer_bg.wasm"):
+            self._asset(self.path[1:])
+        elif self.path == "/api/state":
+            self._api("state", {})
+        else:
+            self._send(HTTPStatus.NOT_FOUND, b"not found", "text/plain")
+
+    def do_POST(self) -> None:
+        if not self.path.startswith("/api/"):
+            self._send(HTTPStatus.NOT_FOUND, b"not found", "text/plain")
+            return
+        length = int(self.headers.get("Content-Length") or 0)
+        if length > MAX_BODY:
+            self._json(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, {"error": "request too large"})
+            return
+        try:
+            body = json.loads(self.rfile.read(length) or b"{}")
+        except json.JSONDecodeError as err:
+            self._json(HTTPStatus.BAD_REQUEST, {"error": f"the request is not JSON: {err}"})
+            return
+        self._api(self.path.removeprefix("/api/"), body if isinstance(body, dict) else {})
+
+    def _api(self, action: str, body: dict) -> None:
+        why = self._refused()
+        if why is not None:
+            self._json(HTTPStatus.FORBIDDEN, {"error": f"refused: {why}"})
+            return
+        try:
+            self._json(HTTPStatus.OK, self.server.act(action, body))
+        except KeyError:
+            self._json(HTTPStatus.NOT_FOUND, {"error": f"no action {action!r}"})
+        except (TypeError, ValueError) as err:
+            self._json(HTTPStatus.BAD_REQUEST, {"error": str(err)})
+
+    def _asset(self, name: str) -> None:
+        path = self.server.assets / name
+        kind = "text/javascript" if name.endswith(".js") else "application/wasm"
+        self.send_response(HTTPStatus.OK)
+        self.send_header("Content-Type", kind)
+        self.send_header("Content-Length", str(path.stat().st_size))
+        self.end_headers()
+        with path.open("rb") as handle:
+            shutil.copyfileobj(handle, self.wfile)

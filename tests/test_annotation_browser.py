@@ -1,0 +1,78 @@
+"""The annotation page in a real browser: select a garment in the panel, move it to
+another bin, and see a new label version on disk and the viewer redraw the maps."""
+
+import time
+
+import pytest
+from browser import chromium_path, colour_share, launch
+
+from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
+from garnet_viz.pipeline.database import label_store
+from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
+from garnet_viz.viz.style import PALETTE
+from garnet_viz.web.server import AnnotationServer
+
+pytestmark = [
+    pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed"),
+    pytest.mark.slow,
+]
+SIZE = (1600, 900)
+MAPS = (0, 60, SIZE[0] - 400, 420)  # the viewer's row of maps, left of the panel
+LIGHT, HEAVY = PALETTE[0], PALETTE[2]
+
+
+@pytest.fixture
+def running_session(trained_copy):
+    root, checkpoints = trained_copy
+    session = AnnotationSession(root, checkpoints)
+    port = free_port()
+    viewer_server = start_grpc_server("127.0.0.1", port)
+    rec = connect_session(session, grpc_url("127.0.0.1", port))
+    page = AnnotationServer(session, grpc_url("127.0.0.1", port))
+    page.start()
+    yield session, page
+    page.shutdown()
+    page.server_close()
+    rec.disconnect()
+    viewer_server.terminate()
+    viewer_server.wait(10)
+
+
+def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
+    running_session, tmp_path
+):
+    pytest.importorskip("playwright")
+    from playwright.sync_api import sync_playwright
+
+    session, server = running_session
+    garment = "towels_1"  # light, 90 g
+    assert session.version.labels.weight[garment] == "light"
+    with sync_playwright() as playwright:
+        browser = launch(playwright)
+        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+        page.goto(server.url)
+        page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
+        page.click(f"#garment-{garment}")
+        page.wait_for_selector("#selected-garment", timeout=30_000)
+        assert page.inner_text("#selected-garment") == garment
+        time.sleep(12)  # the viewer loads the recording and draws it (software rendering)
+        before = page.screenshot(path=str(tmp_path / "before.png"))
+        page.select_option("#bin-select", "heavy")
+        page.click("#move-bin")
+        page.wait_for_selector("body[data-version='2']", timeout=30_000)
+        time.sleep(6)
+        page.screenshot(path=str(tmp_path / "after.png"))
+        change = page.inner_text("#change")
+        browser.close()
+    assert before
+    store = label_store(session.root)
+    assert store.head() == 2 and store.current().labels.weight[garment] == "heavy"
+    assert "v1 -> v2 (towels_1=heavy)" in change
+    # the viewer got the new labels: on the maps, light's colour gave way to heavy's
+    shares = {
+        name: [colour_share(tmp_path / f"{name}.png", c, box=MAPS) for c in (LIGHT, HEAVY)]
+        for name in ("before", "after")
+    }
+    assert shares["before"][0] > 0.0005, f"no light points on the maps: {shares}"
+    assert shares["after"][0] < shares["before"][0], shares
+    assert shares["after"][1] > shares["before"][1], shares
