@@ -4,13 +4,15 @@ python docs/make_screenshots.py datasets/garnet-sim --checkpoints checkpoints
 """
 
 import argparse
+import shutil
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))  # the browser driver
 
-from browser import screenshot_recording  # noqa: E402
+from browser import launch, screenshot_recording  # noqa: E402
 
 from garnet_viz.cli import main as garnet_viz  # noqa: E402
 
@@ -31,6 +33,44 @@ def main() -> None:
     for name in ("sequence", "folds"):
         out = screenshot_recording(folder / f"{name}.rrd", args.out / f"view_{name}.png", wait_s=20)
         print(f"wrote {out}")
+    out = screenshot_annotation(args.root, args.checkpoints, args.out / "annotate.png", folder)
+    print(f"wrote {out}")
+
+
+def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path) -> Path:
+    """The annotation page with the most doubtful garment selected, on a copy of the
+    database (its own labels untouched)."""
+    from playwright.sync_api import sync_playwright
+
+    from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
+    from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
+    from garnet_viz.web.server import AnnotationServer
+
+    copy = folder / "db"
+    shutil.copytree(root, copy, ignore=shutil.ignore_patterns("labels"))
+    session = AnnotationSession(copy, checkpoints)
+    port = free_port()
+    viewer_server = start_grpc_server("127.0.0.1", port)
+    rec = connect_session(session, grpc_url("127.0.0.1", port))
+    page_server = AnnotationServer(session, grpc_url("127.0.0.1", port))
+    page_server.start()
+    garment = session.state()["suggestions"][0]["garment"]
+    try:
+        with sync_playwright() as playwright:
+            browser = launch(playwright)
+            page = browser.new_page(viewport={"width": 1600, "height": 900})
+            page.goto(page_server.url)
+            page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
+            page.click(f"#suggestion-{garment}")
+            page.wait_for_selector("#selected-garment", timeout=30_000)
+            time.sleep(15)
+            page.screenshot(path=str(out))
+            browser.close()
+    finally:
+        page_server.shutdown()
+        rec.disconnect()
+        viewer_server.terminate()
+    return out
 
 
 if __name__ == "__main__":

@@ -341,6 +341,59 @@ def bench_app_second_start(repeats: int) -> dict | None:
     return figure("app_second_start_s", "s", samples, root=str(root), views="saved .rrd")
 
 
+def bench_annotate_click_to_map(repeats: int) -> dict | None:
+    """The annotation page's bin change: the page's request, the new label version, the
+    weight maps of every fold recomputed and re-logged to a served viewer and flushed,
+    to the page's answer. On a copy of the default database (its labels untouched);
+    None where it or its checkpoints are missing."""
+    import shutil
+    import urllib.request
+
+    from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
+    from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
+    from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
+
+    checkpoints = _default_database_checkpoints()
+    if not checkpoints:
+        return None
+    with tempfile.TemporaryDirectory() as folder:
+        root = Path(folder) / "db"
+        shutil.copytree(DEFAULT_ROOT, root, ignore=shutil.ignore_patterns("labels"))
+        session = AnnotationSession(root, checkpoints[0].parent)
+        port = free_port()
+        viewer_server = start_grpc_server("127.0.0.1", port)
+        rec = connect_session(session, grpc_url("127.0.0.1", port))
+        page = AnnotationServer(session, grpc_url("127.0.0.1", port))
+        page.start()
+        garment = sorted(session.version.labels.weight)[0]
+        first = session.version.labels.weight[garment]
+        other = next(b for b in session.task.classes if b != first)
+
+        def change(i: int) -> None:
+            body = json.dumps({"garment": garment, "bin": (other, first)[i % 2]}).encode()
+            headers = {TOKEN_HEADER: page.token, "Content-Type": "application/json"}
+            request = urllib.request.Request(page.url + "api/set_bin", body, headers)
+            with urllib.request.urlopen(request, timeout=60) as response:
+                assert json.loads(response.read())["version"]["number"] == i + 2
+
+        samples = []
+        try:
+            for i in range(repeats):
+                start = time.perf_counter()
+                change(i)
+                samples.append(time.perf_counter() - start)
+        finally:
+            page.shutdown()
+            page.server_close()
+            rec.disconnect()
+            viewer_server.terminate()
+    folds = [m.fold for m in session.weight.maps]
+    frames = sum(len(m.train) + len(m.test) for m in session.weight.maps) // len(folds)
+    return figure(
+        "annotate_click_to_map_s", "s", samples, root=str(DEFAULT_ROOT), folds=folds, frames=frames
+    )
+
+
 def bench_live_latency(
     size: int, threads: int, frames: int, runtime: str = "onnx", interval_s: float = 0.0
 ) -> dict:
@@ -544,6 +597,7 @@ def run_benchmarks(quick: bool = False) -> dict:
     figures += bench_analysis(repeats)
     figures.append(bench_log_fold(repeats))
     figures.append(bench_relabel(1 if quick else 3))
+    figures += [f for f in [bench_annotate_click_to_map(3 if quick else 9)] if f]
     for runtime in ("onnx", "torchscript"):
         figures.append(bench_live_latency(64, 1, 20 if quick else 200, runtime))
         figures.append(bench_live_latency(256, 2, 5 if quick else 100, runtime))
