@@ -42,6 +42,7 @@ def test_bench_quick_writes_every_figure(tmp_path):
     assert {"date", "machine", "figures"} <= set(document)
     assert {"cpu", "cores", "torch", "rerun"} <= set(document["machine"])
     names = {f["name"] for f in document["figures"]}
-    assert names == FIGURES
+    # the annotation page's figure needs the default database (``python app.py`` makes it)
+    assert FIGURES <= names <= FIGURES | {"annotate_click_to_map_s"}
     for f in document["figures"]:
         assert f["min"] <= f["median"] <= f["max"] and f["repeats"] >= 1 and f["unit"]
