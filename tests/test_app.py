@@ -60,3 +60,23 @@ def test_app_help_names_the_real_database_option(capsys):
         main(["--help"])
     text = capsys.readouterr().out
     assert "--root" in text and "real Database" in text and "--all-folds" in text
+
+
+def test_app_annotate_opens_the_session_on_the_evaluated_database(
+    trained_copy, tmp_path, monkeypatch
+):
+    import garnet_viz.commands.annotate as annotate
+
+    root, checkpoints = trained_copy
+    opened = {}
+
+    def serve(session, bind, port, grpc_port=0):  # the page itself: test_annotation*.py
+        opened.update(session=session, bind=bind, port=port)
+
+    monkeypatch.setattr(annotate, "serve_session", serve)
+    args = ["--root", str(root), "--checkpoints", str(checkpoints), "--annotate"]
+    assert main([*args, "--results", str(tmp_path / "results"), "--port", "9999"]) == 0
+    session = opened["session"]
+    assert opened["bind"] == "127.0.0.1" and opened["port"] == 9999
+    assert [m.fold for m in session.weight.maps] == [1]  # the folds the app shows (--all-folds)
+    assert session.version.number == 1 and (root / "labels" / "v0001.json").is_file()

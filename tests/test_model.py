@@ -1,15 +1,23 @@
 """The network, the loss, training on a tiny database, checkpoints and embeddings."""
 
+import hashlib
+
 import numpy as np
 import pytest
 import torch
 from fake_database import make_fake_database
 
 from garnet_viz.data.labels import LabelSet
-from garnet_viz.model.checkpoints import CheckpointMismatch, check_compatible, load_checkpoint
+from garnet_viz.model.checkpoints import (
+    CheckpointMismatch,
+    check_compatible,
+    load_checkpoint,
+    read_checkpoint_meta,
+    save_checkpoint,
+)
 from garnet_viz.model.configs import get_config
 from garnet_viz.model.dataset import split_sequences
-from garnet_viz.model.embeddings import embed_database
+from garnet_viz.model.embeddings import FILE_DIGESTS, embed_database, file_digest
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
 from garnet_viz.model.training import TrainRequest, train
 from garnet_viz.model.triplets import batch_all_loss, random_offline_triplets, triplet_loss
@@ -227,3 +235,21 @@ def test_training_inputs_mirror_frames_only_when_asked():
     mirrored = training_inputs(frames, 0.0, 1.0, replace(config, hflip=1.0), rng)
     assert (kept[:, 0, :, 0] == 1).all() and (kept[:, 0, :, -1] == 0).all()
     assert (mirrored[:, 0, :, -1] == 1).all() and (mirrored[:, 0, :, 0] == 0).all()
+
+
+def test_a_checkpoint_rewritten_in_place_is_embedded_again(trained, tmp_path):
+    db, _, path = trained
+    checkpoint, cache = tmp_path / "net.pt", tmp_path / "cache"
+    checkpoint.write_bytes(path.read_bytes())
+    first = embed_database(db.index, [checkpoint], db.labels.fingerprint, cache)
+    assert read_checkpoint_meta(checkpoint) == load_checkpoint(checkpoint)[1]
+    model, meta = load_checkpoint(checkpoint)
+    with torch.no_grad():
+        for parameter in model.parameters():
+            parameter.mul_(1.5)
+    save_checkpoint(checkpoint, model, meta)  # another network under the same name
+    memo = cache / FILE_DIGESTS
+    assert file_digest(checkpoint, memo) == hashlib.sha256(checkpoint.read_bytes()).hexdigest()
+    second = embed_database(db.index, [checkpoint], db.labels.fingerprint, cache)
+    assert len(list(cache.glob("embeddings_*.parquet"))) == 2  # not the old table
+    assert not np.allclose(first[["x", "y"]], second[["x", "y"]])

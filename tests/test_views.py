@@ -143,3 +143,30 @@ def test_view_all_saves_every_test_sequence_as_a_named_recording(trained, tmp_pa
     assert sorted(names) == sorted({"garnet_viz"} | tested)
     one = read_rrd(out, "towels_2_video_02")  # tested by fold 2, on fold 2's maps
     assert "/weight/map/regions/heavy:LineStrips2D:strips" in one.columns
+
+
+def _touch(folder, item):
+    (folder / f"{item}.done").write_text(str(item))
+
+
+def test_workers_do_every_item_once(tmp_path):
+    from functools import partial
+
+    from garnet_viz.viz.view import in_workers
+
+    in_workers(list(range(7)), partial(_touch, tmp_path), workers=2)
+    assert sorted(int(p.stem) for p in tmp_path.glob("*.done")) == list(range(7))
+
+
+def _fail_on_three(item):
+    if item == 3:
+        raise ValueError("item 3 is bad")
+
+
+def test_a_failing_worker_is_reported():
+    import pytest
+
+    from garnet_viz.viz.view import in_workers
+
+    with pytest.raises(RuntimeError, match="1 of 2 worker processes failed"):
+        in_workers(list(range(6)), _fail_on_three, workers=2)

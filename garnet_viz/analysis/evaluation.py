@@ -8,6 +8,7 @@ y, split) and a map from garment to class index, so relabelling needs no network
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 
@@ -37,12 +38,28 @@ class FoldMap:
     def classes(self) -> tuple[str, ...]:
         return self.regions.classes
 
+    @functools.cached_property
+    def _test_sequences(self) -> dict[str, tuple[np.ndarray, int]]:
+        """Each test sequence's points in frame order and its class, found once (the views
+        ask for every sequence of a fold)."""
+        return {
+            s: (rows[["x", "y"]].to_numpy(), int(rows.label.iloc[0]))
+            for s, rows in self.test.groupby("sequence", sort=False)
+        }
+
+    def _test_sequence(self, sequence: str) -> tuple[np.ndarray, int]:
+        try:
+            return self._test_sequences[sequence]
+        except KeyError:
+            raise KeyError(f"{sequence} is not a test sequence of fold {self.fold}") from None
+
     def test_points(self, sequence: str) -> np.ndarray:
         """The points (T, 2) of one test sequence, in frame order."""
-        rows = self.test[self.test.sequence == sequence]
-        if rows.empty:
-            raise KeyError(f"{sequence} is not a test sequence of fold {self.fold}")
-        return rows[["x", "y"]].to_numpy()
+        return self._test_sequence(sequence)[0].copy()
+
+    def test_label(self, sequence: str) -> int:
+        """The class index of one test sequence's garment."""
+        return self._test_sequence(sequence)[1]
 
 
 def fold_map(
@@ -52,7 +69,8 @@ def fold_map(
     rules: DecisionRules,
 ) -> FoldMap:
     """Regions from the training rows of one (task, fold, modality) slice of embeddings."""
-    labelled = fold_points.assign(label=fold_points.garment_id.map(label_of))
+    ids = fold_points.garment_id
+    labelled = fold_points.assign(label=ids.map({g: label_of(g) for g in ids.unique()}))
     train = labelled[labelled.split == "train"]
     test = labelled[labelled.split == "test"].sort_values(["sequence", "frame"])
     regions = confidence_regions(

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -57,9 +58,10 @@ def _scan_modality(root: Path, modality: str, problems: list[Problem], extras: l
     folder = root / modality
     if not folder.is_dir():
         return rows
-    for path in sorted(folder.iterdir()):
+    for entry in sorted(os.scandir(folder), key=lambda e: e.name):
+        path = Path(entry.path)
         rel = f"{modality}/{path.name}"
-        if path.suffix.lower() != ".png" or not path.is_file():
+        if path.suffix.lower() != ".png" or not entry.is_file():
             if not path.name.startswith("."):
                 problems.append(Problem("not-a-frame", rel, "not a PNG file; ignored"))
             continue
@@ -94,7 +96,7 @@ def _scan_modality(root: Path, modality: str, problems: list[Problem], extras: l
                 "width": header.width,
                 "height": header.height,
                 "bit_depth": header.bit_depth,
-                "bytes": path.stat().st_size,
+                "bytes": entry.stat().st_size,
             }
         )
     return rows
@@ -104,24 +106,25 @@ def _check_frames(frames: pd.DataFrame, problems: list[Problem]) -> None:
     """Missing frames inside a sequence and frames whose size differs from their sequence's."""
     if frames.empty:
         return
-    typical_length = int(frames.groupby(["modality", "sequence"]).frame.max().mode().iloc[0])
-    for (modality, seq), group in frames.groupby(["modality", "sequence"], sort=True):
-        expected = set(range(1, max(typical_length, int(group.frame.max())) + 1))
-        for number in sorted(expected - set(group.frame)):
+    keys = [frames.modality, frames.sequence]
+    typical_length = int(frames.groupby(keys).frame.max().mode().iloc[0])
+    for (modality, seq), numbers in frames.groupby(keys, sort=True).frame:
+        expected = set(range(1, max(typical_length, int(numbers.max())) + 1))
+        for number in sorted(expected - set(numbers)):
             problems.append(
                 Problem("missing-frame", f"{modality}/{seq}_{number:04d}.png", "frame absent")
             )
-        sizes = group.width.astype(str) + "x" + group.height.astype(str)
-        usual = sizes.mode().iloc[0]
-        for row, size in zip(group.itertuples(), sizes, strict=True):
-            if size != usual:
-                problems.append(
-                    Problem(
-                        "size-mismatch",
-                        f"{modality}/{row.name}",
-                        f"{size}, the rest of {seq} is {usual}",
-                    )
-                )
+    sizes = frames.width.astype(str) + "x" + frames.height.astype(str)
+    usual = sizes.groupby(keys).transform(lambda group: group.mode().iloc[0])
+    odd = frames[sizes != usual].sort_values(["modality", "sequence", "frame"])
+    for row in odd.itertuples():
+        problems.append(
+            Problem(
+                "size-mismatch",
+                f"{row.modality}/{row.name}",
+                f"{sizes[row.Index]}, the rest of {row.sequence} is {usual[row.Index]}",
+            )
+        )
 
 
 def _check_modalities(sequences: pd.DataFrame, problems: list[Problem]) -> None:

@@ -7,6 +7,7 @@ checkpoints and database, so that reopening a view does not run the network agai
 from __future__ import annotations
 
 import hashlib
+import json
 from collections.abc import Sequence
 from copy import deepcopy as copy_module
 from pathlib import Path
@@ -15,6 +16,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.index import DatabaseIndex
 from garnet_viz.model.checkpoints import check_compatible, load_checkpoint
@@ -53,6 +55,9 @@ def embed_frames(
     return out
 
 
+FILE_DIGESTS = "checkpoint_digests.json"  # beside the cached tables
+
+
 def _bf16_runner(model: GarNet):
     copy = copy_module(model).eval().to(memory_format=torch.channels_last)
 
@@ -64,12 +69,37 @@ def _bf16_runner(model: GarNet):
     return run
 
 
-def _cache_key(paths: Sequence[Path], database_fingerprint: str) -> str:
+def _cache_key(paths: Sequence[Path], database_fingerprint: str, cache_dir: Path) -> str:
     digest = hashlib.sha256(database_fingerprint.encode())
     for path in sorted(paths):
         digest.update(path.name.encode())
-        digest.update(hashlib.sha256(path.read_bytes()).digest())
+        digest.update(bytes.fromhex(file_digest(path, cache_dir / FILE_DIGESTS)))
     return digest.hexdigest()[:16]
+
+
+def file_digest(path: Path, memo: Path) -> str:
+    """The SHA-256 of a file's bytes, remembered in ``memo`` (JSON) by its size and
+    modification time: hashing 8 checkpoints took 0.5 s of every start. A copied or
+    rewritten file changes its time, so its digest is taken again; never trusted
+    blindly, a memo that cannot be read is rebuilt."""
+    stat = path.stat()
+    stamp = [stat.st_size, stat.st_mtime_ns]
+    try:
+        known = json.loads(memo.read_text())
+    except (OSError, ValueError):
+        known = {}
+    key = str(path.resolve())
+    entry = known.get(key)
+    if isinstance(entry, dict) and entry.get("stamp") == stamp:
+        return entry["sha256"]
+    value = hashlib.sha256(path.read_bytes()).hexdigest()
+    known[key] = {"stamp": stamp, "sha256": value}
+    try:
+        memo.parent.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(memo, json.dumps(known, indent=1))
+    except OSError:
+        pass  # a read-only folder: hashing each time is only slower
+    return value
 
 
 def embed_database(
@@ -92,7 +122,7 @@ def embed_database(
     cache = None
     if cache_dir is not None:
         suffix = "" if precision == "fp32" else f"_{precision}"
-        key = _cache_key(paths, index.fingerprint)
+        key = _cache_key(paths, index.fingerprint, Path(cache_dir))
         cache = Path(cache_dir) / f"embeddings_{key}{suffix}.parquet"
         if cache.is_file():
             return pd.read_parquet(cache)

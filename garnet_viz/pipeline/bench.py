@@ -505,16 +505,29 @@ def live_agreement_check() -> dict | None:
     return {task: vars(a) for task, a in found.items()}
 
 
-def process_cpu_percent(pid: int, seconds: float) -> float:
-    """Share of one core a process (and its threads) used over ``seconds`` (Linux)."""
+def process_cpu_percent(pid: int, seconds: float, children: bool = False) -> float:
+    """Share of one core a process (and its threads; with ``children``, its live child
+    processes too) used over ``seconds`` (Linux)."""
+    pids = [pid, *(_children(pid) if children else [])]
 
     def ticks() -> int:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-        return int(fields[11]) + int(fields[12])  # utime + stime
+        total = 0
+        for p in pids:
+            fields = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+            total += int(fields[11]) + int(fields[12])  # utime + stime
+        return total
 
     start, t0 = ticks(), time.perf_counter()
     time.sleep(seconds)
     return 100.0 * (ticks() - start) / os.sysconf("SC_CLK_TCK") / (time.perf_counter() - t0)
+
+
+def _children(pid: int) -> list[int]:
+    found = []
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        text = (task / "children").read_text().split()
+        found += [int(c) for c in text]
+    return found + [g for c in found for g in _children(c)]
 
 
 def _small_recording(rec: rr.RecordingStream) -> None:
@@ -584,6 +597,44 @@ def bench_inspection_all_folds(repeats: int) -> list[dict] | None:
     ]
 
 
+def bench_app_serve_all_folds(repeats: int, measure_s: float = 10.0) -> list[dict] | None:
+    """``python app.py --all-folds --serve`` as a user runs it (a new process, everything
+    made): the time until it prints the viewer's address, that is until every recording
+    has been sent; then the CPU of the app and its viewer server together while idle.
+    None without the default database's four folds of checkpoints."""
+    import signal
+    import subprocess
+    import sys
+
+    from garnet_viz.viz.sinks import free_port
+
+    if len(_default_database_checkpoints()) < 8 or not Path("/proc").is_dir():
+        return None
+    starts, idle = [], []
+    with tempfile.TemporaryDirectory() as folder:
+        for _ in range(repeats):
+            ports = ["--web-port", str(free_port()), "--grpc-port", str(free_port())]
+            command = [sys.executable, "app.py", "--all-folds", "--serve", *ports]
+            start = time.perf_counter()
+            app = subprocess.Popen(
+                [*command, "--results", folder], stdout=subprocess.PIPE, text=True
+            )
+            try:
+                for line in app.stdout:
+                    if line.startswith("serving the viewer at"):
+                        break
+                starts.append(time.perf_counter() - start)
+                time.sleep(3.0)  # settle
+                idle.append(process_cpu_percent(app.pid, measure_s, children=True))
+            finally:
+                app.send_signal(signal.SIGINT)
+                app.wait(30)
+    return [
+        figure("app_serve_all_folds_to_views_s", "s", starts, sequences=200, folds=4),
+        figure("app_serve_idle_cpu_percent", "% of a core", idle, measured_s=measure_s, folds=4),
+    ]
+
+
 def run_benchmarks(quick: bool = False) -> dict:
     """Every figure; ``quick`` shrinks inputs and repeats to finish in about a minute."""
     repeats = 3 if quick else 7
@@ -609,6 +660,7 @@ def run_benchmarks(quick: bool = False) -> dict:
     if not quick:
         figures += [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]
         figures += bench_inspection_all_folds(3) or []
+        figures += bench_app_serve_all_folds(3) or []
         checks["live_onnx_vs_float32_decisions"] = live_agreement_check()
         checks["embedding_bf16_vs_fp32_decisions"] = precision_agreement_check()
     return {

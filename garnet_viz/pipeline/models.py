@@ -10,7 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from garnet_viz.data.tasks import get_task
-from garnet_viz.model.checkpoints import incompatibility, read_checkpoint
+from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta
 from garnet_viz.model.configs import get_config
 from garnet_viz.model.embeddings import embed_database
 from garnet_viz.model.training import TrainRequest, train
@@ -63,7 +63,7 @@ def ensure_models(db: Database, job: TrainJob, report=print) -> list[Path]:
     trained = []
     for request in job.requests(db):
         path = request.path
-        if path.is_file() and usable(read_checkpoint(path)["meta"], db):
+        if path.is_file() and usable(read_checkpoint_meta(path), db):
             continue
         config = request.config
         report(
@@ -94,7 +94,7 @@ def checkpoint_paths(folder: str | Path) -> list[Path]:
 def usable_checkpoint_metas(db: Database, folder: str | Path) -> list[tuple[Path, dict]]:
     """(path, metadata) of the checkpoints in ``folder`` trained on this database (others
     are left alone; labels are checked where the points are used); each file read once."""
-    found = [(p, read_checkpoint(p)["meta"]) for p in checkpoint_paths(folder)]
+    found = [(p, read_checkpoint_meta(p)) for p in checkpoint_paths(folder)]
     return [(p, m) for p, m in found if usable(m, db, check_labels=False)]
 
 

@@ -55,7 +55,7 @@ def log_sequence_view(
         log_grey_pngs(rec, entities.CAMERA_RGB, seq.rgb_png)
     for task, fold in maps.items():
         points = fold.test_points(seq.sequence)
-        truth = int(fold.test[fold.test.sequence == seq.sequence].label.iloc[0])
+        truth = fold.test_label(seq.sequence)
         log_map(rec, entities.task_map(task), fold)
         log_decisions(rec, entities.sequence_points(task), points, decisions[task], truth)
         log_vote_curves(rec, task, decisions[task], fold.classes, rules)

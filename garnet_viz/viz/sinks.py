@@ -172,7 +172,7 @@ def viewer_url(bind: str, web_port: int, grpc_port: int) -> str:
     return f"http://{host}:{web_port}/?url=rerun%2Bhttp://{host}:{grpc_port}/proxy"
 
 
-def open_sink(rec: rr.RecordingStream, sink: Sink, blueprint: rrb.Blueprint) -> Path | None:
+def open_sink(rec: rr.RecordingStream, sink: Sink, blueprint: rrb.Blueprint | None) -> Path | None:
     """Point the recording at the sink with its blueprint; returns the .rrd being written.
     Serving sends to the server ``start_server`` started (the caller's job)."""
     if sink.mode == "save":

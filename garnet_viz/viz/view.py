@@ -9,7 +9,10 @@ file and sends the recordings to it: a served file keeps a core busy in rerun 0.
 
 from __future__ import annotations
 
+import os
+import sys
 import tempfile
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -50,10 +53,14 @@ def recording(name: str, application: str = APP_ID) -> rr.RecordingStream:
     return rec
 
 
-def open_views(rec: rr.RecordingStream, views: Sequence[View], sink: Sink) -> Path | None:
-    """Send the views' blueprint to the sink and log each view's data; the recording stays
-    open for more (a live stream). Returns the .rrd being written, if one."""
-    path = open_sink(rec, sink, blueprint(*(v.layout for v in views)))
+def open_views(
+    rec: rr.RecordingStream, views: Sequence[View], sink: Sink, with_blueprint: bool = True
+) -> Path | None:
+    """Send the views' blueprint to the sink (unless this application's was sent already)
+    and log each view's data; the recording stays open for more (a live stream). Returns
+    the .rrd being written, if one."""
+    layout = blueprint(*(v.layout for v in views)) if with_blueprint else None
+    path = open_sink(rec, sink, layout)
     for view in views:
         view.log(rec)
     return path
@@ -68,31 +75,97 @@ class Recording:
     application: str = APP_ID
 
 
-def _send(recording_: Recording, sink: Sink) -> Path | None:
+def _send(recording_: Recording, sink: Sink, with_blueprint: bool = True) -> Path | None:
     rec = recording(recording_.name, recording_.application)
-    path = open_views(rec, recording_.views, sink)
+    path = open_views(rec, recording_.views, sink, with_blueprint)
     close_sink(rec)
     return path
 
 
+def _sender(sink_of: Callable[[int], Sink], recordings: Sequence[Recording]):
+    """Send recording ``i`` to ``sink_of(i)``; the viewer keeps one blueprint per
+    application, so each process sends an application's blueprint with its first
+    recording only (about 5 ms saved on each of the others)."""
+    sent: set[str] = set()  # per process: a forked worker starts with its own copy
+
+    def send(i: int) -> Path | None:
+        r = recordings[i]
+        first = r.application not in sent
+        sent.add(r.application)
+        return _send(r, sink_of(i), with_blueprint=first)
+
+    return send
+
+
 def deliver_recordings(recordings: Sequence[Recording], sink: Sink) -> Path | None:
     """Send every recording to the sink (saved: one file holding them all, each under its
-    name); when serving, serve until Ctrl-C. Returns the .rrd path if one was written."""
+    name); when serving, serve until Ctrl-C. Returns the .rrd path if one was written.
+
+    Several recordings are logged by forked worker processes (see ``in_workers``)."""
     server = start_server(sink) if sink.mode == "serve" else None
-    path = None
-    if sink.mode == "save" and len(recordings) > 1:
-        with tempfile.TemporaryDirectory(prefix="garnet_viz_") as folder:
-            parts = [
-                _send(r, Sink("save", Path(folder) / f"{i:04d}.rrd"))
-                for i, r in enumerate(recordings)
-            ]
-            path = merge_rrd(parts, sink.path)
-    else:
-        for r in recordings:
-            path = _send(r, sink) or path
+    try:
+        path = _deliver(list(recordings), sink)
+    except BaseException:
+        if server is not None:
+            server.terminate()
+        raise
     if server is not None:
         wait_for_ctrl_c(server, sink)
     return path
+
+
+def _deliver(recordings: list[Recording], sink: Sink) -> Path | None:
+    if len(recordings) == 1 or sink.mode == "spawn":  # one native viewer, spawned once
+        path = None
+        for r in recordings:
+            path = _send(r, sink) or path
+        return path
+    indices = list(range(len(recordings)))
+    if sink.mode != "save":
+        in_workers(indices, _sender(lambda i: sink, recordings))
+        return None
+    with tempfile.TemporaryDirectory(prefix="garnet_viz_") as folder:
+        parts = [Path(folder) / f"{i:04d}.rrd" for i in indices]
+        in_workers(indices, _sender(lambda i: Sink("save", parts[i]), recordings))
+        return merge_rrd(parts, sink.path)
+
+
+def in_workers(items: Sequence, work: Callable[[object], object], workers: int | None = None):
+    """Run ``work`` on every item in forked worker processes, each its share, and wait.
+
+    Two reasons: the cores log in parallel, and rerun 0.41 keeps two threads of every
+    recording stream alive after it disconnects (about 1% of a core per 50 recordings while
+    the app then idles, serving); they end with the workers. Where there is no fork (or one
+    item), the work runs here."""
+    count = min(len(items), workers or min(os.cpu_count() or 1, 4))
+    if count <= 1 or not hasattr(os, "fork"):
+        for item in items:
+            work(item)
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    pids = [_fork(lambda w=w: [work(item) for item in items[w::count]]) for w in range(count)]
+    failed = sum(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) != 0 for pid in pids)
+    if failed:
+        raise RuntimeError(f"{failed} of {count} worker processes failed (their errors are above)")
+
+
+def _fork(job: Callable[[], object]) -> int:
+    pid = os.fork()
+    if pid:
+        return pid
+    code = 1
+    try:
+        if "cv2" in sys.modules:  # no thread pool inherited half-alive from the parent
+            sys.modules["cv2"].setNumThreads(1)
+        job()
+        code = 0
+    except BaseException:
+        traceback.print_exc()
+    finally:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
 
 
 def deliver(views: Sequence[View], sink: Sink, name: str, application: str = APP_ID) -> Path | None:
