@@ -3,6 +3,8 @@ another bin, and see a new label version on disk and the viewer redraw the maps.
 
 import time
 
+import cv2
+import numpy as np
 import pytest
 from browser import chromium_path, colour_share, launch
 
@@ -52,10 +54,19 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
         page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
         page.goto(server.url)
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
+        time.sleep(12)  # the viewer loads the recording and draws it (software rendering)
+        page.screenshot(path=str(tmp_path / "loaded.png"))
+        x, y = a_drawn_point(tmp_path / "loaded.png")
+        page.mouse.move(x - 20, y - 20)
+        page.mouse.move(x, y, steps=5)  # the viewer picks what the cursor hovers
+        time.sleep(1.5)
+        page.mouse.click(x, y)
+        page.wait_for_selector("#selected-garment", timeout=30_000)
+        clicked = page.inner_text("#selected-garment")
         page.click(f"#garment-{garment}")
         page.wait_for_selector("#selected-garment", timeout=30_000)
         assert page.inner_text("#selected-garment") == garment
-        time.sleep(12)  # the viewer loads the recording and draws it (software rendering)
+        time.sleep(4)
         before = page.screenshot(path=str(tmp_path / "before.png"))
         page.select_option("#bin-select", "heavy")
         page.click("#move-bin")
@@ -65,6 +76,7 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
         change = page.inner_text("#change")
         browser.close()
     assert before
+    assert clicked in session.version.labels.weight  # a click on the canvas chose a garment
     store = label_store(session.root)
     assert store.head() == 2 and store.current().labels.weight[garment] == "heavy"
     assert "v1 -> v2 (towels_1=heavy)" in change
@@ -76,3 +88,18 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
     assert shares["before"][0] > 0.0005, f"no light points on the maps: {shares}"
     assert shares["after"][0] < shares["before"][0], shares
     assert shares["after"][1] > shares["before"][1], shares
+
+
+def a_drawn_point(png) -> tuple[float, float]:
+    """The centre of a small blob of a class colour on the maps (a point, not a contour)."""
+    image = cv2.imread(str(png))[:, :, ::-1].astype(int)
+    x0, y0, x1, y1 = MAPS
+    box = image[y0:y1, x0:x1]
+    for colour in PALETTE[:3]:
+        mask = (np.abs(box - np.array(colour)).max(axis=2) <= 40).astype(np.uint8)
+        count, _, stats, centres = cv2.connectedComponentsWithStats(mask)
+        for i in range(1, count):
+            _, _, width, height, area = stats[i]
+            if 4 <= area <= 40 and width <= 8 and height <= 8:
+                return float(centres[i][0]) + x0, float(centres[i][1]) + y0
+    raise AssertionError(f"no drawn point found on the maps of {png}")
