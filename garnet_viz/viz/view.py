@@ -9,6 +9,7 @@ file and sends the recordings to it: a served file keeps a core busy in rerun 0.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import tempfile
@@ -144,10 +145,28 @@ def in_workers(items: Sequence, work: Callable[[object], object], workers: int |
         return
     sys.stdout.flush()
     sys.stderr.flush()
-    pids = [_fork(lambda w=w: [work(item) for item in items[w::count]]) for w in range(count)]
+    with _no_opencv_threads():
+        pids = [_fork(lambda w=w: [work(item) for item in items[w::count]]) for w in range(count)]
     failed = sum(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]) != 0 for pid in pids)
     if failed:
         raise RuntimeError(f"{failed} of {count} worker processes failed (their errors are above)")
+
+
+@contextlib.contextmanager
+def _no_opencv_threads():
+    """OpenCV's thread pool does not survive a fork: a child decoding frames with it, or
+    even resizing the pool, waits forever on threads it does not have. With one thread,
+    OpenCV keeps no pool; the parent gets its threads back once the workers are forked."""
+    cv2 = sys.modules.get("cv2")
+    if cv2 is None:
+        yield
+        return
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        yield
+    finally:
+        cv2.setNumThreads(threads)
 
 
 def _fork(job: Callable[[], object]) -> int:
@@ -156,8 +175,6 @@ def _fork(job: Callable[[], object]) -> int:
         return pid
     code = 1
     try:
-        if "cv2" in sys.modules:  # no thread pool inherited half-alive from the parent
-            sys.modules["cv2"].setNumThreads(1)
         job()
         code = 0
     except BaseException:
