@@ -170,3 +170,36 @@ def test_a_failing_worker_is_reported():
 
     with pytest.raises(RuntimeError, match="1 of 2 worker processes failed"):
         in_workers(list(range(6)), _fail_on_three, workers=2)
+
+
+def test_a_viewer_server_does_not_outlive_a_killed_app():
+    import os
+    import subprocess
+    import sys
+    import time
+
+    import pytest
+
+    if sys.platform != "linux":
+        pytest.skip("the parent-death signal is Linux's")
+    code = (
+        "from garnet_viz.viz.sinks import free_port, start_grpc_server\n"
+        "server = start_grpc_server('127.0.0.1', free_port())\n"
+        "print(server.pid, flush=True)\n"
+        "import time; time.sleep(60)\n"
+    )
+    app = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    server = int(app.stdout.readline())
+    app.kill()  # no handler runs: only the kernel can stop the server now
+    app.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            state = open(f"/proc/{server}/stat").read().rsplit(")", 1)[1].split()[0]
+        except FileNotFoundError:
+            return
+        if state in ("Z", "X"):
+            return
+        time.sleep(0.1)
+    os.kill(server, 9)
+    raise AssertionError("the viewer server outlived the app that started it")

@@ -120,7 +120,12 @@ def _start_listening(
 ) -> subprocess.Popen:
     import socket
 
-    process = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        command,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=_die_with_parent if sys.platform == "linux" else None,
+    )
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if process.poll() is not None:
@@ -132,6 +137,17 @@ def _start_listening(
             time.sleep(0.1)
     process.terminate()
     raise RuntimeError(f"the viewer server did not open port {port} in {timeout_s} s")
+
+
+def _die_with_parent() -> None:
+    """In the server's process before it starts (Linux): ask the kernel for SIGTERM when
+    the process that started it dies, however it dies, so no server outlives its app.
+    (The kernel watches the starting thread: servers are started from the main thread.)"""
+    import ctypes
+    import signal
+
+    PR_SET_PDEATHSIG = 1
+    ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
 def grpc_url(bind: str, port: int) -> str:
