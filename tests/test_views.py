@@ -1,6 +1,7 @@
 """The Rerun views, read back from the .rrd they write."""
 
 import argparse
+from pathlib import Path
 
 import numpy as np
 from rrd_table import read_rrd, values
@@ -195,7 +196,8 @@ def test_a_viewer_server_does_not_outlive_a_killed_app():
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline:
         try:
-            state = open(f"/proc/{server}/stat").read().rsplit(")", 1)[1].split()[0]
+            stat = Path(f"/proc/{server}/stat").read_text()
+            state = stat.rsplit(")", 1)[1].split()[0]
         except FileNotFoundError:
             return
         if state in ("Z", "X"):
