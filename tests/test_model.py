@@ -253,3 +253,16 @@ def test_a_checkpoint_rewritten_in_place_is_embedded_again(trained, tmp_path):
     second = embed_database(db.index, [checkpoint], db.labels.fingerprint, cache)
     assert len(list(cache.glob("embeddings_*.parquet"))) == 2  # not the old table
     assert not np.allclose(first[["x", "y"]], second[["x", "y"]])
+
+
+def test_bf16_training_trains_and_records_its_precision(trained, tmp_path):
+    import dataclasses
+
+    db, request, _ = trained
+    config = dataclasses.replace(request.config, precision="bf16", epochs=1)
+    bf16 = TrainRequest(request.task, request.fold, config, out=tmp_path)
+    meta = read_checkpoint_meta(train(db.index, db.labels, bf16, progress=False))
+    assert meta["train_config"]["precision"] == "bf16"
+    assert np.isfinite(meta["history"][-1]["loss"])
+    with pytest.raises(ValueError, match="bad precision 'fp16'"):
+        dataclasses.replace(request.config, precision="fp16")

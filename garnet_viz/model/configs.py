@@ -37,6 +37,7 @@ class TrainConfig:
     hflip: float = 0.0  # probability of mirroring a training frame left-right
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
+    precision: str = "fp32"  # "bf16": the forward pass under bfloat16 autocast
 
     def __post_init__(self) -> None:
         """Refuse values no training can use, naming the field."""
@@ -50,6 +51,7 @@ class TrainConfig:
             "lr": self.lr > 0,
             "hflip": 0 <= self.hflip <= 1,
             "noise": self.noise >= 0,
+            "precision": self.precision in ("fp32", "bf16"),
         }
         for name, ok in problems.items():
             if not ok:

@@ -89,7 +89,10 @@ def training_inputs(
 
 
 def _step_loss(model, x, labels_t, config):
-    points = model(x)
+    # bf16: the network under bfloat16 autocast (AMX), the loss on float32 points
+    with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=config.precision == "bf16"):
+        points = model(x)
+    points = points.float()
     if config.mining == "batch-all":
         return batch_all_loss(points, labels_t, config.margin)
     a, p, n = points.chunk(3)
