@@ -123,21 +123,23 @@ def folds_view(
     name: str | None = None,
     made: dict | None = None,
 ) -> View:
-    """Every trained fold's map of one task side by side on one scale, with its test
-    videos' decisions; its entities under ``root``. ``made``: maps already made, by
+    """Every trained fold's map of one task side by side (each on its own scale: each
+    fold's network has its own coordinates), with its test videos' decisions; its
+    entities under ``root``. ``made``: maps already made, by
     (task, fold, modality)."""
     chosen = embeddings[(embeddings.task == task) & (embeddings.modality == modality)]
     folds = sorted(int(k) for k in chosen.fold.unique())
     if not folds:
         raise FileNotFoundError(f"no {modality} {task} checkpoint was found to show")
     maps = [_fold_maps(db, embeddings, [task], k, modality, rules, made)[task] for k in folds]
-    points = np.concatenate([m.train[["x", "y"]].to_numpy() for m in maps])
     info = (
         f"**{task}** maps of folds {', '.join(map(str, folds))} on **{data_kind(db.index.root)}"
         f"** data ({db.index.root}); {rules.describe()}; labels {label_version(db)}. Curves: "
         "share of each class's test videos whose decision point votes right, frame by frame."
     )
-    layout = folds_layout(folds, task, bounds(points), root, name)
+    # each fold's network has its own coordinates: each map on its own scale
+    scales = [bounds(m.train[["x", "y"]].to_numpy()) for m in maps]
+    layout = folds_layout(folds, task, scales, root, name)
 
     def log(rec) -> None:
         log_fold_grid(rec, maps, [decide_fold(m, rules) for m in maps], info, root)
