@@ -30,9 +30,8 @@ def annotation_blueprint(
 
 
 def _layout(maps: Sequence[FoldMap], root: str, what: str):
-    """Each fold's map on its own scale: each fold's network has its own coordinates, so
-    a shared scale shrinks every map to a corner (the folds view compares shapes, this
-    one points at garments)."""
+    """Each fold's map on its own scale, as in the folds view: each fold's network has its
+    own coordinates, so a shared scale would shrink every map to a corner."""
     scales = [bounds(m.train[["x", "y"]].to_numpy()) for m in maps]
     task = maps[0].task
     return folds_layout([m.fold for m in maps], task, scales, root, f"{task}: folds ({what})")
