@@ -137,7 +137,12 @@ def in_workers(items: Sequence, work: Callable[[object], object], workers: int |
     Two reasons: the cores log in parallel, and rerun 0.41 keeps two threads of every
     recording stream alive after it disconnects (about 1% of a core per 50 recordings while
     the app then idles, serving); they end with the workers. Where there is no fork (or one
-    item), the work runs here."""
+    item), the work runs here.
+
+    Forking a process with threads is safe here only because the children touch nothing
+    those threads hold: no recording stream exists in the parent before (the commands
+    deliver last), and OpenCV runs single-threaded around the fork (``_no_opencv_threads``);
+    torch is not used in the children. Python 3.12 warns about such forks all the same."""
     count = min(len(items), workers or min(os.cpu_count() or 1, 4))
     if count <= 1 or not hasattr(os, "fork"):
         for item in items:
