@@ -42,34 +42,24 @@ def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path
     database (its own labels untouched)."""
     from playwright.sync_api import sync_playwright
 
-    from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
-    from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
-    from garnet_viz.web.server import AnnotationServer
+    from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.web.server import session_servers
 
     copy = folder / "db"
     shutil.copytree(root, copy, ignore=shutil.ignore_patterns("labels"))
     session = AnnotationSession(copy, checkpoints)
-    port = free_port()
-    viewer_server = start_grpc_server("127.0.0.1", port)
-    rec = connect_session(session, grpc_url("127.0.0.1", port))
-    page_server = AnnotationServer(session, grpc_url("127.0.0.1", port))
-    page_server.start()
     garment = session.state()["suggestions"][0]["garment"]
-    try:
-        with sync_playwright() as playwright:
-            browser = launch(playwright)
-            page = browser.new_page(viewport={"width": 1600, "height": 900})
-            page.goto(page_server.url)
-            page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
-            page.click(f"#suggestion-{garment}")
-            page.wait_for_selector("#selected-garment", timeout=30_000)
-            time.sleep(15)
-            page.screenshot(path=str(out))
-            browser.close()
-    finally:
-        page_server.shutdown()
-        rec.disconnect()
-        viewer_server.terminate()
+    with session_servers(session) as page_server, sync_playwright() as playwright:
+        page_server.start()
+        browser = launch(playwright)
+        page = browser.new_page(viewport={"width": 1600, "height": 900})
+        page.goto(page_server.url)
+        page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
+        page.click(f"#suggestion-{garment}")
+        page.wait_for_selector("#selected-garment", timeout=30_000)
+        time.sleep(15)
+        page.screenshot(path=str(out))
+        browser.close()
     return out
 
 

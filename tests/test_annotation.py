@@ -158,8 +158,7 @@ def page(session):
     server = AnnotationServer(session, "rerun+http://127.0.0.1:1/proxy")
     server.start()
     yield server
-    server.shutdown()
-    server.server_close()
+    server.close()
 
 
 def request(server, path, body=None, headers=None):

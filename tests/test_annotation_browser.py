@@ -8,11 +8,10 @@ import numpy as np
 import pytest
 from browser import chromium_path, colour_share, launch
 
-from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
+from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
-from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
 from garnet_viz.viz.style import PALETTE
-from garnet_viz.web.server import AnnotationServer
+from garnet_viz.web.server import session_servers
 
 pytestmark = [
     pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed"),
@@ -27,17 +26,9 @@ LIGHT, HEAVY = PALETTE[0], PALETTE[2]
 def running_session(trained_copy):
     root, checkpoints = trained_copy
     session = AnnotationSession(root, checkpoints)
-    port = free_port()
-    viewer_server = start_grpc_server("127.0.0.1", port)
-    rec = connect_session(session, grpc_url("127.0.0.1", port))
-    page = AnnotationServer(session, grpc_url("127.0.0.1", port))
-    page.start()
-    yield session, page
-    page.shutdown()
-    page.server_close()
-    rec.disconnect()
-    viewer_server.terminate()
-    viewer_server.wait(10)
+    with session_servers(session) as page:
+        page.start()
+        yield session, page
 
 
 def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 
 from garnet_viz.commands.args import add_checkpoints, add_root, add_rule_args, rules_from_args
 
@@ -44,28 +45,12 @@ def run(args: argparse.Namespace) -> int:
 
 def serve_session(session, bind: str, port: int, grpc_port: int = 0) -> None:
     """Start the viewer server and the page for a session; serve until Ctrl-C."""
-    from garnet_viz.pipeline.annotation import connect_session
-    from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
-    from garnet_viz.web.server import AnnotationServer
+    from garnet_viz.web.server import session_servers
 
-    grpc_port = grpc_port or free_port()
-    viewer_server = start_grpc_server(bind, grpc_port)
-    rec = None
-    try:
-        url = grpc_url(bind, grpc_port)
-        rec = connect_session(session, url)
-        page = AnnotationServer(session, url, bind, port)
+    with session_servers(session, bind, port, grpc_port) as page:
         print(
             f"annotating {session.root} ({session.version.note}, labels "
             f"v{session.version.number}) at {page.url} (bound to {bind}); Ctrl-C to stop"
         )
-        try:
+        with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C: close everything, quietly
             page.serve_forever()
-        except KeyboardInterrupt:
-            pass
-        finally:
-            page.server_close()
-    finally:
-        if rec is not None:
-            rec.disconnect()
-        viewer_server.terminate()

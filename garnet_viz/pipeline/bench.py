@@ -349,9 +349,8 @@ def bench_annotate_click_to_map(repeats: int) -> dict | None:
     import shutil
     import urllib.request
 
-    from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
-    from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
-    from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
+    from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.web.server import TOKEN_HEADER, session_servers
 
     checkpoints = _default_database_checkpoints()
     if not checkpoints:
@@ -360,33 +359,21 @@ def bench_annotate_click_to_map(repeats: int) -> dict | None:
         root = Path(folder) / "db"
         shutil.copytree(DEFAULT_ROOT, root, ignore=shutil.ignore_patterns("labels"))
         session = AnnotationSession(root, checkpoints[0].parent)
-        port = free_port()
-        viewer_server = start_grpc_server("127.0.0.1", port)
-        rec = connect_session(session, grpc_url("127.0.0.1", port))
-        page = AnnotationServer(session, grpc_url("127.0.0.1", port))
-        page.start()
         garment = sorted(session.version.labels.weight)[0]
         first = session.version.labels.weight[garment]
         other = next(b for b in session.task.classes if b != first)
-
-        def change(i: int) -> None:
-            body = json.dumps({"garment": garment, "bin": (other, first)[i % 2]}).encode()
-            headers = {TOKEN_HEADER: page.token, "Content-Type": "application/json"}
-            request = urllib.request.Request(page.url + "api/set_bin", body, headers)
-            with urllib.request.urlopen(request, timeout=60) as response:
-                assert json.loads(response.read())["version"]["number"] == i + 2
-
         samples = []
-        try:
+        with session_servers(session) as page:
+            page.start()
             for i in range(repeats):
+                body = json.dumps({"garment": garment, "bin": (other, first)[i % 2]}).encode()
+                headers = {TOKEN_HEADER: page.token, "Content-Type": "application/json"}
+                request = urllib.request.Request(page.url + "api/set_bin", body, headers)
                 start = time.perf_counter()
-                change(i)
+                with urllib.request.urlopen(request, timeout=60) as response:
+                    answer = json.loads(response.read())
                 samples.append(time.perf_counter() - start)
-        finally:
-            page.shutdown()
-            page.server_close()
-            rec.disconnect()
-            viewer_server.terminate()
+                assert answer["version"]["number"] == i + 2
     folds = [m.fold for m in session.weight.maps]
     frames = sum(len(m.train) + len(m.test) for m in session.weight.maps) // len(folds)
     return figure(

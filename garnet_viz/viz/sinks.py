@@ -70,8 +70,7 @@ def serve_file(path: Path, bind: str, web_port: int, grpc_port: int) -> subproce
     """Serve a saved recording in the web viewer; returns the viewer process. (It keeps a
     core busy while idle in rerun 0.41: see docs/rerun-idle-serve.md; the views are served
     by ``start_server`` and sending instead.)"""
-    command = [*_serve_command(bind, web_port, grpc_port), str(path)]
-    return subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return _spawn([*_serve_command(bind, web_port, grpc_port), str(path)])
 
 
 def _serve_command(bind: str, web_port: int, grpc_port: int) -> list[str]:
@@ -96,7 +95,7 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-def _reachable_host(bind: str) -> str:
+def reachable_host(bind: str) -> str:
     """The address this machine reaches a server bound to ``bind`` at."""
     return "127.0.0.1" if bind in ("127.0.0.1", "0.0.0.0", "localhost") else bind
 
@@ -105,14 +104,14 @@ def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
     """Start the web viewer and its gRPC server with no file, and wait until the gRPC port
     accepts connections; recordings are then sent to it (idle, it costs no CPU)."""
     command = _serve_command(sink.bind, sink.web_port, sink.grpc_port)
-    return _start_listening(command, _reachable_host(sink.bind), sink.grpc_port, timeout_s)
+    return _start_listening(command, reachable_host(sink.bind), sink.grpc_port, timeout_s)
 
 
 def start_grpc_server(bind: str, port: int, timeout_s: float = 30.0) -> subprocess.Popen:
     """Start a gRPC server alone (no web viewer of its own: a page embeds the viewer), and
     wait until it accepts connections."""
     command = [*rerun_command(), "--serve-grpc", "--bind", bind, "--port", str(port)]
-    return _start_listening(command, _reachable_host(bind), port, timeout_s)
+    return _start_listening(command, reachable_host(bind), port, timeout_s)
 
 
 def _start_listening(
@@ -120,12 +119,7 @@ def _start_listening(
 ) -> subprocess.Popen:
     import socket
 
-    process = subprocess.Popen(
-        command,
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        preexec_fn=_die_with_parent if sys.platform == "linux" else None,
-    )
+    process = _spawn(command)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if process.poll() is not None:
@@ -137,6 +131,16 @@ def _start_listening(
             time.sleep(0.1)
     process.terminate()
     raise RuntimeError(f"the viewer server did not open port {port} in {timeout_s} s")
+
+
+def _spawn(command: list[str]) -> subprocess.Popen:
+    """A viewer process, quiet, that dies with this one (see ``_die_with_parent``)."""
+    return subprocess.Popen(
+        command,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        preexec_fn=_die_with_parent if sys.platform == "linux" else None,
+    )
 
 
 def _die_with_parent() -> None:
@@ -152,7 +156,7 @@ def _die_with_parent() -> None:
 
 def grpc_url(bind: str, port: int) -> str:
     """The gRPC address of a server bound to ``bind`` at ``port``."""
-    return f"rerun+http://{_reachable_host(bind)}:{port}/proxy"
+    return f"rerun+http://{reachable_host(bind)}:{port}/proxy"
 
 
 def served_url(sink: Sink) -> str:
@@ -184,7 +188,7 @@ def wait_for_ctrl_c(process: subprocess.Popen, sink: Sink) -> None:
 
 def viewer_url(bind: str, web_port: int, grpc_port: int) -> str:
     """The address to open in a browser."""
-    host = _reachable_host(bind)
+    host = reachable_host(bind)
     return f"http://{host}:{web_port}/?url=rerun%2Bhttp://{host}:{grpc_port}/proxy"
 
 

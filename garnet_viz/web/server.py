@@ -15,16 +15,19 @@ rebinding) and, when it has an Origin, this server's origin.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import json
 import secrets
 import shutil
 import threading
+from collections.abc import Iterator
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 
-from garnet_viz.pipeline.annotation import AnnotationSession
+from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
+from garnet_viz.viz.sinks import free_port, grpc_url, reachable_host, start_grpc_server
 
 PAGE = Path(__file__).with_name("annotate.html")
 MAX_BODY = 1 << 20
@@ -59,21 +62,28 @@ class AnnotationServer(ThreadingHTTPServer):
         self.grpc_url = grpc_url
         self.token = secrets.token_urlsafe(24)
         self.assets = viewer_assets()
-        host = "127.0.0.1" if bind in ("0.0.0.0", "127.0.0.1", "localhost") else bind
-        self.origin = f"http://{host}:{self.server_address[1]}"
         port_ = self.server_address[1]
+        self.origin = f"http://{reachable_host(bind)}:{port_}"
         self.hosts = {f"127.0.0.1:{port_}", f"localhost:{port_}", f"{bind}:{port_}"}
+        self._thread: threading.Thread | None = None
 
     @property
     def url(self) -> str:
         """The page's address."""
         return self.origin + "/"
 
-    def start(self) -> threading.Thread:
-        """Serve in a background thread (tests, the bench); returns it."""
-        thread = threading.Thread(target=self.serve_forever, daemon=True)
-        thread.start()
-        return thread
+    def start(self) -> None:
+        """Serve in a background thread (tests, the bench, the screenshots)."""
+        self._thread = threading.Thread(target=self.serve_forever, daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        """Stop the background thread, if one serves, and close the socket."""
+        if self._thread is not None:
+            self.shutdown()
+            self._thread.join()
+            self._thread = None
+        self.server_close()
 
     def page(self) -> bytes:
         """The page, with this session's token and gRPC address filled in."""
@@ -100,6 +110,29 @@ class AnnotationServer(ThreadingHTTPServer):
         if action == "revert":
             return session.revert(int(body.get("version")), base)
         raise KeyError(action)
+
+
+@contextlib.contextmanager
+def session_servers(
+    session: AnnotationSession, bind: str = "127.0.0.1", port: int = 0, grpc_port: int = 0
+) -> Iterator[AnnotationServer]:
+    """A gRPC viewer server, the session's recording connected to it and the page's server
+    (not yet serving: ``serve_forever()`` or ``start()``); all closed on exit."""
+    grpc_port = grpc_port or free_port()
+    viewer_server = start_grpc_server(bind, grpc_port)
+    rec = page = None
+    try:
+        url = grpc_url(bind, grpc_port)
+        rec = connect_session(session, url)
+        page = AnnotationServer(session, url, bind, port)
+        yield page
+    finally:
+        if page is not None:
+            page.close()
+        if rec is not None:
+            rec.disconnect()
+        viewer_server.terminate()
+        viewer_server.wait(10)
 
 
 def _thresholds(values) -> list[float]:
