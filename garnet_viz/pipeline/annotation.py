@@ -137,6 +137,7 @@ class AnnotationSession:
         self.relog_seconds: float | None = None
         self.log = None  # set by the host: called with (session, what) after each change
         self._lock = threading.Lock()
+        self._versions: dict[int, Version] = {}
         self._recompute()
 
     # ---- what the page shows -------------------------------------------------------
@@ -151,25 +152,24 @@ class AnnotationSession:
 
     def _state(self) -> dict:
         labels = self.version.labels
-        flagged = self._flagged()
         return {
             "data": data_kind(self.root),
             "root": str(self.root),
             "task": self.task.name,
             "bins": list(self.task.classes),
             "version": self._version_entry(self.version),
-            "versions": [self._version_entry(self.store.read(n)) for n in self.store.numbers()],
+            "versions": [self._version_entry(self._read(n)) for n in self.store.numbers()],
             "thresholds": list(labels.thresholds) if labels.thresholds else None,
             "garments": [
                 {
                     "garment": g,
                     "grams": labels.grams.get(g),
                     "bin": labels.weight[g],
-                    "flagged": g in flagged,
+                    "flagged": g in self.flagged,
                 }
                 for g in sorted(labels.weight)
             ],
-            "suggestions": self._suggestions().query("margin > 0").to_dict("records"),
+            "suggestions": self.doubtful.to_dict("records"),
             "selected": self._selected_panel(),
             "accuracy": _table_json(self.accuracy),
             "change": self.change,
@@ -187,25 +187,25 @@ class AnnotationSession:
             "head": version.number == self.version.number,
         }
 
-    def _suggestions(self) -> pd.DataFrame:
-        return self.suggestions
-
-    def _flagged(self) -> set[str]:
-        return set(self.suggestions[self.suggestions.margin > 0].garment)
+    def _read(self, number: int) -> Version:
+        """A stored version, read once: version files are never rewritten."""
+        if number not in self._versions:
+            self._versions[number] = self.store.read(number)
+        return self._versions[number]
 
     def _selected_panel(self) -> dict | None:
         gid = self.selected
         if gid is None:
             return None
         labels = self.version.labels
-        row = self._suggestions().set_index("garment")
+        row = self.suggestions.set_index("garment")
         held_out = row.loc[gid].to_dict() if gid in row.index else {}
         return {
             "garment": gid,
             "grams": labels.grams.get(gid),
             "bin": labels.weight[gid],
             "held_out": held_out,
-            "flagged": held_out.get("margin", 0) > 0,
+            "flagged": gid in self.flagged,
             "frames": self._thumbnails(gid),
         }
 
@@ -215,14 +215,13 @@ class AnnotationSession:
         sequences = index.sequences[index.sequences.garment_id == gid]
         if sequences.empty:
             return []
-        first = sequences.index[0]
-        frames = index.frames[(index.frames.sequence == first) & (index.frames.modality == "depth")]
-        if frames.empty:
-            return []
-        frames = frames.sort_values("frame")
-        picked = frames.iloc[np.linspace(0, len(frames) - 1, THUMBNAILS).round().astype(int)]
         row = sequences.iloc[0]
-        images = load_frames(list(picked.path), (int(row.width), int(row.height)))
+        try:
+            paths = index.frame_paths(sequences.index[0])
+        except KeyError:  # no depth frames
+            return []
+        picked = [paths[i] for i in np.linspace(0, len(paths) - 1, THUMBNAILS).round().astype(int)]
+        images = load_frames(picked, (int(row.width), int(row.height)))
         urls = []
         for image in images:
             coloured = cv2.applyColorMap(image, cv2.COLORMAP_TURBO)
@@ -277,7 +276,7 @@ class AnnotationSession:
         """A new version equal to version ``number``."""
 
         def labels_of(_: LabelSet) -> LabelSet:
-            return self.store.read(int(number)).labels
+            return self._read(int(number)).labels
 
         return self._edit(labels_of, f"revert to version {number}", base)
 
@@ -327,6 +326,9 @@ class AnnotationSession:
         self.suggestions = relabel_suggestions(
             self.per_video, self.version.labels.weight, self.task.classes
         )
+        # flagged: another bin's held-out vote share beats the garment's own (the hint)
+        self.doubtful = self.suggestions[self.suggestions.margin > 0]
+        self.flagged = set(self.doubtful.garment)
 
     def _read_only_maps(self) -> TaskMaps:
         others = [t for t in self.embeddings.task.unique() if t != self.task.name]
