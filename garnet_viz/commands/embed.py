@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from garnet_viz.commands.args import add_checkpoints, add_root
+from garnet_viz.model.configs import PRECISIONS
 
 NAME = "embed"
 HELP = "compute and cache the similarity point of every frame"
@@ -17,7 +18,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, default=None, help="also write the table (CSV)")
     parser.add_argument(
         "--precision",
-        choices=("fp32", "bf16"),
+        choices=PRECISIONS,
         default="fp32",
         help="bf16: bfloat16 autocast (AMX CPUs); prints whether every test video's "
         "decision is the same as in fp32",

@@ -13,6 +13,8 @@ import dataclasses
 from dataclasses import asdict, dataclass
 
 MININGS = ("random-offline", "batch-all")
+# How a network computes: float32, or bfloat16 (autocast; fast on CPUs with AMX).
+PRECISIONS = ("fp32", "bf16")
 # How the live path runs a network (``garnet_viz.model.inference``).
 RUNTIMES = ("onnx", "torchscript")
 # The authors' statistics of their masked depth folder.
@@ -51,7 +53,7 @@ class TrainConfig:
             "lr": self.lr > 0,
             "hflip": 0 <= self.hflip <= 1,
             "noise": self.noise >= 0,
-            "precision": self.precision in ("fp32", "bf16"),
+            "precision": self.precision in PRECISIONS,
         }
         for name, ok in problems.items():
             if not ok:

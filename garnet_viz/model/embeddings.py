@@ -20,10 +20,9 @@ from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.index import DatabaseIndex
 from garnet_viz.model.checkpoints import check_compatible, load_checkpoint
+from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.inference import inference_model
 from garnet_viz.model.network import GarNet
-
-PRECISIONS = ("fp32", "bf16")
 
 
 @torch.inference_mode()

@@ -26,7 +26,7 @@ from garnet_viz.analysis.evaluation import decide_fold, fold_map
 from garnet_viz.analysis.regions import confidence_regions
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.synth.database import SynthConfig, synthesise_database
-from garnet_viz.model.configs import get_config
+from garnet_viz.model.configs import PRECISIONS, get_config
 from garnet_viz.model.inference import inference_model, point_network
 from garnet_viz.model.network import GarNet
 from garnet_viz.model.triplets import batch_all_loss, triplet_loss
@@ -131,7 +131,7 @@ def bench_embedding_precision(size: int, frames: int, repeats: int) -> list[dict
     model = GarNet(size).eval()
     images = np.random.default_rng(0).integers(0, 256, (frames, size, size), dtype=np.uint8)
     out = []
-    for precision in ("fp32", "bf16"):
+    for precision in PRECISIONS:
         embed_frames(model, images[:256], 0.1, 0.2, precision=precision)  # warm-up
         samples = seconds(
             lambda p=precision: embed_frames(model, images, 0.1, 0.2, precision=p), repeats

@@ -21,6 +21,7 @@ from garnet_viz.analysis.report import ABLATION_MASSES, evaluation_report
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.labels import class_names
 from garnet_viz.data.synth.database import is_simulated
+from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.triplets import triplet_accuracy
 from garnet_viz.pipeline.database import Database, open_database
 from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
@@ -178,7 +179,7 @@ def precision_agreement(
     points when every frame is embedded in bfloat16 as in float32 (regions included), and
     the largest point difference: the check behind offering bf16."""
     db = db or open_database(root)
-    tables = {p: load_embeddings(root, checkpoints, db, precision=p) for p in ("fp32", "bf16")}
+    tables = {p: load_embeddings(root, checkpoints, db, precision=p) for p in PRECISIONS}
     results = {
         p: evaluate_maps(fold_maps(t, *label_functions(db), rules), rules)
         for p, t in tables.items()
