@@ -3,7 +3,7 @@
 import pytest
 from fake_database import make_fake_database
 
-from garnet_viz.data.folds import get_fold, make_folds
+from garnet_viz.data.folds import get_fold, make_folds, validation_fold
 from garnet_viz.data.index import index_database
 from garnet_viz.data.labels import (
     default_label_set,
@@ -79,3 +79,19 @@ def test_folds_leave_one_garment_out_per_shape():
     assert get_fold(IDS, 3).test[0] == "jeans_3"
     with pytest.raises(ValueError, match="no fold 5"):
         get_fold(IDS, 5)
+
+
+def test_validation_fold_holds_out_one_training_garment_per_class():
+    fold = get_fold(IDS, 1)
+    shape_of = {g: SHAPES.index(g.rsplit("_", 1)[0]) for g in IDS}
+    inner = validation_fold(fold, shape_of)
+    assert inner.test == tuple(sorted(f"{s}_4" for s in SHAPES))  # the last of each shape
+    assert set(inner.train) | set(inner.test) == set(fold.train)
+    assert not set(inner.train) & set(inner.test)
+    assert not (set(inner.train) | set(inner.test)) & set(fold.test)  # test garments stay out
+    # a class with one training garment keeps it: holding it out would remove the class
+    weight_of = {g: 0 if g == "jeans_2" else 1 for g in IDS}
+    inner = validation_fold(fold, weight_of)
+    assert "jeans_2" in inner.train and len(inner.test) == 1
+    with pytest.raises(ValueError, match="no class has two training garments"):
+        validation_fold(get_fold(IDS[:8], 1), {g: i for i, g in enumerate(IDS)})

@@ -15,7 +15,7 @@ from garnet_viz.model.checkpoints import (
     read_checkpoint_meta,
     save_checkpoint,
 )
-from garnet_viz.model.configs import get_config
+from garnet_viz.model.configs import get_config, with_overrides
 from garnet_viz.model.dataset import split_sequences
 from garnet_viz.model.embeddings import FILE_DIGESTS, embed_database, file_digest
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
@@ -113,6 +113,58 @@ def test_fold_isolation_no_test_garment_reaches_training(trained):
     assert not set(garments[splits["train"]]) & set(request.fold.test)
     assert set(db.index.sequences.loc[splits["val"]].video) == {3}  # whole held-out videos
     assert not set(splits["train"]) & set(splits["val"])
+
+
+def test_validation_garments_are_unseen_in_training_and_marked_in_the_points(trained, tmp_path):
+    _, request, _ = trained
+    root = make_fake_database(
+        tmp_path / "db", shapes=("jeans", "towels"), garments=3, videos=2, frames=4, rgb=False
+    )
+    db = open_database(root)
+    fold = db.fold(1)
+    held = TrainRequest("shape", fold, request.config, out=tmp_path, validation="garments")
+    meta = read_checkpoint_meta(train(db.index, db.labels, held, progress=False))
+    assert meta["validation_garments"] == ["jeans_3", "towels_3"]
+    assert meta["train_garments"] == ["jeans_2", "towels_2"]
+    splits = split_sequences(db.index, fold, "garments", {g: g[0] for g in fold.train})
+    garments = db.index.sequences.garment_id
+    assert set(garments[splits["val"]]) == {"jeans_3", "towels_3"}
+    assert set(garments[splits["train"]]) == {"jeans_2", "towels_2"}
+    table = embed_database(db.index, [held.path], None)
+    sides = table.groupby("garment_id").split.first().to_dict()
+    assert sides == {
+        "jeans_1": "test", "towels_1": "test",  # the fold's test garments unchanged
+        "jeans_2": "train", "towels_2": "train",
+        "jeans_3": "val", "towels_3": "val",
+    }  # fmt: skip
+    with pytest.raises(ValueError, match="validation 'frames'"):
+        TrainRequest("shape", fold, request.config, validation="frames")
+
+
+def test_config_overrides_parse_by_field_type_and_name_bad_ones():
+    config = with_overrides(
+        get_config("cpu"), {"input_size": "96", "scale": "0.1", "mining": "batch-all"}
+    )
+    assert (config.input_size, config.scale, config.name) == (96, 0.1, "cpu")
+    with pytest.raises(ValueError, match="unknown training setting 'size'"):
+        with_overrides(config, {"size": "96"})
+    with pytest.raises(ValueError, match="input_size='big': expected int"):
+        with_overrides(config, {"input_size": "big"})
+    with pytest.raises(ValueError, match="bad scale 1.5"):
+        with_overrides(config, {"scale": "1.5"})
+
+
+def test_zoom_augmentation_resizes_the_garment_about_the_centre():
+    from garnet_viz.model.training import training_inputs
+
+    frames = np.zeros((2, 32, 32), np.uint8)
+    frames[:, 12:20, 12:20] = 255  # an 8x8 garment in the middle
+    config = with_overrides(get_config("cpu"), {"noise": "0", "hflip": "0", "scale": "0.5"})
+    x = training_inputs(frames, 0.0, 1.0, config, np.random.default_rng(0))
+    area = (x[:, 0] > 0.5).sum((1, 2)).numpy()
+    factors = 1 + np.random.default_rng(0).uniform(-0.5, 0.5, 2)
+    assert np.allclose(area, 64 * factors**2, rtol=0.35)  # area scales with the factor squared
+    assert x[:, 0, 15:17, 15:17].min() > 0.5  # still centred
 
 
 def test_checkpoint_round_trip_and_mismatch_refusal(trained):

@@ -26,10 +26,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--backbone-weights", type=Path, help="a torchvision-format ResNet-18 state dict on disk"
     )
     parser.add_argument(
+        "--validation",
+        choices=("videos", "garments"),
+        default="videos",
+        help="validate on the last video of each training garment (default), or hold one "
+        "training garment per class out of training and validate on it (to choose a recipe)",
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        type=setting_arg,
+        help="change one setting of the config, e.g. --set input_size=96 --set scale=0.1",
+    )
+    parser.add_argument(
         "--freeze",
         action="store_true",
         help="freeze the backbone except conv1 (with --backbone-weights)",
     )
+
+
+def setting_arg(text: str) -> tuple[str, str]:
+    """``KEY=VALUE``."""
+    key, sep, value = text.partition("=")
+    if not sep or not key:
+        raise argparse.ArgumentTypeError(f"setting {text!r}: expected KEY=VALUE")
+    return key.strip(), value.strip()
 
 
 def run(args: argparse.Namespace) -> int:
@@ -45,6 +68,8 @@ def run(args: argparse.Namespace) -> int:
         out=args.out,
         backbone_weights=args.backbone_weights,
         freeze=args.freeze,
+        validation=args.validation,
+        overrides=dict(args.set),
     )
     for path in train_many(args.root, job):
         print(f"wrote {path}")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,3 +43,20 @@ def get_fold(garment_ids: Sequence[str], number: int) -> Fold:
         if fold.number == number:
             return fold
     raise ValueError(f"no fold {number}: this database has folds {[f.number for f in folds]}")
+
+
+def validation_fold(fold: Fold, label_of: Mapping[str, int]) -> Fold:
+    """The fold's training garments split again: of each class with two training garments
+    or more, the last (by id) is held out for validation; the rest train.
+
+    Choosing a recipe by garments the network has never seen, not by other videos of its
+    training garments, measures what the test folds measure: how it carries to a new
+    garment. The fold's test garments stay out of both sides.
+    """
+    by_class: dict[int, list[str]] = {}
+    for garment in sorted(fold.train):
+        by_class.setdefault(label_of[garment], []).append(garment)
+    held = sorted(members[-1] for members in by_class.values() if len(members) > 1)
+    if not held:
+        raise ValueError(f"fold {fold.number}: no class has two training garments to hold one out")
+    return Fold(fold.number, tuple(g for g in fold.train if g not in held), tuple(held))

@@ -37,6 +37,7 @@ class TrainConfig:
     margin: float = 1.0
     noise: float = 0.01
     hflip: float = 0.0  # probability of mirroring a training frame left-right
+    scale: float = 0.0  # each training frame zoomed by a random factor in 1 +- scale
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
     precision: str = "fp32"  # "bf16": the forward pass under bfloat16 autocast
@@ -52,6 +53,7 @@ class TrainConfig:
             "normalisation": self.normalisation in ("paper", "data"),
             "lr": self.lr > 0,
             "hflip": 0 <= self.hflip <= 1,
+            "scale": 0 <= self.scale < 1,
             "noise": self.noise >= 0,
             "precision": self.precision in PRECISIONS,
         }
@@ -72,6 +74,27 @@ CONFIGS: dict[str, TrainConfig] = {
         "cpu", 64, 6, 50, 16, "batch-all", lr_step=4, normalisation="data", hflip=0.5
     ),
 }
+
+
+def with_overrides(config: TrainConfig, overrides: dict[str, str]) -> TrainConfig:
+    """The config with some fields set from text (``{"input_size": "96"}``), each parsed
+    as its field's type; for trying a recipe without adding a named config. An unknown
+    field or a value its type cannot take is refused, naming it."""
+    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    values = {}
+    for key, text in overrides.items():
+        if key not in fields or key == "name":
+            raise ValueError(f"unknown training setting {key!r}: expected one of {sorted(fields)}")
+        current = getattr(config, key)
+        if text.lower() == "none" and key == "steps_per_epoch":
+            values[key] = None
+            continue
+        kind = type(current) if current is not None else int
+        try:
+            values[key] = kind(text)
+        except ValueError:
+            raise ValueError(f"training setting {key}={text!r}: expected {kind.__name__}") from None
+    return dataclasses.replace(config, **values)
 
 
 def get_config(name: str, epochs: int | None = None) -> TrainConfig:

@@ -1,8 +1,10 @@
 """The frames a fold trains, validates and tests on, loaded once at the network's size.
 
 Validation holds out whole videos of the training garments (the last video of each), never
-frames of one video on both sides as the original's random 20% split did. Frames are kept as
-uint8 at the input size: 9,000 frames are 37 MB at 64x64 and 590 MB at 256x256.
+frames of one video on both sides as the original's random 20% split did; or, for choosing
+a recipe, whole training garments (one per class, ``validation="garments"``), so that it
+measures how a network carries to a garment it has not seen. Frames are kept as uint8 at
+the input size: 9,000 frames are 37 MB at 64x64 and 590 MB at 256x256.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from garnet_viz.data.folds import Fold
+from garnet_viz.data.folds import Fold, validation_fold
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.index import DatabaseIndex
 from garnet_viz.data.labels import LabelSet
@@ -35,9 +37,25 @@ def frame_table(index: DatabaseIndex, sequences, modality: str) -> pd.DataFrame:
     return rows.sort_values(["sequence", "frame"])[["sequence", "frame", "garment_id", "path"]]
 
 
-def split_sequences(index: DatabaseIndex, fold: Fold) -> dict[str, list[str]]:
-    """Train, validation (last video of each training garment) and test sequence keys."""
+VALIDATIONS = ("videos", "garments")
+
+
+def split_sequences(
+    index: DatabaseIndex, fold: Fold, validation: str = "videos", label_of=None
+) -> dict[str, list[str]]:
+    """Train, validation and test sequence keys. Validation is the last video of each
+    training garment (``"videos"``), or every video of the garments
+    ``validation_fold(fold, label_of)`` holds out (``"garments"``)."""
     seqs = index.sequences
+    if validation == "garments":
+        inner = validation_fold(fold, label_of)
+        return {
+            "train": list(seqs.index[seqs.garment_id.isin(inner.train)]),
+            "val": list(seqs.index[seqs.garment_id.isin(inner.test)]),
+            "test": list(seqs.index[seqs.garment_id.isin(fold.test)]),
+        }
+    if validation != "videos":
+        raise ValueError(f"validation {validation!r}: expected one of {VALIDATIONS}")
     train = seqs[seqs.garment_id.isin(fold.train)]
     last_video = train.groupby("garment_id").video.transform("max")
     is_val = (train.video == last_video) & (

@@ -101,6 +101,13 @@ def file_digest(path: Path, memo: Path) -> str:
     return value
 
 
+def _splits(garments: pd.Series, train: set, val: set) -> np.ndarray:
+    """Each frame's side: the garments the network trained on, the ones held out to choose
+    its recipe ("val"), and the fold's test garments."""
+    side = np.where(garments.isin(train), "train", "test")
+    return np.where(garments.isin(val), "val", side)
+
+
 def embed_database(
     index: DatabaseIndex,
     checkpoints: Sequence[str | Path],
@@ -138,7 +145,7 @@ def embed_database(
             loaded[key] = rows, load_frames_parallel(list(rows.path), meta["input_size"])
         rows, frames = loaded[key]
         points = embed_frames(model, frames, meta["mean"], meta["std"], precision=precision)
-        train = set(meta["train_garments"])
+        train, val = set(meta["train_garments"]), set(meta.get("validation_garments", []))
         tables.append(
             pd.DataFrame(
                 {
@@ -150,7 +157,7 @@ def embed_database(
                     "modality": meta["modality"],
                     "x": points[:, 0],
                     "y": points[:, 1],
-                    "split": np.where(rows.garment_id.isin(train), "train", "test"),
+                    "split": _splits(rows.garment_id, train, val),
                 }
             )
         )

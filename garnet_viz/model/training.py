@@ -18,7 +18,7 @@ from garnet_viz.data.layout import MODALITIES
 from garnet_viz.data.tasks import get_task
 from garnet_viz.model.checkpoints import checkpoint_name, read_checkpoint, save_checkpoint
 from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, TrainConfig
-from garnet_viz.model.dataset import load_split, split_sequences
+from garnet_viz.model.dataset import VALIDATIONS, load_split, split_sequences
 from garnet_viz.model.embeddings import embed_frames
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
 from garnet_viz.model.triplets import (
@@ -41,11 +41,14 @@ class TrainRequest:
     out: Path = Path("checkpoints")
     backbone_weights: Path | None = None
     freeze: bool = False
+    validation: str = "videos"  # or "garments": one training garment per class held out
 
     def __post_init__(self) -> None:
         get_task(self.task)  # ValueError naming the known tasks
         if self.modality not in MODALITIES:
             raise ValueError(f"modality {self.modality!r}: expected one of {MODALITIES}")
+        if self.validation not in VALIDATIONS:
+            raise ValueError(f"validation {self.validation!r}: expected one of {VALIDATIONS}")
 
     @property
     def path(self) -> Path:
@@ -77,7 +80,7 @@ def training_inputs(
 ) -> torch.Tensor:
     """A training batch: the config's uniform noise, then each frame mirrored left-right
     with probability ``config.hflip`` (a garment and its mirror image are equally likely
-    on the table), normalised."""
+    on the table) and zoomed by up to ``config.scale``, normalised."""
     x = torch.from_numpy(frames).to(device=device, dtype=torch.float32).div_(255).unsqueeze(1)
     if config.noise:
         generator = torch.Generator(device="cpu").manual_seed(int(rng.integers(2**31)))
@@ -85,7 +88,19 @@ def training_inputs(
     if config.hflip:
         flip = torch.from_numpy(rng.random(len(x)) < config.hflip).to(device)
         x[flip] = x[flip].flip(-1)
+    if config.scale:
+        x = _zoom(x, 1 + rng.uniform(-config.scale, config.scale, len(x)))
     return (x - mean) / std
+
+
+def _zoom(x: torch.Tensor, factors: np.ndarray) -> torch.Tensor:
+    """Each frame magnified by its factor about the frame's centre (background 0 beyond
+    the edge): a garment a little larger or smaller than the ones trained on."""
+    theta = torch.zeros(len(x), 2, 3, dtype=x.dtype, device=x.device)
+    inverse = torch.as_tensor(1 / factors, dtype=x.dtype, device=x.device)
+    theta[:, 0, 0] = theta[:, 1, 1] = inverse
+    grid = torch.nn.functional.affine_grid(theta, list(x.shape), align_corners=False)
+    return torch.nn.functional.grid_sample(x, grid, align_corners=False)
 
 
 def _step_loss(model, x, labels_t, config):
@@ -119,8 +134,11 @@ def _normalisation(config: TrainConfig, frames: np.ndarray) -> tuple[float, floa
     return float(sample.mean()), float(sample.std())
 
 
-def _metadata(request: TrainRequest, index: DatabaseIndex, labels: LabelSet, mean, std) -> dict:
+def _metadata(
+    request: TrainRequest, index: DatabaseIndex, labels: LabelSet, splits: dict, mean, std
+) -> dict:
     config = request.config
+    garments = index.sequences.garment_id
     return {
         "task": request.task,
         "fold": request.fold.number,
@@ -131,7 +149,11 @@ def _metadata(request: TrainRequest, index: DatabaseIndex, labels: LabelSet, mea
         "label_fingerprint": labels.fingerprint if get_task(request.task).versioned else None,
         "label_source": labels.source,
         "database_fingerprint": index.fingerprint,
-        "train_garments": list(request.fold.train),
+        "train_garments": sorted(garments.loc[splits["train"]].unique()),
+        "validation": request.validation,
+        "validation_garments": (
+            sorted(garments.loc[splits["val"]].unique()) if request.validation == "garments" else []
+        ),
         "test_garments": list(request.fold.test),
         "mean": mean,
         "std": std,
@@ -224,7 +246,8 @@ def _epoch(run: _Run, epoch: int) -> dict:
 def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool):
     """(run, metadata): the fold's data loaded, the model, optimiser and schedule made."""
     config = request.config
-    splits = split_sequences(index, request.fold)
+    label_of = {g: labels.label(request.task, g) for g in request.fold.train}
+    splits = split_sequences(index, request.fold, request.validation, label_of)
     train_data, val_data = (
         load_split(index, splits[s], request.modality, config.input_size, request.task, labels)
         for s in ("train", "val")
@@ -237,7 +260,7 @@ def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, prog
     run = _Run(
         request, model, optimiser, scheduler, train_data, val_data, labels_t, mean, std, progress
     )
-    return run, _metadata(request, index, labels, mean, std)
+    return run, _metadata(request, index, labels, splits, mean, std)
 
 
 def train(

@@ -109,7 +109,7 @@ def training_table(
 ) -> pd.DataFrame:
     """Per task, modality and fold of the (path, metadata) ``checkpoints`` that have points
     in ``embeddings``: training seconds and epochs, and triplet accuracy on the training
-    frames, on the validation videos (last epoch) and on the held-out garments (0.5 is
+    frames, on the validation videos or garments (last epoch) and on the held-out garments (0.5 is
     chance): how well each network generalises, beside its cost."""
     rows = []
     for _, meta in checkpoints:
@@ -134,6 +134,7 @@ def training_table(
                 "epochs": meta["epochs"],
                 "train_seconds": round(meta["train_seconds"], 1),
                 "train_triplet_accuracy": round(accuracy["train"], 3),
+                "validation": meta.get("validation", "videos"),
                 "val_triplet_accuracy": round(meta["history"][-1]["val_triplet_accuracy"], 3),
                 "held_out_triplet_accuracy": round(accuracy["test"], 3),
             }

@@ -4,14 +4,14 @@ missing, and the cached points of every frame."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import pandas as pd
 
 from garnet_viz.data.tasks import get_task
 from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta
-from garnet_viz.model.configs import get_config
+from garnet_viz.model.configs import get_config, with_overrides
 from garnet_viz.model.embeddings import embed_database
 from garnet_viz.model.training import TrainRequest, train
 from garnet_viz.pipeline.database import Database, open_database
@@ -30,10 +30,12 @@ class TrainJob:
     out: Path = Path("checkpoints")
     backbone_weights: Path | None = None
     freeze: bool = False
+    validation: str = "videos"
+    overrides: dict[str, str] = field(default_factory=dict)
 
     def requests(self, db: Database) -> list[TrainRequest]:
         """One request per task and fold, validated before anything trains."""
-        config = get_config(self.config, self.epochs)
+        config = with_overrides(get_config(self.config, self.epochs), self.overrides)
         numbers = self.folds or db.fold_numbers
         return [
             TrainRequest(
@@ -45,6 +47,7 @@ class TrainJob:
                 Path(self.out),
                 self.backbone_weights,
                 self.freeze,
+                self.validation,
             )
             for task in self.tasks
             for k in numbers
