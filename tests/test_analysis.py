@@ -13,7 +13,7 @@ from garnet_viz.analysis.decisions import (
     vote_shares,
     votes_from_membership,
 )
-from garnet_viz.analysis.evaluation import DecisionRules, accuracy_table, evaluate
+from garnet_viz.analysis.evaluation import DecisionRules, accuracy_table, evaluate, map_axis_ratio
 from garnet_viz.analysis.regions import confidence_regions
 
 RNG = np.random.default_rng(0)
@@ -179,3 +179,12 @@ def test_relabel_suggestions_rank_the_garment_the_votes_disagree_with():
     assert table.garment.iloc[0] == "shirts_1" and table.suggested.iloc[0] == "medium"
     assert table.margin.iloc[0] == pytest.approx(0.6)
     assert table.margin.iloc[-1] < 0  # labels the votes agree with come last
+
+
+def test_map_axis_ratio_tells_a_streak_from_a_spread_map():
+    rng = np.random.default_rng(0)
+    along = rng.normal(size=2000)
+    streak = np.c_[along, 0.05 * rng.normal(size=2000)] @ np.array([[0.6, 0.8], [-0.8, 0.6]])
+    assert map_axis_ratio(streak) == pytest.approx(0.05, abs=0.01)  # turned: axes, not x/y
+    assert map_axis_ratio(rng.normal(size=(2000, 2))) == pytest.approx(1.0, abs=0.1)
+    assert np.isnan(map_axis_ratio(np.zeros((2, 2))))

@@ -23,6 +23,16 @@ METHODS = {"DP": True, "GSP": False}  # method name -> running mean
 GarmentLabel = Callable[[str], int]
 
 
+def map_axis_ratio(points: np.ndarray) -> float:
+    """The spread of a map's points along its narrower principal axis over the wider one
+    (standard deviations): near 0 a thin streak with the classes in a row, 1 round. Nan
+    for fewer than three points."""
+    if len(points) < 3:
+        return float("nan")
+    narrow, wide = np.sqrt(np.clip(np.linalg.eigvalsh(np.cov(np.asarray(points).T)), 0, None))
+    return float(narrow / wide) if wide > 0 else float("nan")
+
+
 @dataclass
 class FoldMap:
     """One task's similarity map on one fold: training points, regions, test frames."""

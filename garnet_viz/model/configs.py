@@ -3,8 +3,10 @@
 ``paper`` follows the original (random offline triplets, 256x256, 30 epochs, batch 28).
 ``cpu`` is sized so that one task and fold trains on a 2-core CPU in under three minutes:
 64x64 input, 6 epochs of 50 balanced batches of 16 frames per class, batch-all in-batch
-triplet mining with the same loss (squared distances, margin 1), and left-right mirroring
-of half the training frames. See docs/training.md for the measurements behind each choice.
+triplet mining with the same loss (squared distances, margin 1), left-right mirroring of
+half the training frames and a random zoom of each by up to 15% (chosen on validation
+garments, held out of each fold's training garments). See docs/training.md for the
+measurements behind each choice.
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ class TrainConfig:
 CONFIGS: dict[str, TrainConfig] = {
     "paper": TrainConfig("paper", 256, 30, None, 28, "random-offline"),
     "cpu": TrainConfig(
-        "cpu", 64, 6, 50, 16, "batch-all", lr_step=4, normalisation="data", hflip=0.5
+        "cpu", 64, 6, 50, 16, "batch-all", lr_step=4, normalisation="data", hflip=0.5, scale=0.15
     ),
 }
 

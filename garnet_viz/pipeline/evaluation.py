@@ -16,6 +16,7 @@ from garnet_viz.analysis.evaluation import (
     evaluate_maps,
     fold_map,
     fold_maps,
+    map_axis_ratio,
 )
 from garnet_viz.analysis.report import ABLATION_MASSES, evaluation_report
 from garnet_viz.analysis.rules import DecisionRules
@@ -110,7 +111,8 @@ def training_table(
     """Per task, modality and fold of the (path, metadata) ``checkpoints`` that have points
     in ``embeddings``: training seconds and epochs, and triplet accuracy on the training
     frames, on the validation videos or garments (last epoch) and on the held-out garments (0.5 is
-    chance): how well each network generalises, beside its cost."""
+    chance): how well each network generalises, beside its cost; and how two-dimensional
+    its map of the training frames is (``map_axis_ratio``)."""
     rows = []
     for _, meta in checkpoints:
         part = embeddings[
@@ -137,6 +139,9 @@ def training_table(
                 "validation": meta.get("validation", "videos"),
                 "val_triplet_accuracy": round(meta["history"][-1]["val_triplet_accuracy"], 3),
                 "held_out_triplet_accuracy": round(accuracy["test"], 3),
+                "map_axis_ratio": round(
+                    map_axis_ratio(part.loc[part.split == "train", ["x", "y"]].to_numpy()), 2
+                ),
             }
         )
     if not rows:
