@@ -279,7 +279,7 @@ def test_training_inputs_mirror_frames_only_when_asked():
 
     from garnet_viz.model.training import training_inputs
 
-    config = replace(get_config("cpu"), noise=0.0)
+    config = replace(get_config("cpu"), noise=0.0, scale=0.0)
     frames = np.zeros((4, 8, 8), np.uint8)
     frames[:, :, 0] = 255  # a bright left column
     rng = np.random.default_rng(0)
