@@ -82,11 +82,11 @@ def with_overrides(config: TrainConfig, overrides: dict[str, str]) -> TrainConfi
     """The config with some fields set from text (``{"input_size": "96"}``), each parsed
     as its field's type; for trying a recipe without adding a named config. An unknown
     field or a value its type cannot take is refused, naming it."""
-    fields = {f.name: f for f in dataclasses.fields(TrainConfig)}
+    settable = sorted(f.name for f in dataclasses.fields(TrainConfig) if f.name != "name")
     values = {}
     for key, text in overrides.items():
-        if key not in fields or key == "name":
-            raise ValueError(f"unknown training setting {key!r}: expected one of {sorted(fields)}")
+        if key not in settable:
+            raise ValueError(f"unknown training setting {key!r}: expected one of {settable}")
         current = getattr(config, key)
         if text.lower() == "none" and key == "steps_per_epoch":
             values[key] = None
