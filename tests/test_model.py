@@ -318,3 +318,19 @@ def test_bf16_training_trains_and_records_its_precision(trained, tmp_path):
     assert np.isfinite(meta["history"][-1]["loss"])
     with pytest.raises(ValueError, match="bad precision 'fp16'"):
         dataclasses.replace(request.config, precision="fp16")
+
+
+def test_a_trial_on_validation_garments_never_replaces_the_shipped_networks(tmp_path):
+    from garnet_viz.cli import main
+
+    shipped = tmp_path / "checkpoints"
+    shipped.mkdir()
+    (shipped / "shape_fold1_cpu_depth.pt").write_bytes(b"the network the views use")
+    args = ["train", str(tmp_path / "db"), "--validation", "garments"]
+    with pytest.MonkeyPatch.context() as patch:
+        patch.chdir(tmp_path)
+        with pytest.raises(SystemExit, match="give it its own --out DIR"):
+            main(args)
+        with pytest.raises(SystemExit, match="give it its own --out DIR"):
+            main([*args, "--out", str(shipped)])  # the same folder, spelled absolute
+    assert (shipped / "shape_fold1_cpu_depth.pt").read_bytes() == b"the network the views use"

@@ -8,6 +8,7 @@ from pathlib import Path
 from garnet_viz.commands.args import add_modality, add_root, add_task, folds_arg, tasks_from_arg
 
 NAME = "train"
+DEFAULT_OUT = Path("checkpoints")
 HELP = "train GarNet for a task and fold(s) on the fold's training garments"
 
 
@@ -21,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_modality(parser)
     parser.add_argument("--epochs", type=int, default=None)
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
-    parser.add_argument("--out", type=Path, default=Path("checkpoints"))
+    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
     parser.add_argument(
         "--backbone-weights", type=Path, help="a torchvision-format ResNet-18 state dict on disk"
     )
@@ -57,6 +58,13 @@ def setting_arg(text: str) -> tuple[str, str]:
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.models import TrainJob, train_many
+
+    if args.validation == "garments" and args.out.resolve() == DEFAULT_OUT.resolve():
+        raise SystemExit(
+            "garnet-viz train: error: --validation garments trains a trial network on fewer "
+            f"garments; give it its own --out DIR so that the networks in {DEFAULT_OUT}/, "
+            "which the views and the evaluation use, are not replaced"
+        )
 
     job = TrainJob(
         tasks_from_arg(args.task),
