@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 import torch
 from fake_database import make_fake_database
+from trained_fixture import tiny_config
 
 from garnet_viz.data.labels import LabelSet
 from garnet_viz.model.checkpoints import (
@@ -96,12 +97,8 @@ def trained(tmp_path_factory):
         rgb=False,
     )
     db = open_database(root)
-    config = get_config("cpu", epochs=2)
-    config = type(config)(
-        **{**config.as_dict(), "steps_per_epoch": 2, "batch": 4, "input_size": 32}
-    )
     out = tmp_path_factory.mktemp("ck")
-    request = TrainRequest("weight", db.fold(1), config, out=out)
+    request = TrainRequest("weight", db.fold(1), tiny_config(), out=out)
     return db, request, train(db.index, db.labels, request, progress=False)
 
 
@@ -115,14 +112,13 @@ def test_fold_isolation_no_test_garment_reaches_training(trained):
     assert not set(splits["train"]) & set(splits["val"])
 
 
-def test_validation_garments_are_unseen_in_training_and_marked_in_the_points(trained, tmp_path):
-    _, request, _ = trained
+def test_validation_garments_are_unseen_in_training_and_marked_in_the_points(tmp_path):
     root = make_fake_database(
         tmp_path / "db", shapes=("jeans", "towels"), garments=3, videos=2, frames=4, rgb=False
     )
     db = open_database(root)
     fold = db.fold(1)
-    held = TrainRequest("shape", fold, request.config, out=tmp_path, validation="garments")
+    held = TrainRequest("shape", fold, tiny_config(), out=tmp_path, validation="garments")
     meta = read_checkpoint_meta(train(db.index, db.labels, held, progress=False))
     assert meta["validation_garments"] == ["jeans_3", "towels_3"]
     assert meta["train_garments"] == ["jeans_2", "towels_2"]
@@ -138,7 +134,7 @@ def test_validation_garments_are_unseen_in_training_and_marked_in_the_points(tra
         "jeans_3": "val", "towels_3": "val",
     }  # fmt: skip
     with pytest.raises(ValueError, match="validation 'frames'"):
-        TrainRequest("shape", fold, request.config, validation="frames")
+        TrainRequest("shape", fold, tiny_config(), validation="frames")
 
 
 def test_config_overrides_parse_by_field_type_and_name_bad_ones():

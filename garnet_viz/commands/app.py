@@ -11,7 +11,13 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from garnet_viz.commands.annotate import add_page_args
-from garnet_viz.commands.args import add_output_args, add_rule_args, rules_from_args, sink_from_args
+from garnet_viz.commands.args import (
+    DEFAULT_CHECKPOINTS,
+    add_output_args,
+    add_rule_args,
+    rules_from_args,
+    sink_from_args,
+)
 from garnet_viz.data.layout import DEFAULT_ROOT
 
 NAME = "app"
@@ -29,7 +35,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_ROOT,
         help="database root; the authors' real Database/ works too",
     )
-    parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
+    parser.add_argument("--checkpoints", type=Path, default=DEFAULT_CHECKPOINTS)
     parser.add_argument("--results", type=Path, default=Path("results"))
     parser.add_argument("--all-folds", action="store_true", help="train and show all folds")
     parser.add_argument("--epochs", type=int, default=None, help="override the cpu config's")

@@ -11,6 +11,7 @@ from garnet_viz.data.layout import MODALITIES
 from garnet_viz.data.tasks import task_names
 from garnet_viz.viz.sinks import DEFAULT_GRPC_URL, Sink, default_mode
 
+DEFAULT_CHECKPOINTS = Path("checkpoints")  # where the commands read and write networks
 EVERY_TASK = "both"  # kept from when there were two; means every registered task
 
 
@@ -22,7 +23,7 @@ def add_root(parser: argparse.ArgumentParser, help_text: str = "database root") 
 def add_checkpoints(parser: argparse.ArgumentParser) -> None:
     """``--checkpoints DIR``, where the networks are."""
     parser.add_argument(
-        "--checkpoints", type=Path, default=Path("checkpoints"), help="checkpoint folder"
+        "--checkpoints", type=Path, default=DEFAULT_CHECKPOINTS, help="checkpoint folder"
     )
 
 

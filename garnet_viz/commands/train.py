@@ -5,15 +5,21 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from garnet_viz.commands.args import add_modality, add_root, add_task, folds_arg, tasks_from_arg
+from garnet_viz.commands.args import (
+    DEFAULT_CHECKPOINTS,
+    add_modality,
+    add_root,
+    add_task,
+    folds_arg,
+    tasks_from_arg,
+)
 
 NAME = "train"
-DEFAULT_OUT = Path("checkpoints")
 HELP = "train GarNet for a task and fold(s) on the fold's training garments"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from garnet_viz.model.configs import CONFIGS
+    from garnet_viz.model.configs import CONFIGS, VALIDATIONS
 
     add_root(parser)
     add_task(parser, "shape")
@@ -22,13 +28,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_modality(parser)
     parser.add_argument("--epochs", type=int, default=None)
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
-    parser.add_argument("--out", type=Path, default=DEFAULT_OUT)
+    parser.add_argument("--out", type=Path, default=DEFAULT_CHECKPOINTS)
     parser.add_argument(
         "--backbone-weights", type=Path, help="a torchvision-format ResNet-18 state dict on disk"
     )
     parser.add_argument(
         "--validation",
-        choices=("videos", "garments"),
+        choices=VALIDATIONS,
         default="videos",
         help="validate on the last video of each training garment (default), or hold one "
         "training garment per class out of training and validate on it (to choose a recipe)",
@@ -59,10 +65,10 @@ def setting_arg(text: str) -> tuple[str, str]:
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.models import TrainJob, train_many
 
-    if args.validation == "garments" and args.out.resolve() == DEFAULT_OUT.resolve():
+    if args.validation == "garments" and args.out.resolve() == DEFAULT_CHECKPOINTS.resolve():
         raise SystemExit(
             "garnet-viz train: error: --validation garments trains a trial network on fewer "
-            f"garments; give it its own --out DIR so that the networks in {DEFAULT_OUT}/, "
+            f"garments; give it its own --out DIR so that the networks in {DEFAULT_CHECKPOINTS}/, "
             "which the views and the evaluation use, are not replaced"
         )
 

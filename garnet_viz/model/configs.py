@@ -17,6 +17,9 @@ from dataclasses import asdict, dataclass
 MININGS = ("random-offline", "batch-all")
 # How a network computes: float32, or bfloat16 (autocast; fast on CPUs with AMX).
 PRECISIONS = ("fp32", "bf16")
+# What a training validates on: the last video of each training garment, or (to choose a
+# recipe) one training garment per class held out of training.
+VALIDATIONS = ("videos", "garments")
 # How the live path runs a network (``garnet_viz.model.inference``).
 RUNTIMES = ("onnx", "torchscript")
 # The authors' statistics of their masked depth folder.

@@ -18,6 +18,7 @@ from garnet_viz.data.folds import Fold, validation_fold
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.index import DatabaseIndex
 from garnet_viz.data.labels import LabelSet
+from garnet_viz.model.configs import VALIDATIONS
 
 
 @dataclass
@@ -35,9 +36,6 @@ def frame_table(index: DatabaseIndex, sequences, modality: str) -> pd.DataFrame:
     if rows.empty:
         raise ValueError(f"no {modality} frames for the requested sequences in {index.root}")
     return rows.sort_values(["sequence", "frame"])[["sequence", "frame", "garment_id", "path"]]
-
-
-VALIDATIONS = ("videos", "garments")
 
 
 def split_sequences(

@@ -17,8 +17,8 @@ from garnet_viz.data.labels import LabelSet, class_names
 from garnet_viz.data.layout import MODALITIES
 from garnet_viz.data.tasks import get_task
 from garnet_viz.model.checkpoints import checkpoint_name, read_checkpoint, save_checkpoint
-from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, TrainConfig
-from garnet_viz.model.dataset import VALIDATIONS, load_split, split_sequences
+from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, VALIDATIONS, TrainConfig
+from garnet_viz.model.dataset import load_split, split_sequences
 from garnet_viz.model.embeddings import embed_frames
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
 from garnet_viz.model.triplets import (

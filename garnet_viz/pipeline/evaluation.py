@@ -110,9 +110,9 @@ def training_table(
 ) -> pd.DataFrame:
     """Per task, modality and fold of the (path, metadata) ``checkpoints`` that have points
     in ``embeddings``: training seconds and epochs, and triplet accuracy on the training
-    frames, on the validation videos or garments (last epoch) and on the held-out garments (0.5 is
-    chance): how well each network generalises, beside its cost; and how two-dimensional
-    its map of the training frames is (``map_axis_ratio``)."""
+    frames, on the validation videos or garments (last epoch) and on the held-out garments
+    (0.5 is chance): how well each network generalises, beside its cost; and how
+    two-dimensional its map of the training frames is (``map_axis_ratio``)."""
     rows = []
     for _, meta in checkpoints:
         part = embeddings[
@@ -123,12 +123,10 @@ def training_table(
         if part.empty:
             continue
         label = part.garment_id.map(lambda gid, task=meta["task"]: db.labels.label(task, gid))
+        points = {s: part.loc[part.split == s, ["x", "y"]].to_numpy() for s in ("train", "test")}
         accuracy = {
-            split: triplet_accuracy(
-                part.loc[part.split == split, ["x", "y"]].to_numpy(),
-                label[part.split == split].to_numpy(),
-            )
-            for split in ("train", "test")
+            split: triplet_accuracy(points[split], label[part.split == split].to_numpy())
+            for split in points
         }
         rows.append(
             {
@@ -139,9 +137,7 @@ def training_table(
                 "validation": meta.get("validation", "videos"),
                 "val_triplet_accuracy": round(meta["history"][-1]["val_triplet_accuracy"], 3),
                 "held_out_triplet_accuracy": round(accuracy["test"], 3),
-                "map_axis_ratio": round(
-                    map_axis_ratio(part.loc[part.split == "train", ["x", "y"]].to_numpy()), 2
-                ),
+                "map_axis_ratio": round(map_axis_ratio(points["train"]), 2),
             }
         )
     if not rows:
