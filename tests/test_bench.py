@@ -46,3 +46,27 @@ def test_bench_quick_writes_every_figure(tmp_path):
     assert FIGURES <= names <= FIGURES | {"annotate_click_to_map_s"}
     for f in document["figures"]:
         assert f["min"] <= f["median"] <= f["max"] and f["repeats"] >= 1 and f["unit"]
+
+
+def test_the_bench_reports_the_training_seconds_the_default_networks_recorded(
+    trained, tmp_path, monkeypatch
+):
+    import shutil
+
+    from garnet_viz.model.checkpoints import read_checkpoint_meta
+    from garnet_viz.pipeline.bench import recorded_training_check
+
+    _, checkpoints = trained
+    monkeypatch.chdir(tmp_path)
+    assert recorded_training_check() is None  # no default database, no networks yet
+    (tmp_path / "datasets" / "garnet-sim").mkdir(parents=True)
+    (tmp_path / "datasets" / "garnet-sim" / "simulation.json").write_text("{}")
+    shutil.copytree(checkpoints, tmp_path / "checkpoints")
+    found = recorded_training_check()
+    recorded = {
+        p.name: read_checkpoint_meta(p)["train_seconds"]
+        for p in sorted((tmp_path / "checkpoints").glob("*_cpu_depth.pt"))
+    }
+    assert found["networks"] == 4 and found["train_seconds"] == recorded
+    assert found["total_s"] == pytest.approx(sum(recorded.values())) and found["total_s"] > 0
+    assert not found["within_budget"]  # four networks are not the eight the budget is for

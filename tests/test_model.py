@@ -163,6 +163,19 @@ def test_zoom_augmentation_resizes_the_garment_about_the_centre():
     assert x[:, 0, 15:17, 15:17].min() > 0.5  # still centred
 
 
+def test_stretch_augmentation_changes_the_width_alone():
+    from garnet_viz.model.training import training_inputs
+
+    frames = np.zeros((3, 32, 32), np.uint8)
+    frames[:, 12:20, 12:20] = 255  # an 8x8 garment in the middle
+    overrides = {"noise": "0", "hflip": "0", "scale": "0", "stretch": "0.5"}
+    config = with_overrides(get_config("cpu"), overrides)
+    x = training_inputs(frames, 0.0, 1.0, config, np.random.default_rng(1))[:, 0] > 0.5
+    widths = 1 + np.random.default_rng(1).uniform(-0.5, 0.5, 3)
+    assert np.allclose(x.any(1).sum(1).numpy(), 8 * widths, atol=1.5)  # columns: wider/narrower
+    assert (x.any(2).sum(1).numpy() == 8).all()  # rows: the height kept
+
+
 def test_checkpoint_round_trip_and_mismatch_refusal(trained):
     db, request, path = trained
     model, meta = load_checkpoint(path)

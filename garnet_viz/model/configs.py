@@ -43,6 +43,7 @@ class TrainConfig:
     noise: float = 0.01
     hflip: float = 0.0  # probability of mirroring a training frame left-right
     scale: float = 0.0  # each training frame zoomed by a random factor in 1 +- scale
+    stretch: float = 0.0  # and its width alone by a random factor in 1 +- stretch
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
     precision: str = "fp32"  # "bf16": the forward pass under bfloat16 autocast
@@ -59,6 +60,7 @@ class TrainConfig:
             "lr": self.lr > 0,
             "hflip": 0 <= self.hflip <= 1,
             "scale": 0 <= self.scale < 1,
+            "stretch": 0 <= self.stretch < 1,
             "noise": self.noise >= 0,
             "precision": self.precision in PRECISIONS,
         }

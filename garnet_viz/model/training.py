@@ -80,7 +80,8 @@ def training_inputs(
 ) -> torch.Tensor:
     """A training batch: the config's uniform noise, then each frame mirrored left-right
     with probability ``config.hflip`` (a garment and its mirror image are equally likely
-    on the table) and zoomed by up to ``config.scale``, normalised."""
+    on the table), zoomed by up to ``config.scale`` and widened or narrowed by up to
+    ``config.stretch``, normalised."""
     x = torch.from_numpy(frames).to(device=device, dtype=torch.float32).div_(255).unsqueeze(1)
     if config.noise:
         generator = torch.Generator(device="cpu").manual_seed(int(rng.integers(2**31)))
@@ -88,17 +89,21 @@ def training_inputs(
     if config.hflip:
         flip = torch.from_numpy(rng.random(len(x)) < config.hflip).to(device)
         x[flip] = x[flip].flip(-1)
-    if config.scale:
-        x = _zoom(x, 1 + rng.uniform(-config.scale, config.scale, len(x)))
+    if config.scale or config.stretch:
+        factors = 1 + rng.uniform(-config.scale, config.scale, len(x)) if config.scale else 1
+        widths = 1 + rng.uniform(-config.stretch, config.stretch, len(x)) if config.stretch else 1
+        x = _zoom(x, factors * np.ones(len(x)), widths)
     return (x - mean) / std
 
 
-def _zoom(x: torch.Tensor, factors: np.ndarray) -> torch.Tensor:
-    """Each frame magnified by its factor about the frame's centre (background 0 beyond
-    the edge): a garment a little larger or smaller than the ones trained on."""
+def _zoom(x: torch.Tensor, factors: np.ndarray, widths: np.ndarray | float = 1.0) -> torch.Tensor:
+    """Each frame magnified by its factor about the frame's centre, and its width by
+    ``widths`` more (background 0 beyond the edge): a garment a little larger or smaller,
+    wider or narrower than the ones trained on."""
     theta = torch.zeros(len(x), 2, 3, dtype=x.dtype, device=x.device)
     inverse = torch.as_tensor(1 / factors, dtype=x.dtype, device=x.device)
-    theta[:, 0, 0] = theta[:, 1, 1] = inverse
+    theta[:, 1, 1] = inverse
+    theta[:, 0, 0] = inverse / torch.as_tensor(widths, dtype=x.dtype, device=x.device)
     grid = torch.nn.functional.affine_grid(theta, list(x.shape), align_corners=False)
     return torch.nn.functional.grid_sample(x, grid, align_corners=False)
 

@@ -492,6 +492,30 @@ def live_agreement_check() -> dict | None:
     return {task: vars(a) for task, a in found.items()}
 
 
+TRAINING_BUDGET_S = 1800  # the 8 default networks (2 tasks x 4 folds) on 2 cores
+
+
+def recorded_training_check() -> dict | None:
+    """The seconds the default database's networks spent in their epochs, as each checkpoint
+    recorded them while it trained (a full training is too long to repeat here), against
+    the project's budget for the 8; None where there are no checkpoints yet."""
+    from garnet_viz.model.checkpoints import read_checkpoint_meta
+
+    found = _default_database_checkpoints()
+    if not found:
+        return None
+    seconds = {path.name: read_checkpoint_meta(path)["train_seconds"] for path in found}
+    total = sum(seconds.values())
+    return {
+        "networks": len(seconds),
+        "train_seconds": seconds,
+        "total_s": total,
+        "budget_s": TRAINING_BUDGET_S,
+        "within_budget": len(seconds) == 8 and total <= TRAINING_BUDGET_S,
+        "note": "epochs only, as recorded in each checkpoint; loading the frames excluded",
+    }
+
+
 def process_cpu_percent(pid: int, seconds: float, children: bool = False) -> float:
     """Share of one core a process (and its threads; with ``children``, its live child
     processes too) used over ``seconds`` (Linux)."""
@@ -650,6 +674,7 @@ def run_benchmarks(quick: bool = False) -> dict:
         figures += bench_app_serve_all_folds(3) or []
         checks["live_onnx_vs_float32_decisions"] = live_agreement_check()
         checks["embedding_bf16_vs_fp32_decisions"] = precision_agreement_check()
+        checks["default_networks_recorded_training"] = recorded_training_check()
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "quick": quick,
