@@ -144,7 +144,7 @@ def test_grasps_land_on_the_front_near_the_garment_centre():
     grasped = {grasp_vertex(points, rng, front) for _ in range(300)}
     assert len(grasped) > 10  # random among many vertices
     assert set(grasped) <= set(front)  # never the back layer, under the front
-    assert distance[list(grasped)].max() <= np.quantile(distance[front], 0.21)
+    assert distance[list(grasped)].max() <= np.quantile(distance[front], 0.11)
 
 
 def test_a_folder_of_another_simulator_version_is_not_resumed(tmp_path):

@@ -37,7 +37,8 @@ import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)
 # 3: front and back layers joined at the seams (sleeves and legs are tubes), grasped on
 #    the front.
 # 4: grasped among the 20% of front vertices nearest the centre (was 40%).
-SIMULATOR_VERSION = 4
+# 5: among the 10% nearest.
+SIMULATOR_VERSION = 5
 FPS = 10
 TIMESTEP = 0.004
 LIFT_HEIGHT = 1.0
@@ -79,11 +80,11 @@ def crumple(points: np.ndarray, rng: np.random.Generator, thickness: float) -> n
     return out
 
 
-GRASP_SHARE = 0.2
+GRASP_SHARE = 0.1
 
 
 def grasp_vertex(points: np.ndarray, rng: np.random.Generator, reachable=None) -> int:
-    """A random vertex among the 20% of the ``reachable`` vertices (default: all) nearest
+    """A random vertex among the 10% of the ``reachable`` vertices (default: all) nearest
     the flat garment's centre, where a gripper reaching into a spread garment lands; an edge
     grasp hangs most garments as the same narrow ribbon (measured in docs/simulator.md)."""
     reachable = np.arange(len(points)) if reachable is None else np.asarray(reachable)
