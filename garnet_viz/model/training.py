@@ -90,13 +90,18 @@ def training_inputs(
         flip = torch.from_numpy(rng.random(len(x)) < config.hflip).to(device)
         x[flip] = x[flip].flip(-1)
     if config.scale or config.stretch:
-        factors = 1 + rng.uniform(-config.scale, config.scale, len(x)) if config.scale else 1
-        widths = 1 + rng.uniform(-config.stretch, config.stretch, len(x)) if config.stretch else 1
-        x = _zoom(x, factors * np.ones(len(x)), widths)
+        factors = _random_factors(rng, config.scale, len(x))
+        x = _zoom(x, factors, _random_factors(rng, config.stretch, len(x)))
     return (x - mean) / std
 
 
-def _zoom(x: torch.Tensor, factors: np.ndarray, widths: np.ndarray | float = 1.0) -> torch.Tensor:
+def _random_factors(rng, spread: float, n: int) -> np.ndarray:
+    """``n`` factors drawn uniformly in 1 +- ``spread``; ones, drawing nothing, for 0 (so a
+    config without the augmentation keeps the random stream of one without the field)."""
+    return 1 + rng.uniform(-spread, spread, n) if spread else np.ones(n)
+
+
+def _zoom(x: torch.Tensor, factors: np.ndarray, widths: np.ndarray) -> torch.Tensor:
     """Each frame magnified by its factor about the frame's centre, and its width by
     ``widths`` more (background 0 beyond the edge): a garment a little larger or smaller,
     wider or narrower than the ones trained on."""
