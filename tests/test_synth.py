@@ -123,14 +123,27 @@ def test_bending_springs_keep_a_hanging_towel_wide():
 
     towel = make_garments(4)[12]
     limp = replace(towel, bending=0.0)
-    runs = [simulate_capture(g, np.random.default_rng(5), 36, (80, 60)) for g in (towel, limp)]
 
-    def width(run):  # mean silhouette width over its rows while held (frames 25-34)
-        held = run.depth[25:35] > 0
-        rows = held.sum(axis=2)
+    def width(garment, seed):  # mean silhouette width over its rows while held (frames 25-34)
+        held = simulate_capture(garment, np.random.default_rng(seed), 36, (80, 60)).depth[25:35]
+        rows = (held > 0).sum(axis=2)
         return rows[rows > 0].mean()
 
-    assert width(runs[0]) > 1.3 * width(runs[1])
+    grasps = (5, 6, 7)  # one grasp can hang either way; three measured 1.2-1.9x, 1.6x in all
+    stiff, soft = (sum(width(g, seed) for seed in grasps) for g in (towel, limp))
+    assert stiff > 1.3 * soft
+
+
+def test_a_garment_lying_on_the_table_is_in_the_frame():
+    """The early stop decides from frame 20 on, on frames that show the garment lying and
+    being lifted: the camera must see the table, not cut its near half off (98% of the
+    frames before the lift touched the frame's bottom edge with the camera at 1.0 m)."""
+    in_frame = []
+    for i, garment in enumerate(make_garments(4)):
+        depth = simulate_capture(garment, np.random.default_rng(i), 1, (40, 30)).depth[0]
+        assert depth.any(), garment.id  # the garment is visible at all
+        in_frame.append(not (depth[-1].any() or depth[:, 0].any() or depth[:, -1].any()))
+    assert np.mean(in_frame) >= 0.7
 
 
 def test_grasps_land_on_the_front_near_the_garment_centre():

@@ -38,14 +38,17 @@ import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)
 #    the front.
 # 4: grasped among the 20% of front vertices nearest the centre (was 40%).
 # 5: among the 10% nearest.
-SIMULATOR_VERSION = 5
+# 6: the camera 1.3 m from the table (was 1.0 m), so a garment lying on it is in the frame.
+SIMULATOR_VERSION = 6
 FPS = 10
 TIMESTEP = 0.004
 LIFT_HEIGHT = 1.0
-# The camera stands in front of the table like the paper's Xtion, slightly above and
-# looking a little down, so that the garment on the table and hanging from 1 m fit the view.
-CAMERA_POS = (0.0, -1.0, 0.6)
-CAMERA_TARGET = (0.0, 0.0, 0.52)
+# The camera stands in front of the table like the paper's Xtion, above it and looking a
+# little down, so that the garment lying on the table and hanging from 1 m fit the view.
+# (At 1.0 m, versions 1-5, the table's near half was below the frame: 98% of the frames
+# before the lift touched its bottom edge, and the early stop decides from those frames.)
+CAMERA_POS = (0.0, -1.3, 0.75)
+CAMERA_TARGET = (0.0, 0.0, 0.42)
 CAMERA_FOVY = 60.0
 
 
