@@ -142,7 +142,8 @@ def test_a_garment_lying_on_the_table_is_in_the_frame():
     for i, garment in enumerate(make_garments(4)):
         depth = simulate_capture(garment, np.random.default_rng(i), 1, (40, 30)).depth[0]
         assert depth.any(), garment.id  # the garment is visible at all
-        in_frame.append(not (depth[-1].any() or depth[:, 0].any() or depth[:, -1].any()))
+        edges = np.concatenate([depth[0], depth[-1], depth[:, 0], depth[:, -1]])
+        in_frame.append(not edges.any())
     assert np.mean(in_frame) >= 0.7
 
 
