@@ -1,7 +1,8 @@
 """Tiny fake databases in the authors' layout, made in seconds for tests (TorchGeo's way).
 
 Each frame is a small blob whose position and size depend on shape, garment and frame, so
-the files differ; no physics here (the simulator's own tests cover that).
+the files differ, also seen through a window around the garment; no physics here (the
+simulator's own tests cover that).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ def fake_frame(shape_index: int, garment: int, frame: int, size=(32, 24), bits=8
     yy, xx = np.mgrid[0:height, 0:width]
     cx = width * (0.3 + 0.1 * shape_index % 0.5) + frame % 3
     cy = height * 0.5
-    radius = 3 + shape_index + garment % 2
+    radius = 3 + shape_index + garment % 2 + frame % 4 / 2  # a garment changes as it moves
     inside = (xx - cx) ** 2 + (yy - cy) ** 2 <= radius**2
     image[inside] = 1000 + 10 * yy[inside] + frame
     if bits == 16:

@@ -71,6 +71,17 @@ def test_exact_95_level_holds_95_percent_of_a_known_gaussian():
     assert regions.contains(kde_fresh)[:, 0].mean() == pytest.approx(0.95, abs=0.01)
 
 
+@pytest.mark.parametrize("mode", ["exact", "paper"])
+def test_a_class_mapped_to_one_line_is_refused_by_name(mode):
+    points, labels = blobs([(-4, 0), (4, 0)])
+    points[labels == 1, 1] = 0.5  # every point of "b" on one horizontal line
+    with pytest.raises(ValueError, match="class 'b': its 400 training points lie on one line"):
+        confidence_regions(points, labels, ("a", "b"), mode)
+    points[labels == 1] = (4.0, 0.5)  # and on one point
+    with pytest.raises(ValueError, match="class 'b'"):
+        confidence_regions(points, labels, ("a", "b"), mode)
+
+
 def test_paper_and_exact_agree_on_well_separated_clusters():
     points, labels = blobs([(-4, 0), (0, 4), (4, 0)])
     probes, truth = blobs([(-4, 0), (0, 4), (4, 0)], n=100, rng=np.random.default_rng(5))

@@ -2,12 +2,19 @@
 
 import json
 
+import cv2
 import numpy as np
 import pytest
 from fake_database import make_fake_database
 
 from garnet_viz.cli import main
-from garnet_viz.data.frames import load_frame, load_frames
+from garnet_viz.data.frames import (
+    garment_window,
+    load_frame,
+    load_frames,
+    load_frames_parallel,
+    network_frame,
+)
 from garnet_viz.data.index import index_database
 from garnet_viz.data.layout import parse_frame_name
 from garnet_viz.data.problems import DatabaseError
@@ -107,3 +114,43 @@ def test_index_command_prints_and_writes_json(tmp_path, capsys):
     assert report["n_sequences"] == 2
     assert report["problems"][0]["path"] == "depth/jeans_2_video_01_0001.png"
     assert main(["index", str(tmp_path / "missing")]) == 2
+
+
+def _garment_at(top: int, left: int, height=120, width=160, size=(10, 30)) -> np.ndarray:
+    """A masked frame with one rectangular garment (values 1..255) at (top, left)."""
+    frame = np.zeros((height, width), np.uint8)
+    rows, cols = size
+    frame[top : top + rows, left : left + cols] = (
+        np.arange(1, rows * cols + 1).reshape(rows, cols) % 255 + 1
+    )
+    return frame
+
+
+def test_garment_window_is_centred_on_the_garment_and_keeps_its_size():
+    frame = _garment_at(90, 20)
+    window = garment_window(frame, 2 / 3)
+    assert window.shape == (80, 80)
+    rows, cols = np.nonzero(window)
+    assert (rows.max() - rows.min() + 1, cols.max() - cols.min() + 1) == (10, 30)
+    assert (rows.min() + rows.max() + 1) / 2 == 40 and (cols.min() + cols.max() + 1) / 2 == 40
+    assert sorted(window[window > 0]) == sorted(frame[frame > 0])  # nothing of it lost
+
+
+def test_garment_window_at_the_frame_edge_is_padded_and_resolution_free():
+    frame = _garment_at(0, 150, size=(12, 10))  # in the top-right corner
+    window = garment_window(frame, 0.5)
+    assert window.shape == (60, 60) and np.count_nonzero(window) == 120
+    big = cv2.resize(frame, (640, 480), interpolation=cv2.INTER_NEAREST)
+    small, large = network_frame(frame, 32, 0.5), network_frame(big, 32, 0.5)
+    assert np.abs(small.astype(int) - large.astype(int)).mean() < 2
+    with pytest.raises(ValueError, match="garment window 1.5"):
+        garment_window(frame, 1.5)
+
+
+def test_network_frames_load_windowed_only_when_asked(tmp_path):
+    make_fake_database(tmp_path, shapes=("towels",), garments=1, videos=1, frames=3)
+    paths = index_database(tmp_path).frame_paths("towels_1_video_01")
+    whole, windowed = load_frames_parallel(paths, 16), load_frames_parallel(paths, 16, window=0.5)
+    assert np.array_equal(whole, load_frames(paths, 16))
+    assert np.array_equal(windowed[0], network_frame(load_frame(paths[0]), 16, 0.5))
+    assert not np.array_equal(whole, windowed)

@@ -239,6 +239,23 @@ def test_embedding_cache_hit_and_miss(trained, tmp_path):
     assert len(list(tmp_path.glob("embeddings_*.parquet"))) == 2  # another key: a miss
 
 
+def test_points_come_from_the_garment_window_the_network_trained_on(trained):
+    from garnet_viz.data.frames import load_frames_parallel
+    from garnet_viz.model.embeddings import embed_frames
+
+    db, request, path = trained
+    model, meta = load_checkpoint(path)
+    assert (
+        meta["garment_window"] == request.config.garment_window == get_config("cpu").garment_window
+    )
+    table = embed_database(db.index, [path], db.labels.fingerprint)
+    rows = db.index.frames[db.index.frames.modality == "depth"].sort_values(["sequence", "frame"])
+    for window, same in ((meta["garment_window"], True), (0.0, False)):
+        frames = load_frames_parallel(list(rows.path), meta["input_size"], window=window)
+        points = embed_frames(model, frames, meta["mean"], meta["std"])
+        assert np.allclose(points, table[["x", "y"]], atol=1e-5) is same
+
+
 def test_fast_inference_gives_the_same_points():
     from garnet_viz.model.embeddings import embed_frames
 

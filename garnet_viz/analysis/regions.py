@@ -160,7 +160,7 @@ def _paper_region(
     name: str, points: np.ndarray, mass: float, seed: int, grid: str = "fitted"
 ) -> ClassRegion:
     scaled = points * PAPER_SCALE
-    kde = gaussian_kde(scaled.T)
+    kde = _class_kde(name, scaled)
     sample = kde.resample(1000, seed=np.random.default_rng(seed))
     level = float(np.percentile(kde(sample), 100 * (1 - mass)))
     xs, ys = _paper_grid(scaled, grid)
@@ -180,8 +180,25 @@ def _paper_region(
     )
 
 
+def _class_kde(name: str, points: np.ndarray) -> gaussian_kde:
+    """scipy's KDE of one class's points (N, 2); a clear error, naming the class, where
+    they lie on one line or point (a network that maps a class's frames alike): scipy
+    fails there with a singular covariance, or draws a region of zero width."""
+    spreads = np.linalg.eigvalsh(np.cov(points.T))  # variances along the principal axes
+    if spreads[0] > 1e-12 * max(spreads[1], np.finfo(float).tiny):
+        try:
+            return gaussian_kde(points.T)
+        except np.linalg.LinAlgError:
+            pass
+    raise ValueError(
+        f"class {name!r}: its {len(points)} training points lie on one line or point, "
+        "so no density region can be drawn around them (the network maps its frames "
+        "alike: train it longer or on more varied frames)"
+    )
+
+
 def _exact_region(name: str, points: np.ndarray, mass: float) -> ClassRegion:
-    kde = gaussian_kde(points.T)
+    kde = _class_kde(name, points)
     grid = binned_kde_grid(points, kde)
     level = mass_level(grid, mass)
     return ClassRegion(

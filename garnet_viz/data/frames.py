@@ -66,6 +66,40 @@ def resize_frame(image: np.ndarray, size: int | tuple[int, int]) -> np.ndarray:
     return cv2.resize(image, (width, height), interpolation=interpolation)
 
 
+def garment_window(image: np.ndarray, share: float) -> np.ndarray:
+    """The square of side ``share`` x the frame's height centred on the garment's bounding
+    box (the non-zero pixels of a masked frame), background 0 beyond the frame's edge.
+
+    A network input at the garment's own place: the whole frame resized to 64x64 leaves a
+    garment lying on the table a few pixels high, while a window keeps its size in pixels
+    (a cue to shape and weight) at a resolution the share chooses. A share of the height,
+    not a pixel count, so 160x120 and 640x480 captures are framed alike. An empty frame
+    gives the window at the frame's centre.
+    """
+    if not 0 < share <= 1:
+        raise ValueError(f"garment window {share!r}: expected a share of the height in (0, 1]")
+    height, width = image.shape[:2]
+    side = max(1, round(share * height))
+    rows, cols = np.nonzero(image.any(axis=1)), np.nonzero(image.any(axis=0))
+    if rows[0].size:
+        centre_y = (rows[0][0] + rows[0][-1] + 1) / 2
+        centre_x = (cols[0][0] + cols[0][-1] + 1) / 2
+    else:
+        centre_y, centre_x = height / 2, width / 2
+    top, left = round(centre_y - side / 2), round(centre_x - side / 2)
+    out = np.zeros((side, side), image.dtype)
+    y0, y1 = max(top, 0), min(top + side, height)
+    x0, x1 = max(left, 0), min(left + side, width)
+    out[y0 - top : y1 - top, x0 - left : x1 - left] = image[y0:y1, x0:x1]
+    return out
+
+
+def network_frame(image: np.ndarray, size: int, window: float = 0.0) -> np.ndarray:
+    """A frame as a network takes it: the whole frame (``window`` 0) or the garment's
+    window (:func:`garment_window`), resized to ``size`` x ``size``."""
+    return resize_frame(garment_window(image, window) if window else image, size)
+
+
 def load_frames(paths: Sequence[str | Path], size: int | tuple[int, int]) -> np.ndarray:
     """Frames stacked as uint8 (T, H, W): a sequence at most, never the whole database."""
     width, height = _as_wh(size)
@@ -76,14 +110,21 @@ def load_frames(paths: Sequence[str | Path], size: int | tuple[int, int]) -> np.
 
 
 def load_frames_parallel(
-    paths: Sequence[str | Path], size: int | tuple[int, int], workers: int = 4
+    paths: Sequence[str | Path],
+    size: int | tuple[int, int],
+    workers: int = 4,
+    window: float = 0.0,
 ) -> np.ndarray:
-    """:func:`load_frames` with decoding spread over threads (OpenCV releases the GIL)."""
+    """:func:`load_frames` with decoding spread over threads (OpenCV releases the GIL);
+    with ``window``, each frame the garment's window (:func:`network_frame`, square)."""
     width, height = _as_wh(size)
+    if window and width != height:
+        raise ValueError(f"a garment window is square: size {width}x{height}")
     out = np.empty((len(paths), height, width), np.uint8)
 
     def load(i: int) -> None:
-        out[i] = load_frame(paths[i], (width, height))
+        image = read_frame(paths[i])
+        out[i] = network_frame(image, width, window) if window else resize_frame(image, size)
 
     with ThreadPoolExecutor(workers) as pool:
         list(pool.map(load, range(len(paths))))

@@ -51,6 +51,12 @@ def read_checkpoint_meta(path: str | Path) -> dict[str, Any]:
     return read_checkpoint(path, mmap=True)["meta"]
 
 
+def garment_window_of(meta: dict[str, Any]) -> float:
+    """The share of the frame's height a network's input window takes around the garment
+    (0: the whole frame, as every checkpoint written before the field)."""
+    return float(meta.get("garment_window", 0.0))
+
+
 def load_checkpoint(path: str | Path) -> tuple[GarNet, dict[str, Any]]:
     """The network in eval mode, and its metadata."""
     state = read_checkpoint(path)

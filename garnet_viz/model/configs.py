@@ -2,11 +2,12 @@
 
 ``paper`` follows the original (random offline triplets, 256x256, 30 epochs, batch 28).
 ``cpu`` is sized so that one task and fold trains on a 2-core CPU in under three minutes:
-64x64 input, 6 epochs of 50 balanced batches of 16 frames per class, batch-all in-batch
+64x64 input taken from a square window around the garment (two thirds of the frame's
+height), 6 epochs of 50 balanced batches of 16 frames per class, batch-all in-batch
 triplet mining with the same loss (squared distances, margin 1), left-right mirroring of
-half the training frames and a random zoom of each by up to 15% (chosen on validation
-garments, held out of each fold's training garments). See docs/training.md for the
-measurements behind each choice.
+half the training frames and a random zoom of each by up to 15% (the window and the zoom
+chosen on validation garments, held out of each fold's training garments). See
+docs/training.md for the measurements behind each choice.
 """
 
 from __future__ import annotations
@@ -44,6 +45,9 @@ class TrainConfig:
     hflip: float = 0.0  # probability of mirroring a training frame left-right
     scale: float = 0.0  # each training frame zoomed by a random factor in 1 +- scale
     stretch: float = 0.0  # and its width alone by a random factor in 1 +- stretch
+    # 0: the network sees the whole frame; else a square of this share of the frame's
+    # height centred on the garment (garnet_viz.data.frames.garment_window)
+    garment_window: float = 0.0
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
     precision: str = "fp32"  # "bf16": the forward pass under bfloat16 autocast
@@ -61,6 +65,7 @@ class TrainConfig:
             "hflip": 0 <= self.hflip <= 1,
             "scale": 0 <= self.scale < 1,
             "stretch": 0 <= self.stretch < 1,
+            "garment_window": 0 <= self.garment_window <= 1,
             "noise": self.noise >= 0,
             "precision": self.precision in PRECISIONS,
         }
@@ -78,7 +83,17 @@ class TrainConfig:
 CONFIGS: dict[str, TrainConfig] = {
     "paper": TrainConfig("paper", 256, 30, None, 28, "random-offline"),
     "cpu": TrainConfig(
-        "cpu", 64, 6, 50, 16, "batch-all", lr_step=4, normalisation="data", hflip=0.5, scale=0.15
+        "cpu",
+        64,
+        6,
+        50,
+        16,
+        "batch-all",
+        lr_step=4,
+        normalisation="data",
+        hflip=0.5,
+        scale=0.15,
+        garment_window=2 / 3,
     ),
 }
 

@@ -67,11 +67,18 @@ def split_sequences(
 
 
 def load_split(
-    index: DatabaseIndex, sequences, modality: str, size: int, task: str, labels: LabelSet
+    index: DatabaseIndex,
+    sequences,
+    modality: str,
+    size: int,
+    task: str,
+    labels: LabelSet,
+    window: float = 0.0,
 ) -> SplitFrames:
-    """Frames and labels of these sequences, at ``size`` x ``size``."""
+    """Frames and labels of these sequences, at ``size`` x ``size``: the whole frame, or
+    with ``window`` the garment's window (``garnet_viz.data.frames.garment_window``)."""
     table = frame_table(index, sequences, modality).reset_index(drop=True)
-    frames = load_frames_parallel(list(table.path), size)
+    frames = load_frames_parallel(list(table.path), size, window=window)
     garment_labels = {g: labels.label(task, g) for g in table.garment_id.unique()}
     return SplitFrames(
         frames, table.garment_id.map(garment_labels).to_numpy(np.int64, copy=True), table

@@ -19,7 +19,7 @@ import torch
 from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.index import DatabaseIndex
-from garnet_viz.model.checkpoints import check_compatible, load_checkpoint
+from garnet_viz.model.checkpoints import check_compatible, garment_window_of, load_checkpoint
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.inference import inference_model
 from garnet_viz.model.network import GarNet
@@ -116,9 +116,10 @@ def embed_database(
 ) -> pd.DataFrame:
     """Points of every frame of every sequence, for each checkpoint (task, fold, modality).
 
-    Frames are loaded once per modality and input size. With ``cache_dir`` each network's
-    points are read from, or written to, a parquet file named by its and the database's
-    hashes, so a network trained later adds its points without the others' recomputed.
+    Frames are loaded once per modality, input size and garment window. With
+    ``cache_dir`` each network's points are read from, or written to, a parquet file named
+    by its and the database's hashes, so a network trained later adds its points without
+    the others' recomputed.
     ``label_fingerprint=None`` skips the weight-label check: for recomputing clusters of
     new labels on the points of networks trained on old ones, deliberately.
     """
@@ -135,11 +136,12 @@ def embed_database(
         check_compatible(
             meta, index.fingerprint, label_fingerprint, check_labels=label_fingerprint is not None
         )
-        key = (meta["modality"], meta["input_size"])
+        key = (meta["modality"], meta["input_size"], garment_window_of(meta))
         if key not in loaded:
             rows = index.frames[index.frames.modality == meta["modality"]]
             rows = rows.sort_values(["sequence", "frame"]).reset_index(drop=True)
-            loaded[key] = rows, load_frames_parallel(list(rows.path), meta["input_size"])
+            frames = load_frames_parallel(list(rows.path), key[1], window=key[2])
+            loaded[key] = rows, frames
         rows, frames = loaded[key]
         points = embed_frames(model, frames, meta["mean"], meta["std"], precision=precision)
         train, val = set(meta["train_garments"]), set(meta.get("validation_garments", []))

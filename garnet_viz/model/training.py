@@ -155,6 +155,7 @@ def _metadata(
         "config": config.name,
         "modality": request.modality,
         "input_size": config.input_size,
+        "garment_window": config.garment_window,
         "class_names": list(class_names(request.task)),
         "label_fingerprint": labels.fingerprint if get_task(request.task).versioned else None,
         "label_source": labels.source,
@@ -259,7 +260,15 @@ def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, prog
     label_of = {g: labels.label(request.task, g) for g in request.fold.train}
     splits = split_sequences(index, request.fold, request.validation, label_of)
     train_data, val_data = (
-        load_split(index, splits[s], request.modality, config.input_size, request.task, labels)
+        load_split(
+            index,
+            splits[s],
+            request.modality,
+            config.input_size,
+            request.task,
+            labels,
+            config.garment_window,
+        )
         for s in ("train", "val")
     )
     mean, std = _normalisation(config, train_data.frames)

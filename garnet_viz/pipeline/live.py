@@ -19,9 +19,9 @@ import rerun as rr
 from garnet_viz.analysis.decisions import UNKNOWN, OnlineDecider, decide_video
 from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.analysis.rules import DecisionRules
-from garnet_viz.data.frames import FrameError, read_frame, resize_frame
+from garnet_viz.data.frames import FrameError, network_frame, read_frame
 from garnet_viz.data.tasks import task_names
-from garnet_viz.model.checkpoints import load_checkpoint
+from garnet_viz.model.checkpoints import garment_window_of, load_checkpoint
 from garnet_viz.model.inference import PointNetwork, point_network
 from garnet_viz.pipeline.database import fold_of_sequence, open_database
 from garnet_viz.pipeline.evaluation import view_maps
@@ -44,6 +44,7 @@ class TaskState:
     std: float
     size: int
     rules: DecisionRules = DecisionRules()
+    window: float = 0.0  # the garment window's share of the frame height (0: whole frame)
     decider: OnlineDecider = field(init=False)
 
     def __post_init__(self) -> None:
@@ -98,7 +99,7 @@ class LivePerceiver:
         self.frame += 1
         out = {}
         for task, state in self.tasks.items():
-            image = resize_frame(raw, state.size)
+            image = network_frame(raw, state.size, state.window)
             x = (image.astype(np.float32) / 255 - state.mean) / state.std
             point = state.network(x[None, None])[0].astype(np.float64)
             dp, vote, shares = state.decider.step(point)
@@ -316,6 +317,7 @@ def task_state(fold: FoldMap, checkpoint: Path, rules, runtime: str = "onnx") ->
         meta["std"],
         meta["input_size"],
         rules,
+        garment_window_of(meta),
     )
 
 
