@@ -384,9 +384,10 @@ def bench_annotate_click_to_map(repeats: int) -> dict | None:
 def bench_live_latency(
     size: int, threads: int, frames: int, runtime: str = "onnx", interval_s: float = 0.0
 ) -> dict:
-    """Frame read -> vote latency of the live path (a 160x120 PNG, one task) on
-    ``runtime``: frames back to back, or one every ``interval_s`` as from a camera (the
-    machine idles between frames, and the next one finds colder caches)."""
+    """Frame read -> vote latency of the live path (a 160x120 PNG, one task, the `cpu`
+    config's garment window) on ``runtime``: frames back to back, or one every
+    ``interval_s`` as from a camera (the machine idles between frames, and the next one
+    finds colder caches)."""
     import cv2
 
     from garnet_viz.pipeline.live import LivePerceiver, TaskState
@@ -397,7 +398,9 @@ def bench_live_latency(
     torch.set_num_threads(threads)
     try:
         network = point_network(GarNet(size), runtime, threads)
-        perceiver = LivePerceiver({"shape": TaskState(table_map, network, 0.02, 0.1, size)})
+        window = get_config("cpu").garment_window  # the crop is part of the live path's cost
+        state = TaskState(table_map, network, 0.02, 0.1, size, window=window)
+        perceiver = LivePerceiver({"shape": state})
         with tempfile.TemporaryDirectory() as folder:
             png = Path(folder) / "frame.png"
             rng = np.random.default_rng(0)
@@ -423,6 +426,7 @@ def bench_live_latency(
         interval_s=interval_s,
         p99=p99,
         frame="160x120 PNG",
+        garment_window=window,
     )
 
 
