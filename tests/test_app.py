@@ -25,6 +25,8 @@ def test_app_runs_end_to_end_and_reuses_everything(trained_copy, tmp_path, capsy
     out = capsys.readouterr().out
     assert "data: real (not simulated)" in out
     assert "[2/4] training" not in out  # the fold's checkpoints were reused
+    kept = [line for line in out.splitlines() if "is kept, trained with another cpu recipe" in line]
+    assert len(kept) == 2 and all("input_size 32 -> 64" in line for line in kept)  # tiny ones
     assert "accuracy shape" in out and "paper depth DP" in out
     assert "held_out_triplet_accuracy" in out  # each network's cost and generalisation
     import pandas as pd

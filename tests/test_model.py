@@ -256,6 +256,18 @@ def test_points_come_from_the_garment_window_the_network_trained_on(trained):
         assert np.allclose(points, table[["x", "y"]], atol=1e-5) is same
 
 
+def test_recipe_changes_count_a_setting_a_checkpoint_predates_at_its_default():
+    from garnet_viz.pipeline.models import recipe_changes
+
+    config = get_config("cpu")
+    recorded = config.as_dict()
+    assert recipe_changes({"train_config": recorded}, config) == {}
+    del recorded["garment_window"]  # a checkpoint written before the window existed
+    assert recipe_changes({"train_config": recorded}, config) == {
+        "garment_window": (0.0, config.garment_window)
+    }
+
+
 def test_fast_inference_gives_the_same_points():
     from garnet_viz.model.embeddings import embed_frames
 

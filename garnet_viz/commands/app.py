@@ -60,7 +60,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.data.tasks import task_names
     from garnet_viz.pipeline.database import data_kind, ensure_default_database, open_database
-    from garnet_viz.pipeline.models import TrainJob, ensure_models
+    from garnet_viz.pipeline.models import TrainJob, ensure_models, kept_recipe_notices
     from garnet_viz.viz.view import ViewerSession, deliver_recordings
 
     sink = sink_from_args(args)  # bad output options are refused before any work
@@ -72,6 +72,8 @@ def run(args: argparse.Namespace) -> int:
     )
     folds = db.fold_numbers if args.all_folds else db.fold_numbers[:1]
     job = TrainJob(task_names(), folds, epochs=args.epochs, out=args.checkpoints)
+    for notice in kept_recipe_notices(db, job):
+        print(notice)
     if args.annotate or args.no_view or sink.mode == "save":  # one delivery, at the end
         ensure_models(db, job)
         result = _evaluate(args, db, folds)

@@ -3,6 +3,7 @@ missing, and the cached points of every frame."""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -11,7 +12,7 @@ import pandas as pd
 
 from garnet_viz.data.tasks import get_task
 from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta
-from garnet_viz.model.configs import get_config, with_overrides
+from garnet_viz.model.configs import TrainConfig, get_config, with_overrides
 from garnet_viz.model.embeddings import embed_database
 from garnet_viz.model.training import TrainRequest, train
 from garnet_viz.pipeline.database import Database, open_database
@@ -68,6 +69,42 @@ def missing_requests(db: Database, job: TrainJob) -> list[TrainRequest]:
         for r in job.requests(db)
         if not (r.path.is_file() and usable(read_checkpoint_meta(r.path), db))
     ]
+
+
+def recipe_changes(meta: dict, config: TrainConfig) -> dict[str, tuple]:
+    """The settings in which a checkpoint's recorded recipe differs from ``config``, as
+    {setting: (recorded, current)}; a setting the checkpoint predates counts at its
+    default, which is what training did before the setting existed."""
+    fields = dataclasses.fields(TrainConfig)
+    defaults = {f.name: f.default for f in fields if f.default is not dataclasses.MISSING}
+    recorded = {**defaults, **meta.get("train_config", {})}
+    current = config.as_dict()
+    return {
+        k: (recorded.get(k), v) for k, v in current.items() if k != "name" and recorded.get(k) != v
+    }
+
+
+def _short(value) -> str:
+    return f"{value:.4g}" if isinstance(value, float) else repr(value)
+
+
+def kept_recipe_notices(db: Database, job: TrainJob) -> list[str]:
+    """One line per network of the job kept although the config's recipe changed since it
+    was trained (a checkpoint is used while it fits the database and labels): so that a
+    user who updated the project knows to delete it to train the current recipe."""
+    missing = {r.path for r in missing_requests(db, job)}
+    notices = []
+    for request in job.requests(db):
+        if request.path in missing:
+            continue
+        changes = recipe_changes(read_checkpoint_meta(request.path), request.config)
+        if changes:
+            text = ", ".join(f"{k} {_short(a)} -> {_short(b)}" for k, (a, b) in changes.items())
+            notices.append(
+                f"      {request.path} is kept, trained with another {request.config.name} "
+                f"recipe ({text}): delete it to train the current one"
+            )
+    return notices
 
 
 def ensure_models(db: Database, job: TrainJob, report=print) -> list[Path]:
