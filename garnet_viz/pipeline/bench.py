@@ -616,7 +616,8 @@ def bench_inspection_all_folds(repeats: int) -> list[dict] | None:
 def bench_app_serve_all_folds(repeats: int, measure_s: float = 10.0) -> list[dict] | None:
     """``python app.py --all-folds --serve`` as a user runs it (a new process, everything
     made): the time until it prints the viewer's address, that is until every recording
-    has been sent; then the CPU of the app and its viewer server together while idle.
+    has been sent; then the CPU of the app and its viewer server together while idle, and
+    how many runs did not end within 30 s of Ctrl-C (killed then, and counted).
     None without the default database's four folds of checkpoints."""
     import signal
     import subprocess
@@ -626,7 +627,7 @@ def bench_app_serve_all_folds(repeats: int, measure_s: float = 10.0) -> list[dic
 
     if len(_default_database_checkpoints()) < 8 or not Path("/proc").is_dir():
         return None
-    starts, idle = [], []
+    starts, idle, stuck = [], [], 0
     with tempfile.TemporaryDirectory() as folder:
         for _ in range(repeats):
             ports = ["--web-port", str(free_port()), "--grpc-port", str(free_port())]
@@ -644,9 +645,21 @@ def bench_app_serve_all_folds(repeats: int, measure_s: float = 10.0) -> list[dic
                 idle.append(process_cpu_percent(app.pid, measure_s, children=True))
             finally:
                 app.send_signal(signal.SIGINT)
-                app.wait(30)
+                try:
+                    app.wait(30)
+                except subprocess.TimeoutExpired:  # a stuck Ctrl-C is a finding, not a lost run
+                    app.kill()
+                    app.wait()
+                    stuck += 1
     return [
-        figure("app_serve_all_folds_to_views_s", "s", starts, sequences=200, folds=4),
+        figure(
+            "app_serve_all_folds_to_views_s",
+            "s",
+            starts,
+            sequences=200,
+            folds=4,
+            ctrl_c_exits_over_30_s=stuck,
+        ),
         figure("app_serve_idle_cpu_percent", "% of a core", idle, measured_s=measure_s, folds=4),
     ]
 
