@@ -94,9 +94,11 @@ def garment_window(image: np.ndarray, share: float) -> np.ndarray:
     return out
 
 
-def network_frame(image: np.ndarray, size: int, window: float = 0.0) -> np.ndarray:
+def network_frame(
+    image: np.ndarray, size: int | tuple[int, int], window: float = 0.0
+) -> np.ndarray:
     """A frame as a network takes it: the whole frame (``window`` 0) or the garment's
-    window (:func:`garment_window`), resized to ``size`` x ``size``."""
+    window (:func:`garment_window`), resized to ``size``."""
     return resize_frame(garment_window(image, window) if window else image, size)
 
 
@@ -123,8 +125,7 @@ def load_frames_parallel(
     out = np.empty((len(paths), height, width), np.uint8)
 
     def load(i: int) -> None:
-        image = read_frame(paths[i])
-        out[i] = network_frame(image, width, window) if window else resize_frame(image, size)
+        out[i] = network_frame(read_frame(paths[i]), (width, height), window)
 
     with ThreadPoolExecutor(workers) as pool:
         list(pool.map(load, range(len(paths))))
