@@ -192,6 +192,47 @@ def test_relabel_suggestions_rank_the_garment_the_votes_disagree_with():
     assert table.margin.iloc[-1] < 0  # labels the votes agree with come last
 
 
+def test_bin_coverage_names_a_fold_that_trains_a_bin_on_one_shape():
+    from garnet_viz.analysis.label_quality import bin_coverage, coverage_warnings
+
+    # the default simulated database's bins: fold 1 holds out the only heavy jeans and
+    # towel, so its heavy training garments are the two other heavy sweaters
+    heavy = {"jeans_1", "sweaters_1", "sweaters_3", "sweaters_4", "towels_1"}
+    medium = {"jeans_2", "jeans_3", "jeans_4", "shirts_2", "sweaters_2"}
+    shapes = ("jeans", "shirts", "sweaters", "towels", "t-shirts")
+    bins = {f"{s}_{k}": "light" for s in shapes for k in range(1, 5)}
+    bins |= {g: "heavy" for g in heavy} | {g: "medium" for g in medium}
+    coverage = bin_coverage(bins, ("light", "medium", "heavy"))
+    assert len(coverage) == 4 * 3
+    fold1 = coverage.set_index(["fold", "bin"]).loc[(1, "heavy")]
+    assert fold1.train_garments == 2 and fold1.train_shapes == "sweaters"
+    assert fold1.test == "jeans_1, sweaters_1, towels_1"
+    warnings = coverage_warnings(coverage)
+    assert warnings == [
+        "fold 1: heavy is trained on sweaters alone (2 garments), so jeans_1, towels_1 "
+        "(heavy, tested) can be called heavy only by looking like sweaters",
+        "fold 2: medium is trained on jeans alone (2 garments), so shirts_2, sweaters_2 "
+        "(medium, tested) can be called medium only by looking like jeans",
+    ]
+    # one more heavy jeans gives both folds a bin of two shapes; no training garment of a
+    # bin at all is named too
+    assert (
+        coverage_warnings(
+            bin_coverage(
+                bins | {"jeans_4": "heavy", "shirts_3": "medium"}, ("light", "medium", "heavy")
+            )
+        )
+        == []
+    )
+    lone = {g: ("heavy" if g == "towels_1" else "light") for g in bins}
+    lone_warnings = coverage_warnings(bin_coverage(lone, ("light", "medium", "heavy")))
+    assert lone_warnings[:2] == [
+        "fold 1: no training garment is medium",
+        "fold 1: no training garment is heavy, so towels_1 (heavy, tested) cannot be called heavy",
+    ]
+    assert "fold 2: heavy is trained on towels alone (1 garment)" in lone_warnings
+
+
 def test_map_axis_ratio_tells_a_streak_from_a_spread_map():
     rng = np.random.default_rng(0)
     along = rng.normal(size=2000)

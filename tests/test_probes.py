@@ -45,3 +45,24 @@ def test_silhouette_features_of_a_rectangle():
     height, width, area, fill, *widths, top = silhouette_features(image)
     assert (height, width, area, fill, top) == (10, 6, 60, 1.0, 5)
     assert widths == [6, 6, 6]
+
+
+def test_probe_command_reads_the_garment_window_only_for_the_pixels(tmp_path, capsys):
+    from fake_database import make_fake_database
+
+    from garnet_viz.cli import main
+    from garnet_viz.data.frames import load_frame, network_frame
+    from garnet_viz.data.index import index_database
+    from garnet_viz.data.probes import probe_frames
+
+    root = make_fake_database(tmp_path / "db", shapes=("jeans", "towels"), garments=2, frames=40)
+    index = index_database(root)
+    whole, windowed = probe_frames(index), probe_frames(index, window=0.5)
+    assert np.array_equal(whole.silhouettes, windowed.silhouettes)  # always the whole frame
+    first = index.frames[index.frames.modality == "depth"].sort_values(["sequence", "frame"])
+    expected = network_frame(load_frame(first.path.iloc[0]), 32, 0.5).astype(np.float32) / 255
+    assert np.array_equal(windowed.images[0], expected)
+    assert not np.array_equal(whole.images, windowed.images)
+    assert main(["probe", str(root), "--fold", "1", "--window", "0.5"]) == 0
+    out = capsys.readouterr().out
+    assert "pixels of the garment window 0.5" in out and "silhouette" in out

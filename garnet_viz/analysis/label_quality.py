@@ -1,4 +1,5 @@
-"""Which garments' weight labels the tool's own out-of-fold votes disagree with most.
+"""How far a set of weight bins can be trusted and learnt: which garments' labels the
+tool's own out-of-fold votes disagree with most, and which folds train a bin on one shape.
 
 In the spirit of cleanlab's self-confidence ranking: for each garment, the mean vote share
 its current bin got at the decision of its held-out videos, against the best other bin.
@@ -11,6 +12,8 @@ from collections.abc import Mapping, Sequence
 
 import pandas as pd
 
+from garnet_viz.data.folds import make_folds
+from garnet_viz.data.layout import split_garment_id
 from garnet_viz.data.tasks import versioned_task
 
 
@@ -51,3 +54,55 @@ def relabel_suggestions(
         )
     table = pd.DataFrame(rows).sort_values("margin", ascending=False)
     return table.reset_index(drop=True).round(3)
+
+
+def bin_coverage(weight: Mapping[str, str], classes: Sequence[str]) -> pd.DataFrame:
+    """One row per fold and bin: the fold's training and test garments of that bin, and
+    the shapes its training garments have.
+
+    A network that sees one frame at a time can only learn a bin as the look of the
+    garments it trains on: a bin trained on one shape alone is learnt as that shape, and
+    its test garments of other shapes cannot be recognised. This table says, before any
+    training, where a set of bins leaves a fold in that state.
+    """
+    rows = []
+    for fold in make_folds(list(weight)):
+        for weight_bin in classes:
+            train = sorted(g for g in fold.train if weight[g] == weight_bin)
+            test = sorted(g for g in fold.test if weight[g] == weight_bin)
+            rows.append(
+                {
+                    "fold": fold.number,
+                    "bin": weight_bin,
+                    "train_garments": len(train),
+                    "train_shapes": ", ".join(sorted({split_garment_id(g)[0] for g in train})),
+                    "test": ", ".join(test),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def coverage_warnings(coverage: pd.DataFrame) -> list[str]:
+    """A sentence for each fold and bin whose training garments are of one shape or none,
+    naming its test garments that the fold cannot then learn to recognise."""
+    warnings = []
+    for row in coverage.itertuples(index=False):
+        shapes = [s for s in row.train_shapes.split(", ") if s]
+        if len(shapes) > 1:
+            continue
+        if not shapes:
+            what = f"no training garment is {row.bin}"
+        else:
+            count = f"{row.train_garments} garment{'s' if row.train_garments > 1 else ''}"
+            what = f"{row.bin} is trained on {shapes[0]} alone ({count})"
+        others = [g for g in row.test.split(", ") if g and split_garment_id(g)[0] not in shapes]
+        cost = ""
+        if others and shapes:
+            cost = (
+                f", so {', '.join(others)} ({row.bin}, tested) can be called {row.bin} only "
+                f"by looking like {shapes[0]}"
+            )
+        elif others:
+            cost = f", so {', '.join(others)} ({row.bin}, tested) cannot be called {row.bin}"
+        warnings.append(f"fold {row.fold}: {what}{cost}")
+    return warnings

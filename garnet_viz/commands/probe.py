@@ -15,6 +15,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_task(parser, "shape", every=False)
     parser.add_argument("--fold", type=folds_arg, default=None, help="K, K,L or all (default)")
     add_modality(parser)
+    parser.add_argument(
+        "--window",
+        type=float,
+        default=0.0,
+        help="the pixel probe on the garment's window, this share of the frame's height "
+        "(the cpu networks' 2/3 is 0.6667); default 0: the whole frame",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,13 +33,14 @@ def run(args: argparse.Namespace) -> int:
 
     db = open_database(args.root)
     folds = [db.fold(k) for k in args.fold] if args.fold else db.folds
-    data = probe_frames(db.index, args.modality)
+    data = probe_frames(db.index, args.modality, args.window)
     labels = np.array([db.labels.label(args.task, g) for g in data.garment_id])
     table = run_probes(data, labels, folds)
     chance = 1 / len(get_task(args.task).classes)
     print(
         f"{args.task} from {args.modality} frames of held-out garments, {data_kind(args.root)} "
         f"data ({args.root}); chance {chance:.0%}; hanging = frames 16-35"
+        + (f"; pixels of the garment window {args.window:g}" if args.window else "")
     )
     print(table.to_string())
     return 0

@@ -74,6 +74,20 @@ def _print_labels(version: Version) -> None:
     for gid, weight_bin in sorted(version.labels.weight.items()):
         grams = version.labels.grams.get(gid)
         print(f"  {gid:14s} {weight_bin:7s}" + (f" {grams:g} g" if grams else ""))
+    _print_coverage(dict(version.labels.weight))
+
+
+def _print_coverage(weight: dict[str, str]) -> None:
+    from garnet_viz.analysis.label_quality import bin_coverage, coverage_warnings
+    from garnet_viz.data.tasks import versioned_task
+
+    warnings = coverage_warnings(bin_coverage(weight, versioned_task().classes))
+    for warning in warnings:
+        print(f"note: {warning}")
+    if warnings:
+        print(
+            "  (a network that sees one frame at a time learns a bin as the look of its garments)"
+        )
 
 
 def _print_diff(store: LabelStore, a: int, b: int) -> None:
@@ -134,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"labels unchanged (the same as the current version v{old.number}): no new version")
         return 0
     print(f"wrote label version {new.number} (parent {new.parent}): {new.note}")
+    _print_coverage(dict(new.labels.weight))
     if args.no_recompute:
         return 0
     report = recompute(args.root, args.checkpoints, old, new, rules)

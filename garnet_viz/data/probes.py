@@ -12,7 +12,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 import pandas as pd
 from sklearn.decomposition import PCA
@@ -22,7 +21,7 @@ from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
 from garnet_viz.data.folds import Fold
-from garnet_viz.data.frames import load_frames_parallel
+from garnet_viz.data.frames import load_frames_parallel, network_frame
 from garnet_viz.data.index import DatabaseIndex
 
 HANGING = (16, 35)  # frames while the garment hangs from the gripper (1.6-3.5 s)
@@ -53,14 +52,17 @@ def silhouette_features(image: np.ndarray) -> np.ndarray:
     return np.array([height, width, len(ys), len(ys) / (height * width), *widths, top], float)
 
 
-def probe_frames(index: DatabaseIndex, modality: str = "depth") -> ProbeFrames:
-    """Load every frame of ``modality`` once: 32x32 pixels and silhouette features."""
+def probe_frames(index: DatabaseIndex, modality: str = "depth", window: float = 0.0) -> ProbeFrames:
+    """Load every frame of ``modality`` once: 32x32 pixels and silhouette features.
+
+    ``window`` gives the pixel probe the garment's window a ``cpu`` network sees
+    (:func:`garnet_viz.data.frames.garment_window`) instead of the whole frame; the
+    silhouette features are always read off the whole stored frame.
+    """
     frames = index.frames[index.frames.modality == modality].sort_values(["sequence", "frame"])
     size = (int(index.sequences.width.iloc[0]), int(index.sequences.height.iloc[0]))
     stored = load_frames_parallel(list(frames.path), size)
-    small = np.stack(
-        [cv2.resize(f, (PIXEL_SIZE, PIXEL_SIZE), interpolation=cv2.INTER_AREA) for f in stored]
-    )
+    small = np.stack([network_frame(f, PIXEL_SIZE, window) for f in stored])
     return ProbeFrames(
         small.astype(np.float32) / 255,
         np.stack([silhouette_features(f) for f in stored]),
