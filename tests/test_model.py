@@ -1,5 +1,6 @@
 """The network, the loss, training on a tiny database, checkpoints and embeddings."""
 
+import dataclasses
 import hashlib
 
 import numpy as np
@@ -13,6 +14,7 @@ from garnet_viz.model.checkpoints import (
     CheckpointMismatch,
     check_compatible,
     load_checkpoint,
+    read_checkpoint,
     read_checkpoint_meta,
     save_checkpoint,
 )
@@ -98,7 +100,9 @@ def trained(tmp_path_factory):
     )
     db = open_database(root)
     out = tmp_path_factory.mktemp("ck")
-    request = TrainRequest("weight", db.fold(1), tiny_config(), out=out)
+    # a network of its own backbone: what every training does, whichever the task
+    config = dataclasses.replace(tiny_config(), backbone_from="")
+    request = TrainRequest("weight", db.fold(1), config, out=out)
     return db, request, train(db.index, db.labels, request, progress=False)
 
 
@@ -266,6 +270,11 @@ def test_recipe_changes_count_a_setting_a_checkpoint_predates_at_its_default():
     assert recipe_changes({"train_config": recorded}, config) == {
         "garment_window": (0.0, config.garment_window)
     }
+    before = {k: v for k, v in config.as_dict().items() if k != "backbone_from"}
+    assert recipe_changes({"task": "shape", "train_config": before}, config) == {}
+    assert recipe_changes({"task": "weight", "train_config": before}, config) == {
+        "backbone_from": ("", "shape")
+    }
 
 
 def test_fast_inference_gives_the_same_points():
@@ -346,7 +355,6 @@ def test_a_checkpoint_rewritten_in_place_is_embedded_again(trained, tmp_path):
 
 
 def test_bf16_training_trains_and_records_its_precision(trained, tmp_path):
-    import dataclasses
 
     db, request, _ = trained
     config = dataclasses.replace(request.config, precision="bf16", epochs=1)
@@ -372,3 +380,48 @@ def test_a_trial_on_validation_garments_never_replaces_the_shipped_networks(tmp_
         with pytest.raises(SystemExit, match="give it its own --out DIR"):
             main([*args, "--out", str(shipped)])  # the same folder, spelled absolute
     assert (shipped / "shape_fold1_cpu_depth.pt").read_bytes() == b"the network the views use"
+
+
+def test_weight_networks_take_the_folds_shape_network_as_a_frozen_backbone(tmp_path):
+    from garnet_viz.pipeline.models import TrainJob, missing_requests, train_many
+
+    root = make_fake_database(
+        tmp_path / "db",
+        shapes=("jeans", "towels", "t-shirts"),
+        garments=3,
+        videos=2,
+        frames=6,
+        rgb=False,
+    )
+    db = open_database(root)
+    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32"}
+    out = tmp_path / "ck"
+    job = TrainJob(["weight"], [1], epochs=1, out=out, overrides=tiny)
+    shape_path = out / "shape_fold1_cpu_depth.pt"
+    planned = job.requests(db)  # the shape network first, as it is missing
+    assert [(r.task, r.path) for r in planned] == [
+        ("shape", shape_path),
+        ("weight", out / "weight_fold1_cpu_depth.pt"),
+    ]
+    assert planned[1].backbone_from == shape_path
+    weight_path = train_many(root, job)[-1]
+    shape, weight = read_checkpoint(shape_path), read_checkpoint(weight_path)
+    assert weight["meta"]["backbone_from"] == str(shape_path) and weight["meta"]["frozen"]
+    for name in ("backbone.layer1.0.conv1.weight", "backbone.layer4.1.bn2.weight"):
+        assert torch.equal(weight["state_dict"][name], shape["state_dict"][name])  # frozen
+    assert not torch.equal(
+        weight["state_dict"]["head.5.weight"], shape["state_dict"]["head.5.weight"]
+    )
+    assert [r.task for r in job.requests(db)] == ["weight"]  # kept, not retrained
+    assert missing_requests(db, job) == []
+    # a trial on validation garments gets a shape network of its own, without them
+    trial = dataclasses.replace(job, validation="garments", out=tmp_path / "trial")
+    source = trial.requests(db)[0]
+    assert source.path == tmp_path / "trial" / "backbones-for-weight" / "shape_fold1_cpu_depth.pt"
+    assert set(source.fold.train) < set(db.fold(1).train)
+    # a backbone that trained on garments the network does not train on is refused by name
+    other_fold = dataclasses.replace(planned[1], fold=db.fold(2), out=tmp_path / "other")
+    with pytest.raises(ValueError, match="trained on jeans_2, t-shirts_2, towels_2, which"):
+        train(db.index, db.labels, other_fold, progress=False)
+    with pytest.raises(ValueError, match="give backbone_from"):
+        TrainRequest("weight", db.fold(1), planned[1].config)

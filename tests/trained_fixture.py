@@ -38,7 +38,16 @@ def make_trained(root: Path, checkpoints: Path, folds=(1, 2), videos=3, frames=2
             train(
                 db.index,
                 db.labels,
-                TrainRequest(task, db.fold(k), tiny_config(), out=checkpoints),
+                TrainRequest(
+                    task,
+                    db.fold(k),
+                    tiny_config(),
+                    out=checkpoints,
+                    # as the cpu config's weight networks: on the fold's shape backbone
+                    backbone_from=checkpoints / f"shape_fold{k}_cpu_depth.pt"
+                    if task == "weight"
+                    else None,
+                ),
                 progress=False,
             )
     return root

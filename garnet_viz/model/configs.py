@@ -5,15 +5,18 @@
 64x64 input taken from a square window around the garment (two thirds of the frame's
 height), 6 epochs of 50 balanced batches of 16 frames per class, batch-all in-batch
 triplet mining with the same loss (squared distances, margin 1), left-right mirroring of
-half the training frames and a random zoom of each by up to 15% (the window and the zoom
-chosen on validation garments, held out of each fold's training garments). See
-docs/training.md for the measurements behind each choice.
+half the training frames and a random zoom of each by up to 15%; the weight network takes
+the fold's shape network as its backbone, frozen, and trains its head (the window, the zoom
+and the frozen shape backbone chosen on validation garments, held out of each fold's
+training garments). See docs/training.md for the measurements behind each choice.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from dataclasses import asdict, dataclass
+
+from garnet_viz.data.tasks import task_names
 
 MININGS = ("random-offline", "batch-all")
 # How a network computes: float32, or bfloat16 (autocast; fast on CPUs with AMX).
@@ -48,6 +51,10 @@ class TrainConfig:
     # 0: the network sees the whole frame; else a square of this share of the frame's
     # height centred on the garment (garnet_viz.data.frames.garment_window)
     garment_window: float = 0.0
+    # "": every task trains its own backbone. A task's name (the cpu config's "shape"): the
+    # other tasks take that task's network of the same fold as their backbone, frozen, and
+    # train the head alone, as the authors froze an ImageNet backbone (docs/training.md)
+    backbone_from: str = ""
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
     precision: str = "fp32"  # "bf16": the forward pass under bfloat16 autocast
@@ -66,6 +73,7 @@ class TrainConfig:
             "scale": 0 <= self.scale < 1,
             "stretch": 0 <= self.stretch < 1,
             "garment_window": 0 <= self.garment_window <= 1,
+            "backbone_from": self.backbone_from in ("", *task_names()),
             "noise": self.noise >= 0,
             "precision": self.precision in PRECISIONS,
         }
@@ -94,6 +102,7 @@ CONFIGS: dict[str, TrainConfig] = {
         hflip=0.5,
         scale=0.15,
         garment_window=2 / 3,
+        backbone_from="shape",
     ),
 }
 

@@ -16,7 +16,12 @@ from garnet_viz.data.index import DatabaseIndex
 from garnet_viz.data.labels import LabelSet, class_names
 from garnet_viz.data.layout import MODALITIES
 from garnet_viz.data.tasks import get_task
-from garnet_viz.model.checkpoints import checkpoint_name, read_checkpoint, save_checkpoint
+from garnet_viz.model.checkpoints import (
+    checkpoint_name,
+    read_checkpoint,
+    read_checkpoint_meta,
+    save_checkpoint,
+)
 from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, VALIDATIONS, TrainConfig
 from garnet_viz.model.dataset import load_split, split_sequences
 from garnet_viz.model.embeddings import embed_frames
@@ -42,6 +47,9 @@ class TrainRequest:
     backbone_weights: Path | None = None
     freeze: bool = False
     validation: str = "videos"  # or "garments": one training garment per class held out
+    # a finished checkpoint of another task (the config's backbone_from) whose backbone this
+    # network takes, frozen; it must have trained on none but this network's garments
+    backbone_from: Path | None = None
 
     def __post_init__(self) -> None:
         get_task(self.task)  # ValueError naming the known tasks
@@ -49,6 +57,13 @@ class TrainRequest:
             raise ValueError(f"modality {self.modality!r}: expected one of {MODALITIES}")
         if self.validation not in VALIDATIONS:
             raise ValueError(f"validation {self.validation!r}: expected one of {VALIDATIONS}")
+        source = self.config.backbone_from
+        if source and source != self.task and not (self.backbone_from or self.backbone_weights):
+            raise ValueError(
+                f"the {self.config.name} config trains {self.task} on the backbone of the "
+                f"fold's {source} network: give backbone_from, its checkpoint "
+                "(garnet_viz.pipeline.models.TrainJob finds or trains it)"
+            )
 
     @property
     def path(self) -> Path:
@@ -131,9 +146,41 @@ def _new_model(request: TrainRequest) -> GarNet:
     model = GarNet(request.config.input_size)
     if request.backbone_weights:
         load_backbone_weights(model, request.backbone_weights)
-    if request.freeze:
+    if request.backbone_from:
+        state = read_checkpoint(request.backbone_from)["state_dict"]
+        model.backbone.load_state_dict(
+            {k.removeprefix("backbone."): v for k, v in state.items() if k.startswith("backbone.")}
+        )
+    if request.freeze or request.backbone_from:
         freeze_backbone(model)
     return model.to(request.device)
+
+
+def _check_backbone_source(request: TrainRequest, index: DatabaseIndex, train: list[str]) -> None:
+    """Refuse a backbone network that cannot stand in this one's place: another database,
+    input or modality, or one that trained on a garment this network does not train on
+    (a test or validation garment would leak into the fold through it)."""
+    meta = read_checkpoint_meta(request.backbone_from)
+    config = request.config
+    expected = {
+        "database_fingerprint": index.fingerprint,
+        "modality": request.modality,
+        "input_size": config.input_size,
+        "garment_window": config.garment_window,
+    }
+    for key, value in expected.items():
+        if meta.get(key) != value:
+            raise ValueError(
+                f"backbone {request.backbone_from}: its {key} is {meta.get(key)!r}, this "
+                f"network's {value!r}: delete it to train the current one first"
+            )
+    unseen = sorted(set(meta["train_garments"]) - set(train))
+    if unseen:
+        raise ValueError(
+            f"backbone {request.backbone_from} trained on {', '.join(unseen)}, which "
+            f"{request.task} fold {request.fold.number} does not train on: it would see them "
+            "through the backbone"
+        )
 
 
 def _normalisation(config: TrainConfig, frames: np.ndarray) -> tuple[float, float]:
@@ -170,7 +217,8 @@ def _metadata(
         "std": std,
         "train_config": config.as_dict(),
         "backbone_weights": str(request.backbone_weights or ""),
-        "frozen": request.freeze,
+        "backbone_from": str(request.backbone_from or ""),
+        "frozen": request.freeze or bool(request.backbone_from),
         "version": __version__,
     }
 
@@ -272,6 +320,9 @@ def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, prog
         for s in ("train", "val")
     )
     mean, std = _normalisation(config, train_data.frames)
+    if request.backbone_from:
+        garments = index.sequences.garment_id.loc[splits["train"]].unique()
+        _check_backbone_source(request, index, list(garments))
     model = _new_model(request)
     optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], config.lr)
     scheduler = torch.optim.lr_scheduler.StepLR(optimiser, config.lr_step, config.lr_gamma)

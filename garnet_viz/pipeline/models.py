@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from garnet_viz.data.folds import Fold, validation_fold
 from garnet_viz.data.tasks import get_task
 from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta
 from garnet_viz.model.configs import TrainConfig, get_config, with_overrides
@@ -35,24 +36,57 @@ class TrainJob:
     overrides: dict[str, str] = field(default_factory=dict)
 
     def requests(self, db: Database) -> list[TrainRequest]:
-        """One request per task and fold, validated before anything trains."""
+        """One request per task and fold, validated before anything trains; preceded by
+        the backbone networks they take (the config's ``backbone_from``) that have no
+        usable checkpoint yet."""
         config = with_overrides(get_config(self.config, self.epochs), self.overrides)
-        numbers = self.folds or db.fold_numbers
-        return [
-            TrainRequest(
-                task,
-                db.fold(k),
-                config,
-                self.modality,
-                self.device,
-                Path(self.out),
-                self.backbone_weights,
-                self.freeze,
-                self.validation,
-            )
-            for task in self.tasks
-            for k in numbers
-        ]
+        ordered: dict[Path, TrainRequest] = {}
+        for task in self.tasks:
+            for k in self.folds or db.fold_numbers:
+                source = self._backbone_source(db, task, db.fold(k), config)
+                pending = source is not None and source.path not in ordered
+                if pending and not _finished(source.path, db):
+                    ordered[source.path] = source
+                request = self._request(task, db.fold(k), config, source.path if source else None)
+                ordered.setdefault(request.path, request)
+        return list(ordered.values())
+
+    def _request(
+        self, task: str, fold: Fold, config: TrainConfig, backbone_from: Path | None = None
+    ) -> TrainRequest:
+        return TrainRequest(
+            task,
+            fold,
+            config,
+            self.modality,
+            self.device,
+            Path(self.out),
+            self.backbone_weights,
+            self.freeze,
+            self.validation,
+            backbone_from,
+        )
+
+    def _backbone_source(
+        self, db: Database, task: str, fold: Fold, config: TrainConfig
+    ) -> TrainRequest | None:
+        """The network whose backbone ``task`` takes (the config's ``backbone_from``), or
+        None: the same fold, config and modality, trained on exactly its training
+        garments. A trial on validation garments gets its own, trained without them."""
+        source = config.backbone_from
+        if not source or source == task or self.backbone_weights:
+            return None
+        request = self._request(source, fold, config)
+        if self.validation == "garments":
+            label_of = {g: db.labels.label(task, g) for g in fold.train}
+            inner = Fold(fold.number, validation_fold(fold, label_of).train, fold.test)
+            out = Path(self.out) / f"backbones-for-{task}"
+            request = dataclasses.replace(request, fold=inner, out=out)
+        return dataclasses.replace(request, validation="videos")
+
+
+def _finished(path: Path, db: Database) -> bool:
+    return path.is_file() and usable(read_checkpoint_meta(path), db)
 
 
 def train_many(root, job: TrainJob, *, progress: bool = True) -> list[Path]:
@@ -64,23 +98,25 @@ def train_many(root, job: TrainJob, *, progress: bool = True) -> list[Path]:
 def missing_requests(db: Database, job: TrainJob) -> list[TrainRequest]:
     """The job's networks that have no checkpoint usable with this database and its
     current labels."""
-    return [
-        r
-        for r in job.requests(db)
-        if not (r.path.is_file() and usable(read_checkpoint_meta(r.path), db))
-    ]
+    return [r for r in job.requests(db) if not _finished(r.path, db)]
 
 
 def recipe_changes(meta: dict, config: TrainConfig) -> dict[str, tuple]:
     """The settings in which a checkpoint's recorded recipe differs from ``config``, as
     {setting: (recorded, current)}; a setting the checkpoint predates counts at its
-    default, which is what training did before the setting existed."""
+    default, which is what training did before the setting existed. Where another task
+    takes its backbone from is no change to that task's own network."""
     fields = dataclasses.fields(TrainConfig)
     defaults = {f.name: f.default for f in fields if f.default is not dataclasses.MISSING}
     recorded = {**defaults, **meta.get("train_config", {})}
     current = config.as_dict()
+    ignored = {"name"}
+    if meta.get("task") == config.backbone_from:
+        ignored.add("backbone_from")  # the source task trains its own backbone either way
     return {
-        k: (recorded.get(k), v) for k, v in current.items() if k != "name" and recorded.get(k) != v
+        k: (recorded.get(k), v)
+        for k, v in current.items()
+        if k not in ignored and recorded.get(k) != v
     }
 
 
@@ -113,10 +149,11 @@ def ensure_models(db: Database, job: TrainJob, report=print) -> list[Path]:
     trained = []
     for request in missing_requests(db, job):
         config = request.config
+        on = f", on the frozen backbone of {request.backbone_from.name}"
         report(
             f"[2/4] training {request.task} fold {request.fold.number} ({config.name} config: "
-            f"{config.epochs} epochs of {config.steps_per_epoch} steps; a few minutes on "
-            "2 cores) ..."
+            f"{config.epochs} epochs of {config.steps_per_epoch} steps"
+            f"{on if request.backbone_from else ''}; a few minutes on 2 cores) ..."
         )
         trained.append(train(db.index, db.labels, request))
     return trained
