@@ -71,7 +71,10 @@ def test_a_selection_event_selects_the_garment_of_that_training_point(session):
 def test_moving_a_garment_writes_a_version_and_recomputes_the_maps(session):
     store = label_store(session.root)
     before = session.weight.maps[0].train.label.copy()
+    lone = "fold 2: heavy is trained on jeans alone (1 garment), so towels_2 (heavy, tested)"
+    assert any(w.startswith(lone) for w in session.state()["coverage"])
     state = session.set_bin("towels_1", "heavy")
+    assert not any(w.startswith(lone) for w in state["coverage"])  # now jeans and towels
     assert store.head() == 2 and store.current().labels.weight["towels_1"] == "heavy"
     assert store.current().parent == 1
     assert state["version"]["number"] == 2 and "v1 -> v2 (towels_1=heavy)" in state["change"]

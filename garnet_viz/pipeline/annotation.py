@@ -29,7 +29,7 @@ from garnet_viz.analysis.evaluation import (
     evaluate_maps,
     fold_map,
 )
-from garnet_viz.analysis.label_quality import relabel_suggestions
+from garnet_viz.analysis.label_quality import bin_coverage, coverage_warnings, relabel_suggestions
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.frames import load_frames
 from garnet_viz.data.label_store import (
@@ -170,6 +170,7 @@ class AnnotationSession:
                 for g in sorted(labels.weight)
             ],
             "suggestions": self.doubtful.to_dict("records"),
+            "coverage": coverage_warnings(bin_coverage(labels.weight, self.task.classes)),
             "selected": self._selected_panel(),
             "accuracy": _table_json(self.accuracy),
             "change": self.change,
