@@ -1,0 +1,66 @@
+"""What a database's weight bins leave a network that sees one frame at a time, before any
+training: which folds train a bin on one shape or none (the notes `relabel` prints), and
+the held-out weight accuracy of a classifier that knows each garment's shape, or its shape
+and outline area, and nothing else, trained on each fold's training garments.
+
+A garment's grams are its area x layers x fabric density; the density is not in a single
+depth frame, so these classifiers say how far the look of a garment (shape, size) goes
+towards its bin. docs/training.md holds the figures for the default simulated database.
+
+python docs/weight_bins_probe.py datasets/garnet-sim
+"""
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from sklearn.linear_model import LogisticRegression
+
+from garnet_viz.analysis.label_quality import bin_coverage, coverage_warnings
+from garnet_viz.data.labels import GARMENTS_FILE, read_garments_table
+from garnet_viz.data.layout import SHAPES, WEIGHT_BINS, split_garment_id
+from garnet_viz.pipeline.database import open_database
+
+
+def garment_level_accuracy(table: pd.DataFrame, features: np.ndarray) -> dict[str, float]:
+    """Per bin, the share of the folds' test garments a logistic regression on
+    ``features`` (one row per garment), trained on the fold's other garments, gets right."""
+    right: dict[str, list[bool]] = {b: [] for b in WEIGHT_BINS}
+    for k in sorted(table.garment.unique()):
+        train, test = table.garment != k, table.garment == k
+        model = LogisticRegression(C=10, max_iter=2000).fit(
+            features[train], table.weight_bin[train]
+        )
+        for truth, guess in zip(table.weight_bin[test], model.predict(features[test]), strict=True):
+            right[truth].append(truth == guess)
+    return {b: 100 * float(np.mean(v)) for b, v in right.items() if v}
+
+
+def main() -> None:
+    """Print the folds' bin coverage and the shape-only and shape-and-area figures, for the
+    database's current labels (its newest label version, else its own)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("root", type=Path)
+    root = parser.parse_args().root
+    weight = dict(open_database(root).labels.weight)
+    for warning in coverage_warnings(bin_coverage(weight, WEIGHT_BINS)) or ["none"]:
+        print(f"coverage: {warning}")
+    table = pd.DataFrame(
+        [(g, *split_garment_id(g), b) for g, b in sorted(weight.items())],
+        columns=["garment_id", "shape", "garment", "weight_bin"],
+    ).set_index("garment_id")
+    shape = np.array([[s == t for t in SHAPES] for s in table["shape"]], float)
+    rows = {"shape only": shape}
+    garments_file = root / GARMENTS_FILE
+    if garments_file.is_file() and "area_m2" in (areas := read_garments_table(garments_file)):
+        area = areas.area_m2.reindex(table.index).astype(float)
+        rows["shape and log area"] = np.c_[shape, 5 * np.log(area)]
+    for name, features in rows.items():
+        per_bin = garment_level_accuracy(table, features)
+        text = ", ".join(f"{b} {v:.1f}%" for b, v in per_bin.items())
+        print(f"{name}: class mean {np.mean(list(per_bin.values())):.1f}% ({text})")
+
+
+if __name__ == "__main__":
+    main()
