@@ -383,7 +383,7 @@ def test_a_trial_on_validation_garments_never_replaces_the_shipped_networks(tmp_
 
 
 def test_weight_networks_take_the_folds_shape_network_as_a_frozen_backbone(tmp_path):
-    from garnet_viz.pipeline.models import TrainJob, missing_requests, train_many
+    from garnet_viz.pipeline.models import TrainJob, ensure_models, missing_requests
 
     root = make_fake_database(
         tmp_path / "db",
@@ -404,7 +404,11 @@ def test_weight_networks_take_the_folds_shape_network_as_a_frozen_backbone(tmp_p
         ("weight", out / "weight_fold1_cpu_depth.pt"),
     ]
     assert planned[1].backbone_from == shape_path
-    weight_path = train_many(root, job)[-1]
+    said = []
+    assert ensure_models(db, job, report=said.append) == [shape_path, planned[1].path]
+    assert said[0].startswith("[2/4] training shape fold 1 (cpu config: 1 epochs of 2 steps;")
+    assert "on the frozen backbone of shape_fold1_cpu_depth.pt" in said[1]
+    weight_path = planned[1].path
     shape, weight = read_checkpoint(shape_path), read_checkpoint(weight_path)
     assert weight["meta"]["backbone_from"] == str(shape_path) and weight["meta"]["frozen"]
     for name in ("backbone.layer1.0.conv1.weight", "backbone.layer4.1.bn2.weight"):

@@ -149,11 +149,12 @@ def ensure_models(db: Database, job: TrainJob, report=print) -> list[Path]:
     trained = []
     for request in missing_requests(db, job):
         config = request.config
-        on = f", on the frozen backbone of {request.backbone_from.name}"
+        source = request.backbone_from
+        on = f", on the frozen backbone of {source.name}" if source else ""
         report(
             f"[2/4] training {request.task} fold {request.fold.number} ({config.name} config: "
-            f"{config.epochs} epochs of {config.steps_per_epoch} steps"
-            f"{on if request.backbone_from else ''}; a few minutes on 2 cores) ..."
+            f"{config.epochs} epochs of {config.steps_per_epoch} steps{on}; a few minutes on "
+            "2 cores) ..."
         )
         trained.append(train(db.index, db.labels, request))
     return trained
