@@ -18,6 +18,7 @@ import pandas as pd
 from sklearn.linear_model import LogisticRegression
 
 from garnet_viz.analysis.label_quality import bin_coverage, coverage_warnings
+from garnet_viz.data.folds import make_folds
 from garnet_viz.data.labels import GARMENTS_FILE, read_garments_table
 from garnet_viz.data.layout import SHAPES, WEIGHT_BINS, split_garment_id
 from garnet_viz.pipeline.database import open_database
@@ -27,8 +28,8 @@ def garment_level_accuracy(table: pd.DataFrame, features: np.ndarray) -> dict[st
     """Per bin, the share of the folds' test garments a logistic regression on
     ``features`` (one row per garment), trained on the fold's other garments, gets right."""
     right: dict[str, list[bool]] = {b: [] for b in WEIGHT_BINS}
-    for k in sorted(table.garment.unique()):
-        train, test = table.garment != k, table.garment == k
+    for fold in make_folds(list(table.index)):
+        train, test = table.index.isin(fold.train), table.index.isin(fold.test)
         model = LogisticRegression(C=10, max_iter=2000).fit(
             features[train], table.weight_bin[train]
         )
@@ -43,12 +44,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("root", type=Path)
     root = parser.parse_args().root
-    weight = dict(open_database(root).labels.weight)
+    weight = open_database(root).labels.weight
     for warning in coverage_warnings(bin_coverage(weight, WEIGHT_BINS)) or ["none"]:
         print(f"coverage: {warning}")
     table = pd.DataFrame(
-        [(g, *split_garment_id(g), b) for g, b in sorted(weight.items())],
-        columns=["garment_id", "shape", "garment", "weight_bin"],
+        [(g, split_garment_id(g)[0], b) for g, b in sorted(weight.items())],
+        columns=["garment_id", "shape", "weight_bin"],
     ).set_index("garment_id")
     shape = np.array([[s == t for t in SHAPES] for s in table["shape"]], float)
     rows = {"shape only": shape}

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from fake_database import make_fake_database
 
+from garnet_viz.model.checkpoints import checkpoint_name
 from garnet_viz.model.configs import TrainConfig, get_config
 from garnet_viz.model.training import TrainRequest, train
 from garnet_viz.pipeline.database import open_database
@@ -44,7 +45,7 @@ def make_trained(root: Path, checkpoints: Path, folds=(1, 2), videos=3, frames=2
                     tiny_config(),
                     out=checkpoints,
                     # as the cpu config's weight networks: on the fold's shape backbone
-                    backbone_from=checkpoints / f"shape_fold{k}_cpu_depth.pt"
+                    backbone_from=checkpoints / checkpoint_name("shape", k, "cpu", "depth")
                     if task == "weight"
                     else None,
                 ),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
 from pathlib import Path
 
 from garnet_viz.commands.args import (
@@ -74,10 +75,10 @@ def _print_labels(version: Version) -> None:
     for gid, weight_bin in sorted(version.labels.weight.items()):
         grams = version.labels.grams.get(gid)
         print(f"  {gid:14s} {weight_bin:7s}" + (f" {grams:g} g" if grams else ""))
-    _print_coverage(dict(version.labels.weight))
+    _print_coverage(version.labels.weight)
 
 
-def _print_coverage(weight: dict[str, str]) -> None:
+def _print_coverage(weight: Mapping[str, str]) -> None:
     from garnet_viz.analysis.label_quality import bin_coverage, coverage_warnings
     from garnet_viz.data.tasks import versioned_task
 
@@ -148,7 +149,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"labels unchanged (the same as the current version v{old.number}): no new version")
         return 0
     print(f"wrote label version {new.number} (parent {new.parent}): {new.note}")
-    _print_coverage(dict(new.labels.weight))
+    _print_coverage(new.labels.weight)
     if args.no_recompute:
         return 0
     report = recompute(args.root, args.checkpoints, old, new, rules)

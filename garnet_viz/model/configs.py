@@ -83,6 +83,11 @@ class TrainConfig:
                     f"training config {self.name!r}: bad {name} {getattr(self, name)!r}"
                 )
 
+    def backbone_task_for(self, task: str) -> str:
+        """The task whose network of the same fold ``task`` takes as its backbone, or ""
+        (the config names none, or ``task`` is that task: it trains its own)."""
+        return "" if self.backbone_from == task else self.backbone_from
+
     def as_dict(self) -> dict:
         """The config as plain values, for checkpoints."""
         return asdict(self)

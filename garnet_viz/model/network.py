@@ -81,7 +81,8 @@ class GarNet(nn.Module):
 
 
 def load_backbone_weights(model: GarNet, path: str | Path) -> list[str]:
-    """Load a torchvision-format ResNet-18 state dict from a file into the backbone.
+    """Load a torchvision-format ResNet-18 state dict from a file into the backbone, or the
+    backbone of a garnet_viz checkpoint (its ``backbone.`` weights; the head is ignored).
 
     A 3-channel conv1 is summed over its colour channels: for a grey image copied to three
     channels, the summed kernel gives the same response. fc weights are ignored. Returns the
@@ -90,7 +91,11 @@ def load_backbone_weights(model: GarNet, path: str | Path) -> list[str]:
     state = torch.load(path, map_location="cpu", weights_only=True)
     if isinstance(state, dict) and "state_dict" in state:
         state = state["state_dict"]
-    state = {k.removeprefix("module."): v for k, v in state.items() if not k.startswith("fc.")}
+    state = {
+        k.removeprefix("module.").removeprefix("backbone."): v
+        for k, v in state.items()
+        if not k.startswith(("fc.", "head."))
+    }
     conv1 = state.get("conv1.weight")
     if conv1 is not None and conv1.shape[1] == 3:
         state["conv1.weight"] = conv1.sum(dim=1, keepdim=True)

@@ -57,13 +57,19 @@ class TrainRequest:
             raise ValueError(f"modality {self.modality!r}: expected one of {MODALITIES}")
         if self.validation not in VALIDATIONS:
             raise ValueError(f"validation {self.validation!r}: expected one of {VALIDATIONS}")
-        source = self.config.backbone_from
-        if source and source != self.task and not (self.backbone_from or self.backbone_weights):
+        source = self.config.backbone_task_for(self.task)
+        if source and not (self.backbone_from or self.backbone_weights):
             raise ValueError(
                 f"the {self.config.name} config trains {self.task} on the backbone of the "
                 f"fold's {source} network: give backbone_from, its checkpoint "
                 "(garnet_viz.pipeline.models.TrainJob finds or trains it)"
             )
+
+    @property
+    def frozen(self) -> bool:
+        """Whether the backbone stays as loaded (conv1 aside): asked for, or taken from
+        another task's network."""
+        return self.freeze or self.backbone_from is not None
 
     @property
     def path(self) -> Path:
@@ -144,14 +150,10 @@ def _step_loss(model, x, labels_t, config):
 def _new_model(request: TrainRequest) -> GarNet:
     torch.manual_seed(request.config.seed)
     model = GarNet(request.config.input_size)
-    if request.backbone_weights:
-        load_backbone_weights(model, request.backbone_weights)
-    if request.backbone_from:
-        state = read_checkpoint(request.backbone_from)["state_dict"]
-        model.backbone.load_state_dict(
-            {k.removeprefix("backbone."): v for k, v in state.items() if k.startswith("backbone.")}
-        )
-    if request.freeze or request.backbone_from:
+    weights = request.backbone_weights or request.backbone_from
+    if weights:
+        load_backbone_weights(model, weights)
+    if request.frozen:
         freeze_backbone(model)
     return model.to(request.device)
 
@@ -218,7 +220,7 @@ def _metadata(
         "train_config": config.as_dict(),
         "backbone_weights": str(request.backbone_weights or ""),
         "backbone_from": str(request.backbone_from or ""),
-        "frozen": request.freeze or bool(request.backbone_from),
+        "frozen": request.frozen,
         "version": __version__,
     }
 

@@ -73,8 +73,8 @@ class TrainJob:
         """The network whose backbone ``task`` takes (the config's ``backbone_from``), or
         None: the same fold, config and modality, trained on exactly its training
         garments. A trial on validation garments gets its own, trained without them."""
-        source = config.backbone_from
-        if not source or source == task or self.backbone_weights:
+        source = config.backbone_task_for(task)
+        if not source or self.backbone_weights:
             return None
         request = self._request(source, fold, config)
         if self.validation == "garments":
