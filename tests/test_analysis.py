@@ -205,8 +205,8 @@ def test_bin_coverage_names_a_fold_that_trains_a_bin_on_one_shape():
     coverage = bin_coverage(bins, ("light", "medium", "heavy"))
     assert len(coverage) == 4 * 3
     fold1 = coverage.set_index(["fold", "bin"]).loc[(1, "heavy")]
-    assert fold1.train_garments == 2 and fold1.train_shapes == "sweaters"
-    assert fold1.test == "jeans_1, sweaters_1, towels_1"
+    assert fold1.train_garments == 2 and fold1.train_shapes == ("sweaters",)
+    assert fold1.test == ("jeans_1", "sweaters_1", "towels_1")
     warnings = coverage_warnings(coverage)
     assert warnings == [
         "fold 1: heavy is trained on sweaters alone (2 garments), so jeans_1, towels_1 "

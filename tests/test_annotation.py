@@ -78,6 +78,7 @@ def test_moving_a_garment_writes_a_version_and_recomputes_the_maps(session):
     assert store.head() == 2 and store.current().labels.weight["towels_1"] == "heavy"
     assert store.current().parent == 1
     assert state["version"]["number"] == 2 and "v1 -> v2 (towels_1=heavy)" in state["change"]
+    assert state["bins_from"] == "edited by hand: no thresholds give these bins"
     rows = session.weight.maps[0].train.garment_id == "towels_1"
     if rows.any():  # towels_1 trains this fold: its points moved class
         assert (session.weight.maps[0].train.label[rows] == 2).all()

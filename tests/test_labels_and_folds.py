@@ -7,6 +7,7 @@ from garnet_viz.data.folds import get_fold, make_folds, validation_fold
 from garnet_viz.data.index import index_database
 from garnet_viz.data.labels import (
     default_label_set,
+    describe_bins,
     grams_label_set,
     paper_label_set,
     read_garments_table,
@@ -65,6 +66,22 @@ def test_garments_table_against_sequences(tmp_path):
     }
     labels = default_label_set(tmp_path, index.garments.index)
     assert labels.source == "garments.csv" and labels.grams["jeans_1"] == 250
+
+
+def test_where_the_bins_come_from_is_said_in_words(tmp_path):
+    # a garments.csv whose bins are the default thresholds' says so; one that differs
+    # from them, the authors' rule and grams at thresholds each say what they are
+    path = tmp_path / "garments.csv"
+    path.write_text("shape,garment,grams,weight_bin\njeans,1,310,heavy\ntowels,1,150,light\n")
+    stated = default_label_set(tmp_path, [])
+    assert describe_bins(stated) == (
+        "as garments.csv states them (its weight_bin column), the same as grams at 175 g and 300 g"
+    )
+    path.write_text("shape,garment,grams,weight_bin\njeans,1,310,medium\ntowels,1,150,light\n")
+    assert describe_bins(default_label_set(tmp_path, [])).endswith("(its weight_bin column)")
+    assert describe_bins(paper_label_set(IDS)).startswith("the authors' rule")
+    cut = grams_label_set({"jeans_1": 310}, (150, 250))
+    assert describe_bins(cut) == "from grams: light below 150 g, heavy from 250 g"
 
 
 def test_folds_leave_one_garment_out_per_shape():

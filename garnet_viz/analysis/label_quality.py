@@ -57,8 +57,8 @@ def relabel_suggestions(
 
 
 def bin_coverage(weight: Mapping[str, str], classes: Sequence[str]) -> pd.DataFrame:
-    """One row per fold and bin: the fold's training and test garments of that bin, and
-    the shapes its training garments have.
+    """One row per fold and bin: how many training garments the bin has, the shapes they
+    have and its test garments (both as sorted tuples).
 
     A network that sees one frame at a time can only learn a bin as the look of the
     garments it trains on: a bin trained on one shape alone is learnt as that shape, and
@@ -75,8 +75,8 @@ def bin_coverage(weight: Mapping[str, str], classes: Sequence[str]) -> pd.DataFr
                     "fold": fold.number,
                     "bin": weight_bin,
                     "train_garments": len(train),
-                    "train_shapes": ", ".join(sorted({split_garment_id(g)[0] for g in train})),
-                    "test": ", ".join(test),
+                    "train_shapes": tuple(sorted({split_garment_id(g)[0] for g in train})),
+                    "test": tuple(test),
                 }
             )
     return pd.DataFrame(rows)
@@ -87,7 +87,7 @@ def coverage_warnings(coverage: pd.DataFrame) -> list[str]:
     naming its test garments that the fold cannot then learn to recognise."""
     warnings = []
     for row in coverage.itertuples(index=False):
-        shapes = [s for s in row.train_shapes.split(", ") if s]
+        shapes = row.train_shapes
         if len(shapes) > 1:
             continue
         if not shapes:
@@ -95,7 +95,7 @@ def coverage_warnings(coverage: pd.DataFrame) -> list[str]:
         else:
             count = f"{row.train_garments} garment{'s' if row.train_garments > 1 else ''}"
             what = f"{row.bin} is trained on {shapes[0]} alone ({count})"
-        others = [g for g in row.test.split(", ") if g and split_garment_id(g)[0] not in shapes]
+        others = [g for g in row.test if split_garment_id(g)[0] not in shapes]
         cost = ""
         if others and shapes:
             cost = (

@@ -16,6 +16,7 @@ from garnet_viz.commands.args import (
     sink_from_args,
 )
 from garnet_viz.data.label_store import LabelStore, Version, parse_version
+from garnet_viz.data.labels import describe_bins
 
 NAME = "relabel"
 HELP = "edit weight bins as new label versions and recompute the clusters"
@@ -68,10 +69,7 @@ def _print_versions(store: LabelStore) -> None:
 
 
 def _print_labels(version: Version) -> None:
-    print(
-        f"version {version.number} ({version.labels.source}, thresholds "
-        f"{version.labels.thresholds}): {version.note}"
-    )
+    print(f"version {version.number}: {version.note}; bins {describe_bins(version.labels)}")
     for gid, weight_bin in sorted(version.labels.weight.items()):
         grams = version.labels.grams.get(gid)
         print(f"  {gid:14s} {weight_bin:7s}" + (f" {grams:g} g" if grams else ""))

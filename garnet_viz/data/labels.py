@@ -100,6 +100,26 @@ def grams_label_set(
     return LabelSet(bins_from_grams(grams, values), "grams", values, dict(grams))
 
 
+def describe_bins(labels: LabelSet) -> str:
+    """Where a label set's bins come from, in words for a researcher: thresholds in grams,
+    the authors' rule, a table's own column (and the thresholds it agrees with, if any),
+    or edits by hand."""
+    if labels.thresholds:
+        low, high = labels.thresholds
+        return f"from grams: light below {low:g} g, heavy from {high:g} g"
+    if labels.source == "paper":
+        return "the authors' rule: the bin follows the shape"
+    if labels.source == GARMENTS_FILE:
+        text = f"as {GARMENTS_FILE} states them (its weight_bin column)"
+        if set(labels.grams) >= set(labels.weight):
+            same = bins_from_grams(labels.grams, DEFAULT_THRESHOLDS) == dict(labels.weight)
+            low, high = DEFAULT_THRESHOLDS
+            if same:
+                return f"{text}, the same as grams at {low:g} g and {high:g} g"
+        return text
+    return "edited by hand: no thresholds give these bins"
+
+
 def _row_error(path: Path, line: int, message: str) -> LabelError:
     return LabelError(f"{path.name} line {line}: {message}")
 

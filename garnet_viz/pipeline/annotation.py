@@ -39,7 +39,7 @@ from garnet_viz.data.label_store import (
     with_overrides,
     with_thresholds,
 )
-from garnet_viz.data.labels import LabelSet
+from garnet_viz.data.labels import LabelSet, describe_bins
 from garnet_viz.data.problems import LabelError
 from garnet_viz.data.tasks import get_task, versioned_task
 from garnet_viz.pipeline.database import Database, data_kind, open_database
@@ -160,6 +160,7 @@ class AnnotationSession:
             "version": self._version_entry(self.version),
             "versions": [self._version_entry(self._read(n)) for n in self.store.numbers()],
             "thresholds": list(labels.thresholds) if labels.thresholds else None,
+            "bins_from": describe_bins(labels),
             "garments": [
                 {
                     "garment": g,
