@@ -12,9 +12,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))  # the browser driver
 
-from browser import launch, screenshot_recording  # noqa: E402
+from browser import capture, colour_share, launch, local_page, screenshot_recording  # noqa: E402
 
 from garnet_viz.cli import main as garnet_viz  # noqa: E402
+from garnet_viz.viz.style import PALETTE  # noqa: E402
 
 
 def main() -> None:
@@ -31,10 +32,17 @@ def main() -> None:
     )
     garnet_viz(["folds", *common, "--task", "shape", "--save", str(folder / "folds.rrd")])
     for name in ("sequence", "folds"):
-        out = screenshot_recording(folder / f"{name}.rrd", args.out / f"view_{name}.png", wait_s=20)
+        out = screenshot_recording(
+            folder / f"{name}.rrd", args.out / f"view_{name}.png", wait_s=20, ready=_drawn
+        )
         print(f"wrote {out}")
     out = screenshot_annotation(args.root, args.checkpoints, args.out / "annotate.png", folder)
     print(f"wrote {out}")
+
+
+def _drawn(png: Path) -> bool:
+    """Whether the viewer has drawn the recording: the class colours are on screen."""
+    return sum(colour_share(png, c) for c in PALETTE[:5]) > 0.001
 
 
 def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path) -> Path:
@@ -52,13 +60,13 @@ def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path
     with session_servers(session) as page_server, sync_playwright() as playwright:
         page_server.start()
         browser = launch(playwright)
-        page = browser.new_page(viewport={"width": 1600, "height": 900})
+        page = local_page(browser, (1600, 900))
         page.goto(page_server.url)
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
         page.click(f"#suggestion-{garment}")
         page.wait_for_selector("#selected-garment", timeout=30_000)
         time.sleep(15)
-        page.screenshot(path=str(out))
+        capture(page, out)
         browser.close()
     return out
 

@@ -7,9 +7,12 @@ Chromium renders Rerun's web viewer with WebGL2 on SwiftShader; a one-shot
 
 from __future__ import annotations
 
+import base64
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
+from urllib.parse import urlsplit
 
 import cv2
 import numpy as np
@@ -30,29 +33,41 @@ CHROMIUM_FLAGS = [
 ]
 
 
+LOCAL_HOSTS = ("127.0.0.1", "localhost")
+
+
 def chromium_path() -> str | None:
     """Debian's chromium, if installed."""
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 def screenshot_recording(
-    rrd: Path, out: Path, wait_s: float = 15.0, size: tuple[int, int] = (1600, 900)
+    rrd: Path,
+    out: Path,
+    wait_s: float = 15.0,
+    size: tuple[int, int] = (1600, 900),
+    ready: Callable[[Path], bool] | None = None,
+    timeout_s: float = 120.0,
 ) -> Path:
-    """Serve ``rrd`` on 127.0.0.1, open it in headless Chromium, save a PNG of the page."""
+    """Serve ``rrd`` on 127.0.0.1, open it in headless Chromium, save a PNG of the page
+    after ``wait_s``; with ``ready``, again every few seconds until ``ready(out)`` holds
+    or ``timeout_s`` has passed (on a slow machine the viewer shows the recording 15-50 s
+    after the page opens)."""
     from playwright.sync_api import sync_playwright
 
     web_port, grpc_port = free_port(), free_port()
     server = serve_file(rrd, "127.0.0.1", web_port, grpc_port)
     try:
-        time.sleep(2.0)
         with sync_playwright() as playwright:
-            browser = playwright.chromium.launch(
-                executable_path=chromium_path(), args=CHROMIUM_FLAGS
-            )
-            page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+            browser = launch(playwright)
+            page = local_page(browser, size)
             page.goto(viewer_url("127.0.0.1", web_port, grpc_port))
             time.sleep(wait_s)
-            page.screenshot(path=str(out))
+            deadline = time.monotonic() + timeout_s
+            capture(page, out)
+            while ready is not None and not ready(out) and time.monotonic() < deadline:
+                time.sleep(3.0)
+                capture(page, out)
             browser.close()
     finally:
         server.terminate()
@@ -78,3 +93,33 @@ def colour_share(
 def launch(playwright):
     """Debian's chromium, headless, with the flags the web viewer renders under."""
     return playwright.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_FLAGS)
+
+
+def local_page(browser, size: tuple[int, int]):
+    """A page of ``size`` that may load from 127.0.0.1 only.
+
+    The web viewer also asks fonts.googleapis.com, GitHub and Rerun's telemetry. On a
+    machine with no network those requests can hang instead of failing, and Playwright's
+    screenshot waits for the page's fonts: aborting them at once keeps the tests fast and
+    hermetic (the viewer draws with the fonts it bundles).
+    """
+    page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+    # a predicate, not "**/*": a routed request is buffered, which would stall the
+    # viewer's streaming gRPC-web fetch from the local server
+    page.route(lambda url: urlsplit(url).hostname not in LOCAL_HOSTS, lambda route: route.abort())
+    return page
+
+
+def capture(page, out: Path) -> bytes:
+    """Save a PNG of the page as it is drawn now, and return its bytes.
+
+    Through the DevTools protocol, not ``page.screenshot``: on a slow 2-core machine the
+    viewer redraws on SwiftShader for seconds per frame, and Playwright's screenshot,
+    which waits for fonts and a fresh frame, took 39-41 s of its 30 s timeout where this
+    took 2-3 s.
+    """
+    session = page.context.new_cdp_session(page)
+    png = base64.b64decode(session.send("Page.captureScreenshot", {"format": "png"})["data"])
+    session.detach()
+    Path(out).write_bytes(png)
+    return png

@@ -6,7 +6,7 @@ import time
 import cv2
 import numpy as np
 import pytest
-from browser import chromium_path, colour_share, launch
+from browser import capture, chromium_path, colour_share, launch, local_page
 
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
@@ -42,11 +42,11 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
     assert session.version.labels.weight[garment] == "light"
     with sync_playwright() as playwright:
         browser = launch(playwright)
-        page = browser.new_page(viewport={"width": SIZE[0], "height": SIZE[1]})
+        page = local_page(browser, SIZE)
         page.goto(server.url)
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
         time.sleep(12)  # the viewer loads the recording and draws it (software rendering)
-        page.screenshot(path=str(tmp_path / "loaded.png"))
+        capture(page, tmp_path / "loaded.png")
         x, y = a_drawn_point(tmp_path / "loaded.png")
         page.mouse.move(x - 20, y - 20)
         page.mouse.move(x, y, steps=5)  # the viewer picks what the cursor hovers
@@ -58,12 +58,12 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
         page.wait_for_selector("#selected-garment", timeout=30_000)
         assert page.inner_text("#selected-garment") == garment
         time.sleep(4)
-        before = page.screenshot(path=str(tmp_path / "before.png"))
+        before = capture(page, tmp_path / "before.png")
         page.select_option("#bin-select", "heavy")
         page.click("#move-bin")
         page.wait_for_selector("body[data-version='2']", timeout=30_000)
         time.sleep(6)
-        page.screenshot(path=str(tmp_path / "after.png"))
+        capture(page, tmp_path / "after.png")
         change = page.inner_text("#change")
         browser.close()
     assert before

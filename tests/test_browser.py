@@ -31,8 +31,14 @@ def test_served_sequence_view_renders_data(trained, tmp_path):
         )
         == 0
     )
-    png = screenshot_recording(rrd, tmp_path / "seq.png", wait_s=15)
+
     # The loading screen has none of the class colours; the rendered maps, contours and
     # legends draw them. Turbo-coloured depth pixels show the frame view rendered too.
-    class_pixels = sum(colour_share(png, c) for c in PALETTE[:5])
+    def class_share(png):
+        return sum(colour_share(png, c) for c in PALETTE[:5])
+
+    png = screenshot_recording(
+        rrd, tmp_path / "seq.png", wait_s=15, ready=lambda png: class_share(png) > 0.001
+    )
+    class_pixels = class_share(png)
     assert class_pixels > 0.001, f"no class colours on screen ({class_pixels:.5f})"

@@ -66,11 +66,15 @@ def rerun_command() -> list[str]:
     return [found] if found else [sys.executable, "-m", "rerun_cli"]
 
 
-def serve_file(path: Path, bind: str, web_port: int, grpc_port: int) -> subprocess.Popen:
-    """Serve a saved recording in the web viewer; returns the viewer process. (It keeps a
-    core busy while idle in rerun 0.41: see docs/rerun-idle-serve.md; the views are served
-    by ``start_server`` and sending instead.)"""
-    return _spawn([*_serve_command(bind, web_port, grpc_port), str(path)])
+def serve_file(
+    path: Path, bind: str, web_port: int, grpc_port: int, timeout_s: float = 60.0
+) -> subprocess.Popen:
+    """Serve a saved recording in the web viewer; returns the viewer process once its gRPC
+    port accepts connections (a page opened before then shows Rerun's welcome screen and
+    never the recording). It keeps a core busy while idle in rerun 0.41: see
+    docs/rerun-idle-serve.md; the views are served by ``start_server`` and sending instead."""
+    command = [*_serve_command(bind, web_port, grpc_port), str(path)]
+    return _start_listening(command, reachable_host(bind), grpc_port, timeout_s)
 
 
 def _serve_command(bind: str, web_port: int, grpc_port: int) -> list[str]:
