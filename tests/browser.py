@@ -104,8 +104,8 @@ def local_page(browser, size: tuple[int, int]):
     hermetic (the viewer draws with the fonts it bundles).
     """
     page = browser.new_page(viewport={"width": size[0], "height": size[1]})
-    # a predicate, not "**/*": a routed request is buffered, which would stall the
-    # viewer's streaming gRPC-web fetch from the local server
+    # a predicate, not "**/*": only the outside requests are intercepted, and the
+    # viewer's streaming gRPC-web fetch from the local server goes through untouched
     page.route(lambda url: urlsplit(url).hostname not in LOCAL_HOSTS, lambda route: route.abort())
     return page
 
