@@ -12,10 +12,15 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))  # the browser driver
 
-from browser import capture, colour_share, launch, local_page, screenshot_recording  # noqa: E402
+from browser import (  # noqa: E402
+    capture,
+    class_colour_share,
+    launch,
+    local_page,
+    screenshot_recording,
+)
 
 from garnet_viz.cli import main as garnet_viz  # noqa: E402
-from garnet_viz.viz.style import PALETTE  # noqa: E402
 
 
 def main() -> None:
@@ -42,7 +47,7 @@ def main() -> None:
 
 def _drawn(png: Path) -> bool:
     """Whether the viewer has drawn the recording: the class colours are on screen."""
-    return sum(colour_share(png, c) for c in PALETTE[:5]) > 0.001
+    return class_colour_share(png) > 0.001
 
 
 def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path) -> Path:

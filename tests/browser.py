@@ -18,6 +18,7 @@ import cv2
 import numpy as np
 
 from garnet_viz.viz.sinks import free_port, serve_file, viewer_url
+from garnet_viz.viz.style import PALETTE
 
 CHROMIUM_FLAGS = [
     "--headless",
@@ -88,6 +89,12 @@ def colour_share(
         x0, y0, x1, y1 = box
         image = image[y0:y1, x0:x1]
     return float((np.abs(image - np.array(colour)).max(axis=2) <= tolerance).mean())
+
+
+def class_colour_share(png: Path) -> float:
+    """Share of the picture in the first five class colours: none on the loading or
+    welcome screen, some once the maps, contours and legends are drawn."""
+    return sum(colour_share(png, c) for c in PALETTE[:5])
 
 
 def launch(playwright):

@@ -111,11 +111,10 @@ def describe_bins(labels: LabelSet) -> str:
         return "the authors' rule: the bin follows the shape"
     if labels.source == GARMENTS_FILE:
         text = f"as {GARMENTS_FILE} states them (its weight_bin column)"
-        if set(labels.grams) >= set(labels.weight):
-            same = bins_from_grams(labels.grams, DEFAULT_THRESHOLDS) == dict(labels.weight)
+        has_grams = set(labels.grams) >= set(labels.weight)
+        if has_grams and bins_from_grams(labels.grams, DEFAULT_THRESHOLDS) == labels.weight:
             low, high = DEFAULT_THRESHOLDS
-            if same:
-                return f"{text}, the same as grams at {low:g} g and {high:g} g"
+            return f"{text}, the same as grams at {low:g} g and {high:g} g"
         return text
     return "edited by hand: no thresholds give these bins"
 
