@@ -152,6 +152,10 @@ def test_config_overrides_parse_by_field_type_and_name_bad_ones():
         with_overrides(config, {"input_size": "big"})
     with pytest.raises(ValueError, match="bad scale 1.5"):
         with_overrides(config, {"scale": "1.5"})
+    assert with_overrides(config, {"frozen_stem": "True"}).frozen_stem is True
+    assert with_overrides(config, {"frozen_stem": "false"}).frozen_stem is False
+    with pytest.raises(ValueError, match="frozen_stem='no': expected bool"):
+        with_overrides(config, {"frozen_stem": "no"})
 
 
 def test_zoom_augmentation_resizes_the_garment_about_the_centre():
@@ -429,3 +433,31 @@ def test_weight_networks_take_the_folds_shape_network_as_a_frozen_backbone(tmp_p
         train(db.index, db.labels, other_fold, progress=False)
     with pytest.raises(ValueError, match="give backbone_from"):
         TrainRequest("weight", db.fold(1), planned[1].config)
+
+
+def test_a_frozen_stem_keeps_every_backbone_tensor_of_the_source_network(tmp_path):
+    from garnet_viz.pipeline.models import TrainJob, ensure_models
+
+    root = make_fake_database(
+        tmp_path / "db", shapes=("jeans", "towels"), garments=3, videos=2, frames=6, rgb=False
+    )
+    db = open_database(root)
+    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32"}
+    paths = {}
+    for stem in ("false", "true"):
+        job = TrainJob(["weight"], [1], epochs=1, out=tmp_path / stem,
+                       overrides={**tiny, "frozen_stem": stem})  # fmt: skip
+        shape_path, weight_path = ensure_models(db, job, report=lambda _: None)
+        paths[stem] = read_checkpoint(shape_path), read_checkpoint(weight_path)
+    shape, weight = paths["true"]
+    backbone = [k for k in shape["state_dict"] if k.startswith("backbone.")]
+    changed = [
+        k for k in backbone if not torch.equal(weight["state_dict"][k], shape["state_dict"][k])
+    ]
+    assert changed == []  # conv1 and the batch-norm statistics included
+    assert not torch.equal(
+        weight["state_dict"]["head.5.weight"], shape["state_dict"]["head.5.weight"]
+    )
+    shape, weight = paths["false"]  # the authors' way: conv1 trains, statistics follow the data
+    for name in ("backbone.conv1.weight", "backbone.bn1.running_mean"):
+        assert not torch.equal(weight["state_dict"][name], shape["state_dict"][name])

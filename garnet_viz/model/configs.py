@@ -55,6 +55,10 @@ class TrainConfig:
     # other tasks take that task's network of the same fold as their backbone, frozen, and
     # train the head alone, as the authors froze an ImageNet backbone (docs/training.md)
     backbone_from: str = ""
+    # with a frozen backbone: False, conv1 still trains (the authors' way); True, conv1 and
+    # the batch-norm statistics stay as loaded too, so the head trains on exactly the
+    # features of the network the backbone came from
+    frozen_stem: bool = False
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
     precision: str = "fp32"  # "bf16": the forward pass under bfloat16 autocast
@@ -127,10 +131,17 @@ def with_overrides(config: TrainConfig, overrides: dict[str, str]) -> TrainConfi
             continue
         kind = type(current) if current is not None else int
         try:
-            values[key] = kind(text)
+            values[key] = _parse_bool(text) if kind is bool else kind(text)
         except ValueError:
             raise ValueError(f"training setting {key}={text!r}: expected {kind.__name__}") from None
     return dataclasses.replace(config, **values)
+
+
+def _parse_bool(text: str) -> bool:
+    """``true`` or ``false`` (any case); ValueError otherwise (``bool("false")`` is True)."""
+    if text.lower() not in ("true", "false"):
+        raise ValueError(text)
+    return text.lower() == "true"
 
 
 def get_config(name: str, epochs: int | None = None) -> TrainConfig:

@@ -110,7 +110,8 @@ def load_backbone_weights(model: GarNet, path: str | Path) -> list[str]:
     return sorted(own)
 
 
-def freeze_backbone(model: GarNet) -> None:
-    """Freeze the backbone except conv1, as the authors did with ImageNet weights."""
+def freeze_backbone(model: GarNet, stem: bool = False) -> None:
+    """Freeze the backbone except conv1, as the authors did with ImageNet weights, or
+    with ``stem`` conv1 too, so that only the head trains."""
     for name, parameter in model.backbone.named_parameters():
-        parameter.requires_grad = name.startswith("conv1.")
+        parameter.requires_grad = not stem and name.startswith("conv1.")

@@ -154,7 +154,7 @@ def _new_model(request: TrainRequest) -> GarNet:
     if weights:
         load_backbone_weights(model, weights)
     if request.frozen:
-        freeze_backbone(model)
+        freeze_backbone(model, stem=request.config.frozen_stem)
     return model.to(request.device)
 
 
@@ -267,6 +267,8 @@ def _train_epoch(run: _Run, rng: np.random.Generator, desc: str) -> tuple[float,
     """One epoch of steps; (mean loss, mean in-batch triplet accuracy)."""
     config, data = run.request.config, run.train_data
     run.model.train()
+    if run.request.frozen and config.frozen_stem:
+        run.model.backbone.eval()  # its batch-norm statistics stay the source network's
     batches = list(_batches(data.labels, config, rng))
     bar = tqdm(batches, desc=desc, disable=not run.progress, leave=False)
     losses, accuracies = [], []
