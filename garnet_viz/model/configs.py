@@ -6,9 +6,9 @@
 height), 6 epochs of 50 balanced batches of 16 frames per class, batch-all in-batch
 triplet mining with the same loss (squared distances, margin 1), left-right mirroring of
 half the training frames and a random zoom of each by up to 15%; the weight network takes
-the fold's shape network as its backbone, frozen, and trains its head (the window, the zoom
-and the frozen shape backbone chosen on validation garments, held out of each fold's
-training garments). See docs/training.md for the measurements behind each choice.
+the fold's shape network as its backbone, frozen with its stem and batch-norm statistics,
+and trains its head (the window, the zoom, the frozen shape backbone and its frozen stem
+chosen on validation garments, held out of each fold's training garments). See docs/training.md for the measurements behind each choice.
 """
 
 from __future__ import annotations
@@ -112,6 +112,7 @@ CONFIGS: dict[str, TrainConfig] = {
         scale=0.15,
         garment_window=2 / 3,
         backbone_from="shape",
+        frozen_stem=True,
     ),
 }
 
