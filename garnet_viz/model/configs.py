@@ -8,7 +8,8 @@ triplet mining with the same loss (squared distances, margin 1), left-right mirr
 half the training frames and a random zoom of each by up to 15%; the weight network takes
 the fold's shape network as its backbone, frozen with its stem and batch-norm statistics,
 and trains its head (the window, the zoom, the frozen shape backbone and its frozen stem
-chosen on validation garments, held out of each fold's training garments). See docs/training.md for the measurements behind each choice.
+chosen on validation garments, held out of each fold's training garments). See
+docs/training.md for the measurements behind each choice.
 """
 
 from __future__ import annotations
