@@ -67,8 +67,8 @@ class TrainRequest:
 
     @property
     def frozen(self) -> bool:
-        """Whether the backbone stays as loaded (conv1 aside): asked for, or taken from
-        another task's network."""
+        """Whether the backbone stays as loaded (conv1 aside, unless the config's
+        ``frozen_stem``): asked for, or taken from another task's network."""
         return self.freeze or self.backbone_from is not None
 
     @property
