@@ -8,7 +8,11 @@ import shutil
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+
+import cv2
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))  # the browser driver
 
@@ -38,16 +42,32 @@ def main() -> None:
     garnet_viz(["folds", *common, "--task", "shape", "--save", str(folder / "folds.rrd")])
     for name in ("sequence", "folds"):
         out = screenshot_recording(
-            folder / f"{name}.rrd", args.out / f"view_{name}.png", wait_s=20, ready=_drawn
+            folder / f"{name}.rrd",
+            args.out / f"view_{name}.png",
+            wait_s=20,
+            ready=_settled(),
+            timeout_s=300,
         )
         print(f"wrote {out}")
     out = screenshot_annotation(args.root, args.checkpoints, args.out / "annotate.png", folder)
     print(f"wrote {out}")
 
 
-def _drawn(png: Path) -> bool:
-    """Whether the viewer has drawn the recording: the class colours are on screen."""
-    return class_colour_share(png) > 0.001
+def _settled() -> Callable[[Path], bool]:
+    """A test of successive captures: true once the class colours are on screen and the
+    picture has stopped changing (under 0.2% of its pixels since the last capture), so
+    that a slow machine's viewer is not caught with half of the recording drawn."""
+    previous: list[np.ndarray] = []
+
+    def ready(png: Path) -> bool:
+        image = cv2.imread(str(png))
+        before = previous[-1] if previous else None
+        previous.append(image)
+        if before is None or before.shape != image.shape or class_colour_share(png) <= 0.001:
+            return False
+        return float(np.any(image != before, axis=2).mean()) < 0.002
+
+    return ready
 
 
 def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path) -> Path:
