@@ -57,12 +57,12 @@ def _settled() -> Callable[[Path], bool]:
     """A test of successive captures: true once the class colours are on screen and the
     picture has stopped changing (under 0.2% of its pixels since the last capture), so
     that a slow machine's viewer is not caught with half of the recording drawn."""
-    previous: list[np.ndarray] = []
+    last: list[np.ndarray] = []  # the previous capture, once there is one
 
     def ready(png: Path) -> bool:
         image = cv2.imread(str(png))
-        before = previous[-1] if previous else None
-        previous.append(image)
+        before = last.pop() if last else None
+        last.append(image)
         if before is None or before.shape != image.shape or class_colour_share(png) <= 0.001:
             return False
         return float(np.any(image != before, axis=2).mean()) < 0.002

@@ -443,13 +443,13 @@ def test_a_frozen_stem_keeps_every_backbone_tensor_of_the_source_network(tmp_pat
     )
     db = open_database(root)
     tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32"}
-    paths = {}
+    networks = {}
     for stem in ("false", "true"):
         job = TrainJob(["weight"], [1], epochs=1, out=tmp_path / stem,
                        overrides={**tiny, "frozen_stem": stem})  # fmt: skip
         shape_path, weight_path = ensure_models(db, job, report=lambda _: None)
-        paths[stem] = read_checkpoint(shape_path), read_checkpoint(weight_path)
-    shape, weight = paths["true"]
+        networks[stem] = read_checkpoint(shape_path), read_checkpoint(weight_path)
+    shape, weight = networks["true"]
     backbone = [k for k in shape["state_dict"] if k.startswith("backbone.")]
     changed = [
         k for k in backbone if not torch.equal(weight["state_dict"][k], shape["state_dict"][k])
@@ -458,6 +458,6 @@ def test_a_frozen_stem_keeps_every_backbone_tensor_of_the_source_network(tmp_pat
     assert not torch.equal(
         weight["state_dict"]["head.5.weight"], shape["state_dict"]["head.5.weight"]
     )
-    shape, weight = paths["false"]  # the authors' way: conv1 trains, statistics follow the data
+    shape, weight = networks["false"]  # the authors' way: conv1 trains, statistics follow the data
     for name in ("backbone.conv1.weight", "backbone.bn1.running_mean"):
         assert not torch.equal(weight["state_dict"][name], shape["state_dict"][name])

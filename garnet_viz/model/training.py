@@ -72,6 +72,13 @@ class TrainRequest:
         return self.freeze or self.backbone_from is not None
 
     @property
+    def fixed_backbone(self) -> bool:
+        """Whether the whole backbone stays as loaded, conv1 and batch-norm statistics
+        included (a frozen backbone under the config's ``frozen_stem``): the head alone
+        trains, on the source network's own features."""
+        return self.frozen and self.config.frozen_stem
+
+    @property
     def path(self) -> Path:
         """Where the finished checkpoint goes."""
         return self.out / checkpoint_name(
@@ -154,7 +161,7 @@ def _new_model(request: TrainRequest) -> GarNet:
     if weights:
         load_backbone_weights(model, weights)
     if request.frozen:
-        freeze_backbone(model, stem=request.config.frozen_stem)
+        freeze_backbone(model, stem=request.fixed_backbone)
     return model.to(request.device)
 
 
@@ -267,7 +274,7 @@ def _train_epoch(run: _Run, rng: np.random.Generator, desc: str) -> tuple[float,
     """One epoch of steps; (mean loss, mean in-batch triplet accuracy)."""
     config, data = run.request.config, run.train_data
     run.model.train()
-    if run.request.frozen and config.frozen_stem:
+    if run.request.fixed_backbone:
         run.model.backbone.eval()  # its batch-norm statistics stay the source network's
     batches = list(_batches(data.labels, config, rng))
     bar = tqdm(batches, desc=desc, disable=not run.progress, leave=False)
