@@ -8,20 +8,16 @@ import shutil
 import sys
 import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
-
-import cv2
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))  # the browser driver
 
 from browser import (  # noqa: E402
     capture,
-    class_colour_share,
     launch,
     local_page,
     screenshot_recording,
+    settled,
 )
 
 from garnet_viz.cli import main as garnet_viz  # noqa: E402
@@ -45,29 +41,12 @@ def main() -> None:
             folder / f"{name}.rrd",
             args.out / f"view_{name}.png",
             wait_s=20,
-            ready=_settled(),
+            ready=settled(),
             timeout_s=300,
         )
         print(f"wrote {out}")
     out = screenshot_annotation(args.root, args.checkpoints, args.out / "annotate.png", folder)
     print(f"wrote {out}")
-
-
-def _settled() -> Callable[[Path], bool]:
-    """A test of successive captures: true once the class colours are on screen and the
-    picture has stopped changing (under 0.2% of its pixels since the last capture), so
-    that a slow machine's viewer is not caught with half of the recording drawn."""
-    last: list[np.ndarray] = []  # the previous capture, once there is one
-
-    def ready(png: Path) -> bool:
-        image = cv2.imread(str(png))
-        before = last.pop() if last else None
-        last.append(image)
-        if before is None or before.shape != image.shape or class_colour_share(png) <= 0.001:
-            return False
-        return float(np.any(image != before, axis=2).mean()) < 0.002
-
-    return ready
 
 
 def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path) -> Path:

@@ -64,11 +64,7 @@ def screenshot_recording(
             page = local_page(browser, size)
             page.goto(viewer_url("127.0.0.1", web_port, grpc_port))
             time.sleep(wait_s)
-            deadline = time.monotonic() + timeout_s
-            capture(page, out)
-            while ready is not None and not ready(out) and time.monotonic() < deadline:
-                time.sleep(3.0)
-                capture(page, out)
+            capture_when(page, out, ready or (lambda _: True), timeout_s)
             browser.close()
     finally:
         server.terminate()
@@ -95,6 +91,42 @@ def class_colour_share(png: Path) -> float:
     """Share of the picture in the first five class colours: none on the loading or
     welcome screen, some once the maps, contours and legends are drawn."""
     return sum(colour_share(png, c) for c in PALETTE[:5])
+
+
+def drawn(png: Path) -> bool:
+    """Whether the viewer has drawn the maps: some of the picture is in the class colours
+    (the loading and welcome screens have none)."""
+    return class_colour_share(png) > 0.001
+
+
+def settled() -> Callable[[Path], bool]:
+    """A test of successive captures: true once the maps are drawn and the picture has
+    stopped changing (under 0.2% of its pixels since the last capture), so that a slow
+    machine's viewer is not caught with half of the recording drawn."""
+    last: list[np.ndarray] = []  # the previous capture, once there is one
+
+    def ready(png: Path) -> bool:
+        image = cv2.imread(str(png))
+        before = last.pop() if last else None
+        last.append(image)
+        if before is None or before.shape != image.shape or not drawn(png):
+            return False
+        return float(np.any(image != before, axis=2).mean()) < 0.002
+
+    return ready
+
+
+def capture_when(page, out: Path, ready: Callable[[Path], bool], timeout_s: float) -> bool:
+    """Capture the page into ``out`` every few seconds until ``ready(out)`` holds (True)
+    or ``timeout_s`` has passed (False, the last capture kept)."""
+    deadline = time.monotonic() + timeout_s
+    capture(page, out)
+    while not ready(out):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(3.0)
+        capture(page, out)
+    return True
 
 
 def launch(playwright):

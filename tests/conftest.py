@@ -13,10 +13,15 @@ from trained_fixture import make_trained  # noqa: E402
 
 @pytest.fixture(scope="session")
 def trained(tmp_path_factory):
-    """(root, checkpoints) of the tiny database with both tasks trained on folds 1 and 2;
-    read-only: a test that writes labels or results takes ``trained_copy``."""
+    """(root, checkpoints) of the tiny database with both tasks trained on folds 1 and 2,
+    their embedding cache written (every copy starts warm, as after a first ``python
+    app.py``); read-only: a test that writes labels or results takes ``trained_copy``."""
+    from garnet_viz.pipeline.models import load_embeddings
+
     base = tmp_path_factory.mktemp("trained")
-    return make_trained(base / "db", base / "ck"), base / "ck"
+    root = make_trained(base / "db", base / "ck")
+    load_embeddings(root, base / "ck")
+    return root, base / "ck"
 
 
 @pytest.fixture

@@ -6,7 +6,15 @@ import time
 import cv2
 import numpy as np
 import pytest
-from browser import capture, chromium_path, colour_share, launch, local_page
+from browser import (
+    capture,
+    capture_when,
+    chromium_path,
+    colour_share,
+    launch,
+    local_page,
+    settled,
+)
 
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
@@ -45,15 +53,7 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
         page = local_page(browser, SIZE)
         page.goto(server.url)
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
-        time.sleep(12)  # the viewer loads the recording and draws it (software rendering)
-        capture(page, tmp_path / "loaded.png")
-        x, y = a_drawn_point(tmp_path / "loaded.png")
-        page.mouse.move(x - 20, y - 20)
-        page.mouse.move(x, y, steps=5)  # the viewer picks what the cursor hovers
-        time.sleep(1.5)
-        page.mouse.click(x, y)
-        page.wait_for_selector("#selected-garment", timeout=30_000)
-        clicked = page.inner_text("#selected-garment")
+        clicked = click_a_drawn_point(page, tmp_path / "loaded.png")
         page.click(f"#garment-{garment}")
         page.wait_for_selector("#selected-garment", timeout=30_000)
         assert page.inner_text("#selected-garment") == garment
@@ -79,6 +79,28 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
     assert shares["before"][0] > 0.0005, f"no light points on the maps: {shares}"
     assert shares["after"][0] < shares["before"][0], shares
     assert shares["after"][1] > shares["before"][1], shares
+
+
+def click_a_drawn_point(page, png, tries: int = 3) -> str:
+    """Click a point on the maps once the viewer has drawn them and stopped redrawing
+    (software rendering: 15-60 s), and return the garment the panel then shows. A click
+    the viewer drops while it is still busy is tried again, at most ``tries`` times, as a
+    person would click again."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    for _ in range(tries):
+        capture_when(page, png, settled(), timeout_s=120)
+        x, y = a_drawn_point(png)
+        page.mouse.move(x - 20, y - 20)
+        page.mouse.move(x, y, steps=5)  # the viewer picks what the cursor hovers
+        time.sleep(1.5)
+        page.mouse.click(x, y)
+        try:
+            page.wait_for_selector("#selected-garment", timeout=20_000)
+        except PlaywrightTimeout:
+            continue
+        return page.inner_text("#selected-garment")
+    raise AssertionError(f"{tries} clicks on drawn points selected no garment")
 
 
 def a_drawn_point(png) -> tuple[float, float]:

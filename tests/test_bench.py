@@ -26,10 +26,10 @@ FIGURES = {
     "live_latency_64_1core_onnx_every_100ms_ms",
     "live_latency_256_2core_onnx_every_100ms_ms",
     "serve_idle_cpu_percent",
-    "embed_1024_frames_64_fp32_s",
-    "embed_1024_frames_64_bf16_s",
-    "embed_64_frames_256_fp32_s",
-    "embed_64_frames_256_bf16_s",
+    "embed_256_frames_64_fp32_s",
+    "embed_256_frames_64_bf16_s",
+    "embed_16_frames_256_fp32_s",
+    "embed_16_frames_256_bf16_s",
     "serve_file_idle_cpu_percent",
 }
 

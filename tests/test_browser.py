@@ -1,7 +1,7 @@
 """The served web viewer renders the views in a real browser (headless Chromium)."""
 
 import pytest
-from browser import chromium_path, class_colour_share, screenshot_recording
+from browser import chromium_path, class_colour_share, drawn, screenshot_recording
 
 from garnet_viz.cli import main
 
@@ -32,8 +32,8 @@ def test_served_sequence_view_renders_data(trained, tmp_path):
     )
     # The loading screen has none of the class colours; the rendered maps, contours and
     # legends draw them. Turbo-coloured depth pixels show the frame view rendered too.
+    # A smaller window than a screen's: SwiftShader draws every pixel on the CPU.
     png = screenshot_recording(
-        rrd, tmp_path / "seq.png", wait_s=15, ready=lambda png: class_colour_share(png) > 0.001
+        rrd, tmp_path / "seq.png", wait_s=3, size=(1024, 576), ready=drawn, timeout_s=150
     )
-    class_pixels = class_colour_share(png)
-    assert class_pixels > 0.001, f"no class colours on screen ({class_pixels:.5f})"
+    assert drawn(png), f"no class colours on screen ({class_colour_share(png):.5f})"

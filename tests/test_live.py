@@ -6,11 +6,13 @@ import time
 
 import numpy as np
 import pytest
+import torch
 from rrd_table import read_rrd
 
 from garnet_viz.analysis.decisions import decide_video
 from garnet_viz.analysis.evaluation import DecisionRules
 from garnet_viz.cli import main
+from garnet_viz.model.checkpoints import load_checkpoint, save_checkpoint
 from garnet_viz.pipeline.database import open_database
 from garnet_viz.pipeline.evaluation import view_maps
 from garnet_viz.pipeline.live import (
@@ -54,6 +56,37 @@ def test_replay_gives_the_offline_decisions(trained, runtime, rules):
         assert votes[task] == offline.votes.tolist()
         decider = perceiver.tasks[task].decider
         assert (decider.prediction, decider.stop_frame) == (offline.prediction, offline.stop_frame)
+
+
+def test_a_second_live_start_reuses_the_onnx_export_and_a_new_checkpoint_does_not(
+    trained_copy, monkeypatch
+):
+    import garnet_viz.model.inference as inference
+
+    root, checkpoints = trained_copy
+    db = open_database(root)
+    first = build_perceiver(root, checkpoints, ["shape"], 1, "depth", DecisionRules(), db=db)
+    assert len(list((checkpoints / "onnx").glob("shape_fold1_*.onnx"))) == 1
+    frame = db.index.frame_paths(SEQUENCE)[0]
+    point = first.step(frame)["shape"].point
+
+    def no_export(model):
+        raise AssertionError("exported again")
+
+    monkeypatch.setattr(inference, "export_onnx", no_export)
+    again = build_perceiver(root, checkpoints, ["shape"], 1, "depth", DecisionRules(), db=db)
+    assert np.array_equal(again.step(frame)["shape"].point, point)
+    monkeypatch.undo()
+    # another network under the same name is exported anew, not served the old graph
+    checkpoint = checkpoints / "shape_fold1_cpu_depth.pt"
+    model, meta = load_checkpoint(checkpoint)
+    with torch.no_grad():
+        for parameter in model.parameters():
+            parameter.mul_(1.5)
+    save_checkpoint(checkpoint, model, meta)
+    other = build_perceiver(root, checkpoints, ["shape"], 1, "depth", DecisionRules(), db=db)
+    assert len(list((checkpoints / "onnx").glob("shape_fold1_*.onnx"))) == 2
+    assert not np.allclose(other.step(frame)["shape"].point, point)
 
 
 def test_live_agreement_replays_every_test_video(trained):

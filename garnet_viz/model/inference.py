@@ -17,13 +17,16 @@ batch 1 and 64x64 it gained nothing, and it moves points by about 1e-2.
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import warnings
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
 import torch
 
+from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.model.configs import RUNTIMES
 from garnet_viz.model.network import GarNet
 
@@ -49,7 +52,10 @@ def inference_model(model: GarNet, batch: int = 8) -> torch.jit.ScriptModule:
         # torch 2.13 marks TorchScript deprecated; for batches it is the fastest path
         # measured here (torch.compile and ONNX Runtime were slower).
         warnings.filterwarnings("ignore", category=DeprecationWarning, module="torch.jit")
-        traced = torch.jit.freeze(torch.jit.trace(model, example))
+        # no check_trace: it traces a second time to compare (0.7 s of 1.0 per network
+        # here), and a ResNet has no data-dependent control flow for it to catch; the
+        # trace's points are compared with the eager ones in the tests
+        traced = torch.jit.freeze(torch.jit.trace(model, example, check_trace=False))
         traced = torch.jit.optimize_for_inference(traced)
     model.train(was_training)
     return traced
@@ -67,17 +73,20 @@ class TorchScriptPoints:
 
 
 class OnnxPoints:
-    """The network exported to ONNX (torch's exporter, in memory) and run by ONNX Runtime
-    on ``threads`` cores (default: torch's thread count)."""
+    """The network exported to ONNX (torch's exporter, in memory; or ``graph``, its export
+    made before) and run by ONNX Runtime on ``threads`` cores (default: torch's thread
+    count)."""
 
-    def __init__(self, model: GarNet, threads: int | None = None) -> None:
+    def __init__(
+        self, model: GarNet, threads: int | None = None, graph: bytes | None = None
+    ) -> None:
         import onnxruntime
 
         options = onnxruntime.SessionOptions()
         options.intra_op_num_threads = threads or torch.get_num_threads()
         options.inter_op_num_threads = 1
         self.session = onnxruntime.InferenceSession(
-            export_onnx(model), options, providers=["CPUExecutionProvider"]
+            graph or export_onnx(model), options, providers=["CPUExecutionProvider"]
         )
 
     def __call__(self, frames: np.ndarray) -> np.ndarray:
@@ -113,10 +122,32 @@ def export_onnx(model: GarNet) -> bytes:
     return program.model_proto.SerializeToString()
 
 
-def point_network(model: GarNet, runtime: str = "onnx", threads: int | None = None):
-    """The network as a :class:`PointNetwork` for one frame at a time, on ``runtime``."""
+def cached_onnx(model: GarNet, checkpoint: Path, cache_dir: Path) -> bytes:
+    """The ONNX graph of ``model``, loaded from ``checkpoint``: exported once per checkpoint
+    file and torch version and kept in ``cache_dir``, since the export takes 6-13 s per
+    network on 2 cores and every ``live`` start needs it. A folder that cannot be written
+    only means exporting each time."""
+    digest = hashlib.sha256(Path(checkpoint).read_bytes())
+    digest.update(torch.__version__.encode())
+    path = Path(cache_dir) / f"{Path(checkpoint).stem}_{digest.hexdigest()[:16]}.onnx"
+    if path.is_file():
+        return path.read_bytes()
+    graph = export_onnx(model)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        write_bytes_atomic(path, graph)
+    except OSError:
+        pass
+    return graph
+
+
+def point_network(
+    model: GarNet, runtime: str = "onnx", threads: int | None = None, graph: bytes | None = None
+):
+    """The network as a :class:`PointNetwork` for one frame at a time, on ``runtime``
+    (``graph``: its ONNX export, where one was made before)."""
     if runtime == "onnx":
-        return OnnxPoints(model, threads)
+        return OnnxPoints(model, threads, graph)
     if runtime == "torchscript":
         return TorchScriptPoints(model)
     raise ValueError(f"runtime {runtime!r}: expected one of {', '.join(RUNTIMES)}")

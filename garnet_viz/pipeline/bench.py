@@ -7,6 +7,7 @@ records the machine and versions. Timings belong here, never in unit tests.
 from __future__ import annotations
 
 import datetime
+import functools
 import json
 import os
 import platform
@@ -27,7 +28,7 @@ from garnet_viz.analysis.regions import confidence_regions
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.synth.database import SynthConfig, synthesise_database
 from garnet_viz.model.configs import PRECISIONS, get_config
-from garnet_viz.model.inference import inference_model, point_network
+from garnet_viz.model.inference import export_onnx, inference_model, point_network
 from garnet_viz.model.network import GarNet
 from garnet_viz.model.triplets import batch_all_loss, triplet_loss
 from garnet_viz.pipeline.database import DEFAULT_ROOT
@@ -85,7 +86,7 @@ def _blobs(n_per_class: int, classes: int = 5, seed: int = 0):
 
 
 def bench_synth(quick: bool) -> dict:
-    config = SynthConfig(2, 1, 12, (32, 24)) if quick else SynthConfig(2, 2, 60, (160, 120))
+    config = SynthConfig(2, 1, 6, (32, 24)) if quick else SynthConfig(2, 2, 60, (160, 120))
     frames = 5 * config.garments_per_shape * config.captures * config.frames
 
     def run() -> None:
@@ -397,7 +398,8 @@ def bench_live_latency(
     previous = torch.get_num_threads()
     torch.set_num_threads(threads)
     try:
-        network = point_network(GarNet(size), runtime, threads)
+        model, graph = _live_model(size)
+        network = point_network(model, runtime, threads, graph if runtime == "onnx" else None)
         window = get_config("cpu").garment_window  # the crop is part of the live path's cost
         state = TaskState(table_map, network, 0.02, 0.1, size, window=window)
         perceiver = LivePerceiver({"shape": state})
@@ -428,6 +430,15 @@ def bench_live_latency(
         frame="160x120 PNG",
         garment_window=window,
     )
+
+
+@functools.cache
+def _live_model(size: int) -> tuple[GarNet, bytes]:
+    """One untrained network per input size and its ONNX export, shared by the live
+    figures (an export takes seconds, and no figure times it)."""
+    torch.manual_seed(0)
+    model = GarNet(size).eval()
+    return model, export_onnx(model)
 
 
 def _fold_map_of(points: np.ndarray, labels: np.ndarray):
@@ -668,10 +679,10 @@ def run_benchmarks(quick: bool = False) -> dict:
     """Every figure; ``quick`` shrinks inputs and repeats to finish in about a minute."""
     repeats = 3 if quick else 7
     figures = [bench_synth(quick)]
-    figures += bench_inference(64, 256, repeats)
-    figures += bench_inference(256, 32 if not quick else 8, repeats)
-    figures += bench_embedding_precision(64, 1024 if quick else 12000, 1 if quick else 3)
-    figures += bench_embedding_precision(256, 64 if quick else 12000, 1)
+    figures += bench_inference(64, 64 if quick else 256, repeats)
+    figures += bench_inference(256, 8 if quick else 32, repeats)
+    figures += bench_embedding_precision(64, 256 if quick else 12000, 1 if quick else 3)
+    figures += bench_embedding_precision(256, 16 if quick else 12000, 1)
     figures.append(bench_training("cpu", 2 if quick else 5))
     figures.append(bench_training("paper", 1 if quick else 3, 4 if quick else None))
     figures += bench_analysis(repeats)
@@ -679,12 +690,12 @@ def run_benchmarks(quick: bool = False) -> dict:
     figures.append(bench_relabel(1 if quick else 3))
     figures += [f for f in [bench_annotate_click_to_map(3 if quick else 9)] if f]
     for runtime in ("onnx", "torchscript"):
-        figures.append(bench_live_latency(64, 1, 20 if quick else 200, runtime))
+        figures.append(bench_live_latency(64, 1, 10 if quick else 200, runtime))
         figures.append(bench_live_latency(256, 2, 5 if quick else 100, runtime))
-    figures.append(bench_live_latency(64, 1, 10 if quick else 100, "onnx", 0.1))
+    figures.append(bench_live_latency(64, 1, 5 if quick else 100, "onnx", 0.1))
     figures.append(bench_live_latency(256, 2, 5 if quick else 50, "onnx", 0.1))
     if Path("/proc").is_dir():
-        figures += bench_serve_idle(measure_s=5.0 if quick else 10.0)
+        figures += bench_serve_idle(*((1.0, 2.0) if quick else (3.0, 10.0)))
     checks = {}
     if not quick:
         figures += [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]

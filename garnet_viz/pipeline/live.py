@@ -22,7 +22,7 @@ from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.frames import FrameError, network_frame, read_frame
 from garnet_viz.data.tasks import task_names
 from garnet_viz.model.checkpoints import garment_window_of, load_checkpoint
-from garnet_viz.model.inference import PointNetwork, point_network
+from garnet_viz.model.inference import PointNetwork, cached_onnx, point_network
 from garnet_viz.pipeline.database import fold_of_sequence, open_database
 from garnet_viz.pipeline.evaluation import view_maps
 from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
@@ -306,10 +306,13 @@ def build_perceiver(
 
 
 def task_state(fold: FoldMap, checkpoint: Path, rules, runtime: str = "onnx") -> TaskState:
-    """A task's map with its network, prepared for batch-1 inference on ``runtime``, and
-    the early-stop ``rules``."""
+    """A task's map with its network, prepared for batch-1 inference on ``runtime`` (its
+    ONNX export kept beside the checkpoint, in ``onnx/``), and the early-stop ``rules``."""
     model, meta = load_checkpoint(checkpoint)
-    network = point_network(model, runtime)
+    graph = (
+        cached_onnx(model, checkpoint, checkpoint.parent / "onnx") if runtime == "onnx" else None
+    )
+    network = point_network(model, runtime, graph=graph)
     return TaskState(
         fold,
         network,
