@@ -7,7 +7,6 @@ import cv2
 import numpy as np
 import pytest
 from browser import (
-    capture,
     capture_when,
     chromium_path,
     colour_share,
@@ -57,16 +56,16 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
         page.click(f"#garment-{garment}")
         page.wait_for_selector("#selected-garment", timeout=30_000)
         assert page.inner_text("#selected-garment") == garment
-        time.sleep(4)
-        before = capture(page, tmp_path / "before.png")
+        # each picture once the viewer has drawn the change and stopped redrawing
+        time.sleep(2)
+        capture_when(page, tmp_path / "before.png", settled(), timeout_s=60)
         page.select_option("#bin-select", "heavy")
         page.click("#move-bin")
         page.wait_for_selector("body[data-version='2']", timeout=30_000)
-        time.sleep(6)
-        capture(page, tmp_path / "after.png")
+        time.sleep(2)
+        capture_when(page, tmp_path / "after.png", settled(), timeout_s=60)
         change = page.inner_text("#change")
         browser.close()
-    assert before
     assert clicked in session.version.labels.weight  # a click on the canvas chose a garment
     store = label_store(session.root)
     assert store.head() == 2 and store.current().labels.weight[garment] == "heavy"

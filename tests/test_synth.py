@@ -161,10 +161,11 @@ def test_grasps_land_on_the_front_near_the_garment_centre():
     assert distance[list(grasped)].max() <= np.quantile(distance[front], 0.11)
 
 
-def test_a_folder_of_another_simulator_version_is_not_resumed(tmp_path):
+def test_a_folder_of_another_simulator_version_is_not_resumed(tiny_db, tmp_path):
     import json
+    import shutil
 
-    root = synthesise_database(tmp_path / "db", TINY, workers=1, progress=False)
+    root = shutil.copytree(tiny_db, tmp_path / "db")
     record = json.loads((root / "simulation.json").read_text())
     record["parameters"]["simulator"] = 1
     (root / "simulation.json").write_text(json.dumps(record))
