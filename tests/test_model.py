@@ -11,8 +11,10 @@ from trained_fixture import tiny_config
 
 from garnet_viz.data.labels import LabelSet
 from garnet_viz.model.checkpoints import (
+    FILE_DIGESTS,
     CheckpointMismatch,
     check_compatible,
+    file_digest,
     load_checkpoint,
     read_checkpoint,
     read_checkpoint_meta,
@@ -20,7 +22,7 @@ from garnet_viz.model.checkpoints import (
 )
 from garnet_viz.model.configs import get_config, with_overrides
 from garnet_viz.model.dataset import split_sequences
-from garnet_viz.model.embeddings import FILE_DIGESTS, embed_database, file_digest
+from garnet_viz.model.embeddings import embed_database
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
 from garnet_viz.model.training import TrainRequest, train
 from garnet_viz.model.triplets import batch_all_loss, random_offline_triplets, triplet_loss

@@ -6,13 +6,18 @@ refused with a message naming the difference.
 
 from __future__ import annotations
 
+import hashlib
+import json
 from pathlib import Path
 from typing import Any
 
 import torch
 
-from garnet_viz.data.atomic import write_bytes_atomic
+from garnet_viz.data.atomic import write_bytes_atomic, write_text_atomic
 from garnet_viz.model.network import GarNet
+
+# the memo of checkpoint digests, in each folder of files derived from checkpoints
+FILE_DIGESTS = "checkpoint_digests.json"
 
 
 class CheckpointMismatch(ValueError):
@@ -101,3 +106,28 @@ def check_compatible(
     reason = incompatibility(meta, database_fingerprint, label_fingerprint, check_labels)
     if reason is not None:
         raise CheckpointMismatch(reason)
+
+
+def file_digest(path: Path, memo: Path) -> str:
+    """The SHA-256 of a file's bytes, remembered in ``memo`` (JSON) by its size and
+    modification time: hashing 8 checkpoints took 0.5 s of every start. A copied or
+    rewritten file changes its time, so its digest is taken again; never trusted
+    blindly, a memo that cannot be read is rebuilt."""
+    stat = path.stat()
+    stamp = [stat.st_size, stat.st_mtime_ns]
+    try:
+        known = json.loads(memo.read_text())
+    except (OSError, ValueError):
+        known = {}
+    key = str(path.resolve())
+    entry = known.get(key)
+    if isinstance(entry, dict) and entry.get("stamp") == stamp:
+        return entry["sha256"]
+    value = hashlib.sha256(path.read_bytes()).hexdigest()
+    known[key] = {"stamp": stamp, "sha256": value}
+    try:
+        memo.parent.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(memo, json.dumps(known, indent=1))
+    except OSError:
+        pass  # a read-only folder: hashing each time is only slower
+    return value

@@ -7,7 +7,6 @@ checkpoints and database, so that reopening a view does not run the network agai
 from __future__ import annotations
 
 import hashlib
-import json
 from collections.abc import Sequence
 from copy import deepcopy as copy_module
 from pathlib import Path
@@ -16,10 +15,15 @@ import numpy as np
 import pandas as pd
 import torch
 
-from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.index import DatabaseIndex
-from garnet_viz.model.checkpoints import check_compatible, garment_window_of, load_checkpoint
+from garnet_viz.model.checkpoints import (
+    FILE_DIGESTS,
+    check_compatible,
+    file_digest,
+    garment_window_of,
+    load_checkpoint,
+)
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.inference import inference_model
 from garnet_viz.model.network import GarNet
@@ -54,9 +58,6 @@ def embed_frames(
     return out
 
 
-FILE_DIGESTS = "checkpoint_digests.json"  # beside the cached tables
-
-
 def _bf16_runner(model: GarNet):
     copy = copy_module(model).eval().to(memory_format=torch.channels_last)
 
@@ -73,31 +74,6 @@ def _cache_key(path: Path, database_fingerprint: str, cache_dir: Path) -> str:
     digest.update(path.name.encode())
     digest.update(bytes.fromhex(file_digest(path, cache_dir / FILE_DIGESTS)))
     return digest.hexdigest()[:16]
-
-
-def file_digest(path: Path, memo: Path) -> str:
-    """The SHA-256 of a file's bytes, remembered in ``memo`` (JSON) by its size and
-    modification time: hashing 8 checkpoints took 0.5 s of every start. A copied or
-    rewritten file changes its time, so its digest is taken again; never trusted
-    blindly, a memo that cannot be read is rebuilt."""
-    stat = path.stat()
-    stamp = [stat.st_size, stat.st_mtime_ns]
-    try:
-        known = json.loads(memo.read_text())
-    except (OSError, ValueError):
-        known = {}
-    key = str(path.resolve())
-    entry = known.get(key)
-    if isinstance(entry, dict) and entry.get("stamp") == stamp:
-        return entry["sha256"]
-    value = hashlib.sha256(path.read_bytes()).hexdigest()
-    known[key] = {"stamp": stamp, "sha256": value}
-    try:
-        memo.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(memo, json.dumps(known, indent=1))
-    except OSError:
-        pass  # a read-only folder: hashing each time is only slower
-    return value
 
 
 def _splits(garments: pd.Series, train: set, val: set) -> np.ndarray:

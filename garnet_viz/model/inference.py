@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from garnet_viz.data.atomic import write_bytes_atomic
+from garnet_viz.model.checkpoints import FILE_DIGESTS, file_digest
 from garnet_viz.model.configs import RUNTIMES
 from garnet_viz.model.network import GarNet
 
@@ -127,9 +128,10 @@ def cached_onnx(model: GarNet, checkpoint: Path, cache_dir: Path) -> bytes:
     file and torch version and kept in ``cache_dir``, since the export takes 6-13 s per
     network on 2 cores and every ``live`` start needs it. A folder that cannot be written
     only means exporting each time."""
-    digest = hashlib.sha256(Path(checkpoint).read_bytes())
+    cache_dir = Path(cache_dir)
+    digest = hashlib.sha256(bytes.fromhex(file_digest(Path(checkpoint), cache_dir / FILE_DIGESTS)))
     digest.update(torch.__version__.encode())
-    path = Path(cache_dir) / f"{Path(checkpoint).stem}_{digest.hexdigest()[:16]}.onnx"
+    path = cache_dir / f"{Path(checkpoint).stem}_{digest.hexdigest()[:16]}.onnx"
     if path.is_file():
         return path.read_bytes()
     graph = export_onnx(model)

@@ -399,7 +399,7 @@ def bench_live_latency(
     torch.set_num_threads(threads)
     try:
         model, graph = _live_model(size)
-        network = point_network(model, runtime, threads, graph if runtime == "onnx" else None)
+        network = point_network(model, runtime, threads, graph)
         window = get_config("cpu").garment_window  # the crop is part of the live path's cost
         state = TaskState(table_map, network, 0.02, 0.1, size, window=window)
         perceiver = LivePerceiver({"shape": state})
