@@ -103,15 +103,24 @@ def click_a_drawn_point(page, png, tries: int = 3) -> str:
 
 
 def a_drawn_point(png) -> tuple[float, float]:
-    """The centre of a small blob of a class colour on the maps (a point, not a contour)."""
+    """The centre of the most isolated small blob of a class colour on the maps (a point, not
+    a contour), as a person would click a point standing alone rather than one on a
+    contour or among others, where the viewer may pick the line instead."""
     image = cv2.imread(str(png))[:, :, ::-1].astype(int)
     x0, y0, x1, y1 = MAPS
     box = image[y0:y1, x0:x1]
+    drawn = (np.abs(box - 255).max(axis=2) > 40).astype(np.uint8)  # anything but the white
+    crowding = cv2.boxFilter(drawn, cv2.CV_32F, (21, 21), normalize=False)
+    candidates = []
     for colour in PALETTE[:3]:
         mask = (np.abs(box - np.array(colour)).max(axis=2) <= 40).astype(np.uint8)
         count, _, stats, centres = cv2.connectedComponentsWithStats(mask)
         for i in range(1, count):
             _, _, width, height, area = stats[i]
             if 4 <= area <= 40 and width <= 8 and height <= 8:
-                return float(centres[i][0]) + x0, float(centres[i][1]) + y0
-    raise AssertionError(f"no drawn point found on the maps of {png}")
+                x, y = centres[i]
+                candidates.append((crowding[int(y), int(x)] - area, x + x0, y + y0))
+    if not candidates:
+        raise AssertionError(f"no drawn point found on the maps of {png}")
+    _, x, y = min(candidates)
+    return float(x), float(y)

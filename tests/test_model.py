@@ -192,8 +192,9 @@ def test_checkpoint_round_trip_and_mismatch_refusal(trained):
     assert meta["task"] == "weight" and meta["fold"] == 1 and meta["epochs"] == 2
     assert meta["class_names"] == ["light", "medium", "heavy"]
     assert meta["train_garments"] == list(request.fold.train)
+    assert model.mirror_average and meta["train_config"]["mirror_average"]  # the cpu recipe
     raw = torch.load(path, weights_only=True)
-    reloaded = GarNet(32)
+    reloaded = GarNet(32, mirror_average=True)
     reloaded.load_state_dict(raw["state_dict"])
     x = torch.rand(2, 1, 32, 32)
     assert torch.equal(model(x), reloaded.eval()(x))
@@ -283,11 +284,12 @@ def test_recipe_changes_count_a_setting_a_checkpoint_predates_at_its_default():
     }
 
 
-def test_fast_inference_gives_the_same_points():
+@pytest.mark.parametrize("mirror_average", [False, True])
+def test_fast_inference_gives_the_same_points(mirror_average):
     from garnet_viz.model.embeddings import embed_frames
 
     torch.manual_seed(0)
-    model = GarNet(64)
+    model = GarNet(64, mirror_average=mirror_average)
     model.train()
     for _ in range(3):  # give BatchNorm non-trivial running statistics
         model(torch.rand(8, 1, 64, 64) * 3)
@@ -300,12 +302,13 @@ def test_fast_inference_gives_the_same_points():
     assert np.allclose(fast, eager, rtol=1e-4, atol=1e-4)
 
 
+@pytest.mark.parametrize("mirror_average", [False, True])
 @pytest.mark.parametrize("runtime", ["onnx", "torchscript"])
-def test_live_runtimes_give_the_eager_points_at_any_batch(runtime):
+def test_live_runtimes_give_the_eager_points_at_any_batch(runtime, mirror_average):
     from garnet_viz.model.inference import point_network
 
     torch.manual_seed(0)
-    model = GarNet(32)
+    model = GarNet(32, mirror_average=mirror_average)
     model.train()
     for _ in range(3):  # give BatchNorm non-trivial running statistics
         model(torch.rand(8, 1, 32, 32) * 3)
@@ -318,6 +321,36 @@ def test_live_runtimes_give_the_eager_points_at_any_batch(runtime):
         points = network(frames[:batch].numpy())
         assert points.shape == (batch, 2)
         assert np.allclose(points, eager[:batch], rtol=1e-4, atol=1e-5)
+
+
+def test_mirror_average_gives_a_frame_and_its_mirror_image_one_point_in_use_only():
+    torch.manual_seed(0)
+    mirrored = GarNet(32, mirror_average=True)
+    with torch.no_grad():
+        for _ in range(3):  # give BatchNorm non-trivial running statistics
+            mirrored.train()(torch.rand(8, 1, 32, 32) * 3)
+    plain = GarNet(32)
+    plain.load_state_dict(mirrored.state_dict())
+    x = torch.rand(4, 1, 32, 32)
+    with torch.no_grad():
+        # training sees each frame once, as the plain network does
+        assert torch.equal(mirrored.train()(x), plain.train()(x))
+        mirrored.eval(), plain.eval()
+        both = (plain(x) + plain(x.flip(-1))) / 2
+        assert torch.allclose(mirrored(x), both, atol=1e-6)
+        assert torch.allclose(mirrored(x.flip(-1)), mirrored(x), atol=1e-6)
+        assert not torch.allclose(plain(x.flip(-1)), plain(x), atol=1e-3)
+
+
+def test_a_checkpoint_written_before_mirror_averaging_is_used_as_it_was(trained, tmp_path):
+    from garnet_viz.model.checkpoints import read_checkpoint, save_checkpoint
+
+    _, _, path = trained
+    state = read_checkpoint(path)
+    del state["meta"]["train_config"]["mirror_average"]
+    old = tmp_path / path.name
+    save_checkpoint(old, load_checkpoint(path)[0], state["meta"])
+    assert not load_checkpoint(old)[0].mirror_average
 
 
 def test_unknown_runtime_is_refused():

@@ -66,9 +66,15 @@ def load_checkpoint(path: str | Path) -> tuple[GarNet, dict[str, Any]]:
     """The network in eval mode, and its metadata."""
     state = read_checkpoint(path)
     meta = state["meta"]
-    model = GarNet(meta["input_size"])
+    model = GarNet(meta["input_size"], mirror_average=mirror_average_of(meta))
     model.load_state_dict(state["state_dict"])
     return model.eval(), meta
+
+
+def mirror_average_of(meta: dict[str, Any]) -> bool:
+    """Whether a network's points average each frame with its mirror image (False for
+    every checkpoint written before the setting, as they were used then)."""
+    return bool(meta.get("train_config", {}).get("mirror_average", False))
 
 
 def incompatibility(

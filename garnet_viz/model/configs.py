@@ -5,9 +5,10 @@
 64x64 input taken from a square window around the garment (two thirds of the frame's
 height), 6 epochs of 50 balanced batches of 16 frames per class, batch-all in-batch
 triplet mining with the same loss (squared distances, margin 1), left-right mirroring of
-half the training frames and a random zoom of each by up to 15%; the weight network takes
-the fold's shape network as its backbone, frozen with its stem and batch-norm statistics,
-and trains its head (the window, the zoom, the frozen shape backbone and its frozen stem
+half the training frames and a random zoom of each by up to 15%, and in use each frame's
+point averaged with its mirror image's; the weight network takes the fold's shape network
+as its backbone, frozen with its stem and batch-norm statistics, and trains its head (the
+window, the zoom, the frozen shape backbone, its frozen stem and the mirror averaging
 chosen on validation garments, held out of each fold's training garments). See
 docs/training.md for the measurements behind each choice.
 """
@@ -60,6 +61,9 @@ class TrainConfig:
     # the batch-norm statistics stay as loaded too, so the head trains on exactly the
     # features of the network the backbone came from
     frozen_stem: bool = False
+    # at use (eval mode), each frame's point is the mean of its and its mirror image's
+    # (garnet_viz.model.network.GarNet); for networks trained with hflip
+    mirror_average: bool = False
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
     precision: str = "fp32"  # "bf16": the forward pass under bfloat16 autocast
@@ -114,6 +118,7 @@ CONFIGS: dict[str, TrainConfig] = {
         garment_window=2 / 3,
         backbone_from="shape",
         frozen_stem=True,
+        mirror_average=True,
     ),
 }
 

@@ -60,11 +60,19 @@ class ResNet18Backbone(nn.Module):
 
 
 class GarNet(nn.Module):
-    """Backbone, flattened feature map, Linear-PReLU-Linear-PReLU-Linear to the 2-D point."""
+    """Backbone, flattened feature map, Linear-PReLU-Linear-PReLU-Linear to the 2-D point.
 
-    def __init__(self, input_size: int = 256, hidden: int = 256) -> None:
+    With ``mirror_average`` the network in eval mode gives each frame the mean of its point
+    and its mirror image's (left-right): for a network trained on mirrored frames half the
+    time, the two are views of the same garment, and their mean is steadier than either
+    (``docs/training.md``, session 14). Training mode is the plain network, so the loss
+    sees each training frame once, as before.
+    """
+
+    def __init__(self, input_size: int = 256, hidden: int = 256, mirror_average: bool = False):
         super().__init__()
         self.input_size = input_size
+        self.mirror_average = mirror_average
         self.backbone = ResNet18Backbone()
         side = -(-input_size // 32)  # the backbone halves the size five times
         self.head = nn.Sequential(
@@ -77,7 +85,10 @@ class GarNet(nn.Module):
         )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        return self.head(self.backbone(x))
+        if self.training or not self.mirror_average:
+            return self.head(self.backbone(x))
+        points = self.head(self.backbone(torch.cat([x, x.flip(-1)])))
+        return points.view(2, -1, 2).mean(0)
 
 
 def load_backbone_weights(model: GarNet, path: str | Path) -> list[str]:

@@ -156,7 +156,7 @@ def _step_loss(model, x, labels_t, config):
 
 def _new_model(request: TrainRequest) -> GarNet:
     torch.manual_seed(request.config.seed)
-    model = GarNet(request.config.input_size)
+    model = GarNet(request.config.input_size, mirror_average=request.config.mirror_average)
     weights = request.backbone_weights or request.backbone_from
     if weights:
         load_backbone_weights(model, weights)

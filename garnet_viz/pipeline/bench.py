@@ -129,7 +129,7 @@ def bench_embedding_precision(size: int, frames: int, repeats: int) -> list[dict
     and in bf16 (autocast, channels-last), measured back to back in one run."""
     from garnet_viz.model.embeddings import embed_frames
 
-    model = GarNet(size).eval()
+    model = _shipped_network(size)
     images = np.random.default_rng(0).integers(0, 256, (frames, size, size), dtype=np.uint8)
     out = []
     for precision in PRECISIONS:
@@ -437,8 +437,14 @@ def _live_model(size: int) -> tuple[GarNet, bytes]:
     """One untrained network per input size and its ONNX export, shared by the live
     figures (an export takes seconds, and no figure times it)."""
     torch.manual_seed(0)
-    model = GarNet(size).eval()
+    model = _shipped_network(size)
     return model, export_onnx(model)
+
+
+def _shipped_network(size: int) -> GarNet:
+    """An untrained network used as the ``cpu`` config's are (with its mirror averaging,
+    which doubles the work of a point), in eval mode."""
+    return GarNet(size, mirror_average=get_config("cpu").mirror_average).eval()
 
 
 def _fold_map_of(points: np.ndarray, labels: np.ndarray):
