@@ -20,7 +20,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--precision",
         choices=PRECISIONS,
         default="fp32",
-        help="bf16: bfloat16 autocast (AMX CPUs); prints whether every test video's "
+        help="bf16: bfloat16 autocast, for CPUs with AMX or AVX512-BF16 (elsewhere it is "
+        "emulated and slower than fp32, and says so); prints whether every test video's "
         "decision is the same as in fp32",
     )
 

@@ -7,6 +7,7 @@ checkpoints and database, so that reopening a view does not run the network agai
 from __future__ import annotations
 
 import hashlib
+import warnings
 from collections.abc import Sequence
 from copy import deepcopy as copy_module
 from pathlib import Path
@@ -58,7 +59,22 @@ def embed_frames(
     return out
 
 
+def warn_if_bf16_is_emulated(device: str) -> None:
+    """Warn where bfloat16 would run without the CPU's own bfloat16 instructions (AMX or
+    AVX512-BF16): there it is emulated, and slower than float32 rather than faster
+    (measured on an AVX2-only EPYC: 6.5x slower for the 64x64 network)."""
+    native = torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported()
+    if torch.device(device).type == "cpu" and not native:
+        warnings.warn(
+            "bf16 on a CPU without AMX or AVX512-BF16 is emulated and slower than fp32 "
+            f"(this CPU: {torch.backends.cpu.get_cpu_capability()})",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+
+
 def _bf16_runner(model: GarNet):
+    warn_if_bf16_is_emulated(str(next(model.parameters()).device))
     copy = copy_module(model).eval().to(memory_format=torch.channels_last)
 
     @torch.inference_mode()

@@ -24,7 +24,7 @@ from garnet_viz.model.checkpoints import (
 )
 from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, VALIDATIONS, TrainConfig
 from garnet_viz.model.dataset import load_split, split_sequences
-from garnet_viz.model.embeddings import embed_frames
+from garnet_viz.model.embeddings import embed_frames, warn_if_bf16_is_emulated
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
 from garnet_viz.model.triplets import (
     batch_all_loss,
@@ -335,6 +335,8 @@ def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, prog
         garments = index.sequences.garment_id.loc[splits["train"]].unique()
         _check_backbone_source(request, index, list(garments))
     model = _new_model(request)
+    if config.precision == "bf16":
+        warn_if_bf16_is_emulated(request.device)
     optimiser = torch.optim.Adam([p for p in model.parameters() if p.requires_grad], config.lr)
     scheduler = torch.optim.lr_scheduler.StepLR(optimiser, config.lr_step, config.lr_gamma)
     labels_t = torch.as_tensor(train_data.labels.copy(), device=request.device)
