@@ -59,12 +59,16 @@ def embed_frames(
     return out
 
 
+def cpu_has_bf16() -> bool:
+    """Whether this CPU has its own bfloat16 instructions (AMX or AVX512-BF16); without
+    them bfloat16 is emulated, and slower than float32 rather than faster (measured on an
+    AVX2-only EPYC: 6.5x slower for the 64x64 network)."""
+    return torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported()
+
+
 def warn_if_bf16_is_emulated(device: str) -> None:
-    """Warn where bfloat16 would run without the CPU's own bfloat16 instructions (AMX or
-    AVX512-BF16): there it is emulated, and slower than float32 rather than faster
-    (measured on an AVX2-only EPYC: 6.5x slower for the 64x64 network)."""
-    native = torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported()
-    if torch.device(device).type == "cpu" and not native:
+    """Warn where bfloat16 would run emulated (see :func:`cpu_has_bf16`)."""
+    if torch.device(device).type == "cpu" and not cpu_has_bf16():
         warnings.warn(
             "bf16 on a CPU without AMX or AVX512-BF16 is emulated and slower than fp32 "
             f"(this CPU: {torch.backends.cpu.get_cpu_capability()})",

@@ -28,6 +28,7 @@ from garnet_viz.analysis.regions import confidence_regions
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.synth.database import SynthConfig, synthesise_database
 from garnet_viz.model.configs import PRECISIONS, get_config
+from garnet_viz.model.embeddings import cpu_has_bf16
 from garnet_viz.model.inference import export_onnx, inference_model, point_network
 from garnet_viz.model.network import GarNet
 from garnet_viz.model.triplets import batch_all_loss, triplet_loss
@@ -47,6 +48,8 @@ def machine() -> dict:
     return {
         "cpu": model,
         "cores": os.cpu_count(),
+        "cpu_capability": torch.backends.cpu.get_cpu_capability(),
+        "cpu_has_bf16": cpu_has_bf16(),
         "torch": torch.__version__,
         "torch_threads": torch.get_num_threads(),
         "rerun": rr.__version__,
@@ -687,8 +690,11 @@ def run_benchmarks(quick: bool = False) -> dict:
     figures = [bench_synth(quick)]
     figures += bench_inference(64, 64 if quick else 256, repeats)
     figures += bench_inference(256, 8 if quick else 32, repeats)
-    figures += bench_embedding_precision(64, 256 if quick else 12000, 1 if quick else 3)
-    figures += bench_embedding_precision(256, 16 if quick else 12000, 1)
+    # bf16 emulated (no AMX or AVX512-BF16) is slower than fp32: the full run's 12,000
+    # frames at 256x256 would take hours there, so it measures the quick run's counts
+    full = not quick and cpu_has_bf16()
+    figures += bench_embedding_precision(64, 12000 if full else 256, 3 if full else 1)
+    figures += bench_embedding_precision(256, 12000 if full else 16, 1)
     figures.append(bench_training("cpu", 2 if quick else 5))
     figures.append(bench_training("paper", 1 if quick else 3, 4 if quick else None))
     figures += bench_analysis(repeats)
@@ -708,7 +714,9 @@ def run_benchmarks(quick: bool = False) -> dict:
         figures += bench_inspection_all_folds(3) or []
         figures += bench_app_serve_all_folds(3) or []
         checks["live_onnx_vs_float32_decisions"] = live_agreement_check()
-        checks["embedding_bf16_vs_fp32_decisions"] = precision_agreement_check()
+        checks["embedding_bf16_vs_fp32_decisions"] = (
+            precision_agreement_check() if cpu_has_bf16() else "skipped: bf16 is emulated here"
+        )
         checks["default_networks_recorded_training"] = recorded_training_check()
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
