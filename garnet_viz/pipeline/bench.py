@@ -691,7 +691,8 @@ def run_benchmarks(quick: bool = False) -> dict:
     figures += bench_inference(64, 64 if quick else 256, repeats)
     figures += bench_inference(256, 8 if quick else 32, repeats)
     # bf16 emulated (no AMX or AVX512-BF16) is slower than fp32: the full run's 12,000
-    # frames at 256x256 would take hours there, so it measures the quick run's counts
+    # frames at 256x256 would take hours there, so both precisions are measured on the
+    # quick run's counts, side by side as everywhere (the figures' names carry the count)
     full = not quick and cpu_has_bf16()
     figures += bench_embedding_precision(64, 12000 if full else 256, 3 if full else 1)
     figures += bench_embedding_precision(256, 12000 if full else 16, 1)
