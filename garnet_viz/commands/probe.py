@@ -22,12 +22,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="the pixel probe on the garment's window, this share of the frame's height "
         "(the cpu networks' 2/3 is 0.6667); default 0: the whole frame",
     )
+    parser.add_argument(
+        "--by-frame",
+        action="store_true",
+        help="also print the share of held-out frames right at each frame number, folds pooled",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from garnet_viz.data.probes import probe_frames, run_probes
+    from garnet_viz.data.probes import accuracy_by_frame, probe_frames, run_probes
     from garnet_viz.data.tasks import get_task
     from garnet_viz.pipeline.database import data_kind, open_database
 
@@ -43,4 +48,7 @@ def run(args: argparse.Namespace) -> int:
         + (f"; pixels of the garment window {args.window:g}" if args.window else "")
     )
     print(table.to_string())
+    if args.by_frame:
+        print("held-out frames right by frame number, the folds pooled:")
+        print(accuracy_by_frame(data, labels, folds).to_string())
     return 0

@@ -24,7 +24,9 @@ from garnet_viz.data.folds import Fold
 from garnet_viz.data.frames import load_frames_parallel, network_frame
 from garnet_viz.data.index import DatabaseIndex
 
-HANGING = (16, 35)  # frames while the garment hangs from the gripper (1.6-3.5 s)
+# The maps issue's "hanging" frames, 16-35 (1.5-3.4 s; frame N is at (N-1)/10 s). The
+# simulated gripper reaches 1 m at frame 21, so 16-20 are the end of its lift.
+HANGING = (16, 35)
 PIXEL_SIZE = 32
 PROBES = ("pixels", "silhouette")
 
@@ -81,17 +83,39 @@ def _model(probe: str, seed: int):
     return RandomForestClassifier(300, min_samples_leaf=5, random_state=seed, n_jobs=-1)
 
 
-def probe_fold(
+def held_out_right(
     data: ProbeFrames, labels: np.ndarray, fold: Fold, probe: str, seed: int = 0
-) -> dict[str, float]:
-    """Accuracy of one probe on the fold's held-out frames, all and hanging."""
+) -> tuple[np.ndarray, np.ndarray]:
+    """Train one probe on the fold's training garments; for each held-out frame, whether it
+    was right, and its frame number."""
     features = data.images.reshape(len(data.images), -1) if probe == "pixels" else data.silhouettes
     train = np.isin(data.garment_id, fold.train)
     test = np.isin(data.garment_id, fold.test)
     model = _model(probe, seed).fit(features[train], labels[train])
-    right = model.predict(features[test]) == labels[test]
-    hanging = (data.frame[test] >= HANGING[0]) & (data.frame[test] <= HANGING[1])
+    return model.predict(features[test]) == labels[test], data.frame[test]
+
+
+def probe_fold(
+    data: ProbeFrames, labels: np.ndarray, fold: Fold, probe: str, seed: int = 0
+) -> dict[str, float]:
+    """Accuracy of one probe on the fold's held-out frames, all and hanging."""
+    right, frame = held_out_right(data, labels, fold, probe, seed)
+    hanging = (frame >= HANGING[0]) & (frame <= HANGING[1])
     return {"all_frames": float(right.mean()), "hanging_frames": float(right[hanging].mean())}
+
+
+def accuracy_by_frame(
+    data: ProbeFrames, labels: np.ndarray, folds: Sequence[Fold], probes=PROBES
+) -> pd.DataFrame:
+    """Share of held-out frames right at each frame number, the folds pooled: where in a
+    capture (on the table, lifting, hanging, falling) the frames carry the task."""
+    columns = {}
+    for probe in probes:
+        results = [held_out_right(data, labels, fold, probe) for fold in folds]
+        right = np.concatenate([r for r, _ in results])
+        frame = np.concatenate([f for _, f in results])
+        columns[probe] = pd.Series(right).groupby(frame).mean()
+    return pd.DataFrame(columns).rename_axis("frame").round(3)
 
 
 def run_probes(
