@@ -7,7 +7,7 @@ import pytest
 from garnet_viz.cli import main
 from garnet_viz.data.index import index_database
 from garnet_viz.data.labels import read_garments_table
-from garnet_viz.data.synth.capture import simulate_capture
+from garnet_viz.data.synth.capture import FPS, LIFT_HEIGHT, gripper_height, simulate_capture
 from garnet_viz.data.synth.database import (
     SynthConfig,
     is_simulated,
@@ -118,14 +118,35 @@ def test_offscreen_backend_prefers_the_users_then_egl_then_osmesa(monkeypatch):
     assert offscreen_backend() == "egl"
 
 
+def test_the_garment_is_held_still_at_the_top_over_the_hanging_frames():
+    """Frames 16-35 are the probes' "hanging" window (1.5-3.4 s): the garment must be held
+    at the lift height over all of them, lie still on the table before, and fall after."""
+    from garnet_viz.data.probes import HANGING
+
+    def phase(frame):  # frame N of a 60-frame capture is at (N-1)/10 s
+        return gripper_height((frame - 1) / FPS, 60 / FPS, 0.01)
+
+    assert all(phase(f) == (LIFT_HEIGHT, True) for f in range(HANGING[0], HANGING[1] + 1))
+    assert all(phase(f)[0] == 0.01 for f in range(1, 5))  # lying still (grasped at 0.3 s)
+    assert 0.01 < phase(10)[0] < LIFT_HEIGHT and phase(10)[1]  # being lifted
+    assert not phase(HANGING[1] + 1)[1]  # released
+
+
 def test_bending_springs_keep_a_hanging_towel_wide():
     from dataclasses import replace
 
     towel = make_garments(4)[12]
     limp = replace(towel, bending=0.0)
 
-    def width(garment, seed):  # mean silhouette width over its rows while held (frames 25-34)
-        held = simulate_capture(garment, np.random.default_rng(seed), 36, (80, 60)).depth[25:35]
+    def width(garment, seed):  # mean silhouette width over its rows, the last 6 frames held
+        frames = 36
+        held = [
+            f
+            for f in range(frames)
+            if gripper_height(f / FPS, frames / FPS, 0.0) == (LIFT_HEIGHT, True)
+        ]
+        depth = simulate_capture(garment, np.random.default_rng(seed), frames, (80, 60)).depth
+        held = depth[held[-6:]]
         rows = (held > 0).sum(axis=2)
         return rows[rows > 0].mean()
 

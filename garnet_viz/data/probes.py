@@ -24,8 +24,9 @@ from garnet_viz.data.folds import Fold
 from garnet_viz.data.frames import load_frames_parallel, network_frame
 from garnet_viz.data.index import DatabaseIndex
 
-# The maps issue's "hanging" frames, 16-35 (1.5-3.4 s; frame N is at (N-1)/10 s). The
-# simulated gripper reaches 1 m at frame 21, so 16-20 are the end of its lift.
+# The maps issue's "hanging" frames, 16-35 (1.5-3.4 s; frame N is at (N-1)/10 s): the
+# simulated gripper holds the garment at 1 m over all of them since simulator version 7
+# (until version 6 it reached 1 m at frame 21, and 16-20 were the end of its lift).
 HANGING = (16, 35)
 PIXEL_SIZE = 32
 PROBES = ("pixels", "silhouette")

@@ -39,7 +39,8 @@ import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)
 # 4: grasped among the 20% of front vertices nearest the centre (was 40%).
 # 5: among the 10% nearest.
 # 6: the camera 1.3 m from the table (was 1.0 m), so a garment lying on it is in the frame.
-SIMULATOR_VERSION = 6
+# 7: lifted from 0.3 s to 1.5 s (was 0.5-2.0 s), so frames 16-35 all show it held at 1 m.
+SIMULATOR_VERSION = 7
 FPS = 10
 TIMESTEP = 0.004
 LIFT_HEIGHT = 1.0
@@ -143,10 +144,12 @@ def scene_xml(garment: Garment, points: np.ndarray, triangles: np.ndarray, size)
 def gripper_height(t: float, duration: float, start_z: float) -> tuple[float, bool]:
     """Where the gripper is at time ``t`` and whether it holds the garment.
 
-    Phases, as fractions of the capture (6 s at 60 frames): rest to 1/12, lift to 1/3,
-    hold to 7/12, then release and fall for the rest.
+    Phases, as fractions of the capture (6 s at 60 frames): rest to 1/20 (0.3 s), lift to
+    1/4 (1.5 s), hold to 7/12 (3.5 s), then release and fall for the rest. Frame N is at
+    (N-1)/10 s, so frames 1-4 lie still, 16-35 hang (the probes' and the maps issue's
+    "hanging" window) and the garment falls from frame 36.
     """
-    rest, lift_end, release = duration / 12, duration / 3, duration * 7 / 12
+    rest, lift_end, release = duration / 20, duration / 4, duration * 7 / 12
     if t < rest:
         return start_z, False
     if t < lift_end:
