@@ -7,6 +7,7 @@ from garnet_viz.data.folds import make_folds
 from garnet_viz.data.probes import (
     ProbeFrames,
     accuracy_by_frame,
+    held_out_frames,
     run_probes,
     silhouette_features,
 )
@@ -48,7 +49,7 @@ def test_probes_find_a_visible_class_and_not_an_invisible_one():
 def test_accuracy_by_frame_shows_where_in_the_capture_the_class_is_visible():
     folds = make_folds(GARMENTS)[:2]
     data, labels = frames_with(np.random.default_rng(1), True, from_frame=21)
-    by_frame = accuracy_by_frame(data, labels, folds)
+    by_frame = accuracy_by_frame(held_out_frames(data, labels, folds))
     assert list(by_frame.index) == list(range(1, 41))  # every frame number, folds pooled
     for probe in ("pixels", "silhouette"):
         assert by_frame.loc[21:, probe].mean() >= 0.95  # the blob frames

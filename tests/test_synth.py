@@ -140,13 +140,13 @@ def test_bending_springs_keep_a_hanging_towel_wide():
 
     def width(garment, seed):  # mean silhouette width over its rows, the last 6 frames held
         frames = 36
-        held = [
+        held_frames = [
             f
             for f in range(frames)
             if gripper_height(f / FPS, frames / FPS, 0.0) == (LIFT_HEIGHT, True)
         ]
         depth = simulate_capture(garment, np.random.default_rng(seed), frames, (80, 60)).depth
-        held = depth[held[-6:]]
+        held = depth[held_frames[-6:]]
         rows = (held > 0).sum(axis=2)
         return rows[rows > 0].mean()
 

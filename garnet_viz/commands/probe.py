@@ -32,7 +32,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from garnet_viz.data.probes import accuracy_by_frame, probe_frames, run_probes
+    from garnet_viz.data.probes import (
+        accuracy_by_frame,
+        fold_accuracies,
+        held_out_frames,
+        probe_frames,
+    )
     from garnet_viz.data.tasks import get_task
     from garnet_viz.pipeline.database import data_kind, open_database
 
@@ -40,7 +45,8 @@ def run(args: argparse.Namespace) -> int:
     folds = [db.fold(k) for k in args.fold] if args.fold else db.folds
     data = probe_frames(db.index, args.modality, args.window)
     labels = np.array([db.labels.label(args.task, g) for g in data.garment_id])
-    table = run_probes(data, labels, folds)
+    held_out = held_out_frames(data, labels, folds)  # each probe trained once a fold
+    table = fold_accuracies(held_out)
     chance = 1 / len(get_task(args.task).classes)
     print(
         f"{args.task} from {args.modality} frames of held-out garments, {data_kind(args.root)} "
@@ -50,5 +56,5 @@ def run(args: argparse.Namespace) -> int:
     print(table.to_string())
     if args.by_frame:
         print("held-out frames right by frame number, the folds pooled:")
-        print(accuracy_by_frame(data, labels, folds).to_string())
+        print(accuracy_by_frame(held_out).to_string())
     return 0

@@ -96,39 +96,45 @@ def held_out_right(
     return model.predict(features[test]) == labels[test], data.frame[test]
 
 
-def probe_fold(
-    data: ProbeFrames, labels: np.ndarray, fold: Fold, probe: str, seed: int = 0
-) -> dict[str, float]:
-    """Accuracy of one probe on the fold's held-out frames, all and hanging."""
-    right, frame = held_out_right(data, labels, fold, probe, seed)
-    hanging = (frame >= HANGING[0]) & (frame <= HANGING[1])
-    return {"all_frames": float(right.mean()), "hanging_frames": float(right[hanging].mean())}
-
-
-def accuracy_by_frame(
+def held_out_frames(
     data: ProbeFrames, labels: np.ndarray, folds: Sequence[Fold], probes=PROBES
 ) -> pd.DataFrame:
+    """Each probe trained once per fold: one row per held-out frame (probe, fold, frame,
+    right), the table that :func:`fold_accuracies` and :func:`accuracy_by_frame` read."""
+    parts = []
+    for probe in probes:
+        for fold in folds:
+            right, frame = held_out_right(data, labels, fold, probe)
+            row = {"probe": probe, "fold": str(fold.number), "frame": frame, "right": right}
+            parts.append(pd.DataFrame(row))
+    return pd.concat(parts, ignore_index=True)
+
+
+def fold_accuracies(held_out: pd.DataFrame) -> pd.DataFrame:
+    """One row per probe and fold, and a mean row per probe; accuracies in 0..1, of all
+    held-out frames and of the hanging ones."""
+    keys = ["probe", "fold"]
+    hanging = held_out.frame.between(*HANGING)
+    table = pd.DataFrame(
+        {
+            "all_frames": held_out.groupby(keys, sort=False).right.mean(),
+            "hanging_frames": held_out[hanging].groupby(keys, sort=False).right.mean(),
+        }
+    ).reset_index()
+    means = table.groupby("probe", sort=False)[["all_frames", "hanging_frames"]].mean()
+    means = means.reset_index().assign(fold="mean")
+    return pd.concat([table, means], ignore_index=True).set_index(keys).round(3)
+
+
+def accuracy_by_frame(held_out: pd.DataFrame) -> pd.DataFrame:
     """Share of held-out frames right at each frame number, the folds pooled: where in a
     capture (on the table, lifting, hanging, falling) the frames carry the task."""
-    columns = {}
-    for probe in probes:
-        results = [held_out_right(data, labels, fold, probe) for fold in folds]
-        right = np.concatenate([r for r, _ in results])
-        frame = np.concatenate([f for _, f in results])
-        columns[probe] = pd.Series(right).groupby(frame).mean()
-    return pd.DataFrame(columns).rename_axis("frame").round(3)
+    table = held_out.groupby(["frame", "probe"]).right.mean().unstack()
+    return table[held_out.probe.unique()].rename_axis(columns=None).round(3)
 
 
 def run_probes(
     data: ProbeFrames, labels: np.ndarray, folds: Sequence[Fold], probes=PROBES
 ) -> pd.DataFrame:
-    """One row per probe and fold, and a mean row per probe; accuracies in 0..1."""
-    rows = [
-        {"probe": probe, "fold": str(fold.number), **probe_fold(data, labels, fold, probe)}
-        for probe in probes
-        for fold in folds
-    ]
-    table = pd.DataFrame(rows)
-    means = table.groupby("probe", sort=False)[["all_frames", "hanging_frames"]].mean()
-    means = means.reset_index().assign(fold="mean")
-    return pd.concat([table, means], ignore_index=True).set_index(["probe", "fold"]).round(3)
+    """Both probes on every fold, summarised by fold (:func:`fold_accuracies`)."""
+    return fold_accuracies(held_out_frames(data, labels, folds, probes))
