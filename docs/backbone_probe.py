@@ -1,0 +1,121 @@
+"""What a fold's trained shape network carries for the weight bins, on its held-out garments:
+the weight network's own held-out triplet accuracy beside that of linear readers (logistic
+regression, trained on the fold's training garments' frames) of the frozen shape backbone's
+features, of the garment's silhouette in the stored frame (size in pixels), of both, and of
+the shape network's 2-D point with the silhouette; and how often the frozen features tell
+a held-out frame's shape.
+
+A probe before a build: if a linear reader of the features the weight head sees scores no
+better than the weight network, a new head will not lift the weight bar; if the silhouette
+lifts it, the features lack size. Each reader's class probabilities are its map (3-D), so
+its figure is the same ``triplet_accuracy`` the training and the issue's bar report. All
+frames, and the hanging frames 16-35 alone. Reads the ``cpu`` checkpoints of
+``garnet-viz train ROOT --task both``; docs/training.md (session 18) holds the figures for
+the default simulated database.
+
+python docs/backbone_probe.py ROOT CHECKPOINTS --fold 1,2
+"""
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import torch
+from sklearn.decomposition import PCA
+from sklearn.linear_model import LogisticRegression
+from sklearn.pipeline import make_pipeline
+from sklearn.preprocessing import StandardScaler
+
+from garnet_viz.data.folds import make_folds
+from garnet_viz.data.frames import load_frames_parallel
+from garnet_viz.data.layout import split_garment_id
+from garnet_viz.data.probes import HANGING, silhouette_features
+from garnet_viz.model.checkpoints import checkpoint_name, load_checkpoint
+from garnet_viz.model.embeddings import embed_frames
+from garnet_viz.model.network import GarNet
+from garnet_viz.model.triplets import triplet_accuracy
+from garnet_viz.pipeline.database import open_database
+
+FEATURE_COMPONENTS = 64
+
+
+@torch.inference_mode()
+def backbone_features(model: GarNet, frames: np.ndarray, mean: float, std: float) -> np.ndarray:
+    """The flattened feature map the head reads, each frame's averaged with its mirror
+    image's as the ``cpu`` networks average their points (N, 512 x side x side)."""
+    out = []
+    for start in range(0, len(frames), 512):
+        x = torch.from_numpy(frames[start : start + 512]).float().div_(255).unsqueeze(1)
+        x = (x - mean) / std
+        out.append(((model.backbone(x) + model.backbone(x.flip(-1))) / 2).flatten(1).numpy())
+    return np.concatenate(out)
+
+
+def reader(features: np.ndarray, labels: np.ndarray, train: np.ndarray):
+    """A standardised logistic regression fitted on the training rows."""
+    model = make_pipeline(StandardScaler(), LogisticRegression(C=0.1, max_iter=3000))
+    return model.fit(features[train], labels[train])
+
+
+def main() -> None:
+    """Print, per fold, each reader's held-out weight triplet accuracy (all frames, then
+    hanging frames) and the frozen features' held-out shape accuracy."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("root", type=Path)
+    parser.add_argument("checkpoints", type=Path)
+    parser.add_argument("--fold", default="1,2,3,4", help="folds, e.g. 1,2")
+    args = parser.parse_args()
+    database = open_database(args.root)
+    weight = database.labels.weight
+    rows = database.index.frames[database.index.frames.modality == "depth"]
+    rows = rows.sort_values(["sequence", "frame"]).reset_index(drop=True)
+    size = (
+        int(database.index.sequences.width.iloc[0]),
+        int(database.index.sequences.height.iloc[0]),
+    )
+    silhouettes = np.log1p(
+        [silhouette_features(f) for f in load_frames_parallel(list(rows.path), size)]
+    )
+    garments = rows.garment_id.to_numpy()
+    bins = np.array([weight[g] for g in garments])
+    shapes = np.array([split_garment_id(g)[0] for g in garments])
+    hanging = rows.frame.between(*HANGING).to_numpy()
+    wanted = {int(f) for f in args.fold.split(",")}
+    loaded: dict[tuple, np.ndarray] = {}
+    for fold in (f for f in make_folds(sorted(weight)) if f.number in wanted):
+        path = args.checkpoints / checkpoint_name("shape", fold.number, "cpu", "depth")
+        shape_net, meta = load_checkpoint(path)
+        weight_path = args.checkpoints / checkpoint_name("weight", fold.number, "cpu", "depth")
+        weight_net, weight_meta = load_checkpoint(weight_path)
+        key = (meta["input_size"], meta["garment_window"])
+        if key not in loaded:
+            loaded[key] = load_frames_parallel(list(rows.path), key[0], window=key[1])
+        frames = loaded[key]
+        features = backbone_features(shape_net, frames, meta["mean"], meta["std"])
+        train, test = np.isin(garments, fold.train), np.isin(garments, fold.test)
+        components = make_pipeline(StandardScaler(), PCA(FEATURE_COMPONENTS, random_state=0))
+        features = components.fit(features[train]).transform(features)
+        shape_points = embed_frames(shape_net, frames, meta["mean"], meta["std"])
+        maps = {
+            "weight network": embed_frames(
+                weight_net, frames, weight_meta["mean"], weight_meta["std"]
+            )
+        }
+        for name, x in {
+            "frozen features": features,
+            "frozen features + silhouette": np.c_[features, silhouettes],
+            "silhouette": silhouettes,
+            "shape point + silhouette": np.c_[shape_points, silhouettes],
+        }.items():
+            maps[name] = reader(x, bins, train).predict_proba(x)
+        print(f"fold {fold.number}: held-out weight triplet accuracy, all frames / hanging")
+        for name, points in maps.items():
+            every = triplet_accuracy(points[test], bins[test])
+            hung = triplet_accuracy(points[test & hanging], bins[test & hanging])
+            print(f"  {name:30s} {every:.3f} / {hung:.3f}")
+        right = reader(features, shapes, train).predict(features[test]) == shapes[test]
+        print(f"  held-out frames whose shape the frozen features tell: {right.mean():.1%}")
+
+
+if __name__ == "__main__":
+    main()
