@@ -17,6 +17,8 @@ python docs/backbone_probe.py ROOT CHECKPOINTS --fold 1,2
 """
 
 import argparse
+from collections.abc import Callable
+from functools import cache
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +28,7 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.pipeline import make_pipeline
 from sklearn.preprocessing import StandardScaler
 
-from garnet_viz.data.folds import make_folds
+from garnet_viz.data.folds import Fold, make_folds
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.layout import split_garment_id
 from garnet_viz.data.probes import HANGING, silhouette_features
@@ -57,6 +59,43 @@ def reader(features: np.ndarray, labels: np.ndarray, train: np.ndarray):
     return model.fit(features[train], labels[train])
 
 
+def fold_maps(
+    fold: Fold,
+    checkpoints: Path,
+    frames_of: Callable[[dict], np.ndarray],
+    silhouettes: np.ndarray,
+    labels: dict[str, np.ndarray],
+) -> tuple[dict[str, np.ndarray], float]:
+    """Every frame's point on the weight network's map and on each reader's (its class
+    probabilities), and the share of the fold's test frames whose shape a reader of the
+    frozen features tells; readers fitted on the fold's training garments' frames."""
+    path = checkpoints / checkpoint_name("shape", fold.number, "cpu", "depth")
+    shape_net, meta = load_checkpoint(path)
+    weight_net, weight_meta = load_checkpoint(
+        checkpoints / checkpoint_name("weight", fold.number, "cpu", "depth")
+    )
+    frames = frames_of(meta)
+    train = np.isin(labels["garment"], fold.train)
+    test = np.isin(labels["garment"], fold.test)
+    features = backbone_features(shape_net, frames, meta["mean"], meta["std"])
+    components = make_pipeline(StandardScaler(), PCA(FEATURE_COMPONENTS, random_state=0))
+    features = components.fit(features[train]).transform(features)
+    shape_points = embed_frames(shape_net, frames, meta["mean"], meta["std"])
+    maps = {
+        "weight network": embed_frames(weight_net, frames, weight_meta["mean"], weight_meta["std"])
+    }
+    for name, x in {
+        "frozen features": features,
+        "frozen features + silhouette": np.c_[features, silhouettes],
+        "silhouette": silhouettes,
+        "shape point + silhouette": np.c_[shape_points, silhouettes],
+    }.items():
+        maps[name] = reader(x, labels["bin"], train).predict_proba(x)
+    shapes = labels["shape"]
+    right = reader(features, shapes, train).predict(features[test]) == shapes[test]
+    return maps, float(right.mean())
+
+
 def main() -> None:
     """Print, per fold, each reader's held-out weight triplet accuracy (all frames, then
     hanging frames) and the frozen features' held-out shape accuracy."""
@@ -69,52 +108,40 @@ def main() -> None:
     weight = database.labels.weight
     rows = database.index.frames[database.index.frames.modality == "depth"]
     rows = rows.sort_values(["sequence", "frame"]).reset_index(drop=True)
-    size = (
+    paths = list(rows.path)
+    stored = (
         int(database.index.sequences.width.iloc[0]),
         int(database.index.sequences.height.iloc[0]),
     )
-    silhouettes = np.log1p(
-        [silhouette_features(f) for f in load_frames_parallel(list(rows.path), size)]
-    )
+    silhouettes = np.log1p([silhouette_features(f) for f in load_frames_parallel(paths, stored)])
     garments = rows.garment_id.to_numpy()
-    bins = np.array([weight[g] for g in garments])
-    shapes = np.array([split_garment_id(g)[0] for g in garments])
+    labels = {
+        "garment": garments,
+        "bin": np.array([weight[g] for g in garments]),
+        "shape": np.array([split_garment_id(g)[0] for g in garments]),
+    }
     hanging = rows.frame.between(*HANGING).to_numpy()
+
+    @cache
+    def frames_at(size: int, window: float) -> np.ndarray:
+        return load_frames_parallel(paths, size, window=window)
+
     wanted = {int(f) for f in args.fold.split(",")}
-    loaded: dict[tuple, np.ndarray] = {}
     for fold in (f for f in make_folds(sorted(weight)) if f.number in wanted):
-        path = args.checkpoints / checkpoint_name("shape", fold.number, "cpu", "depth")
-        shape_net, meta = load_checkpoint(path)
-        weight_path = args.checkpoints / checkpoint_name("weight", fold.number, "cpu", "depth")
-        weight_net, weight_meta = load_checkpoint(weight_path)
-        key = (meta["input_size"], meta["garment_window"])
-        if key not in loaded:
-            loaded[key] = load_frames_parallel(list(rows.path), key[0], window=key[1])
-        frames = loaded[key]
-        features = backbone_features(shape_net, frames, meta["mean"], meta["std"])
-        train, test = np.isin(garments, fold.train), np.isin(garments, fold.test)
-        components = make_pipeline(StandardScaler(), PCA(FEATURE_COMPONENTS, random_state=0))
-        features = components.fit(features[train]).transform(features)
-        shape_points = embed_frames(shape_net, frames, meta["mean"], meta["std"])
-        maps = {
-            "weight network": embed_frames(
-                weight_net, frames, weight_meta["mean"], weight_meta["std"]
-            )
-        }
-        for name, x in {
-            "frozen features": features,
-            "frozen features + silhouette": np.c_[features, silhouettes],
-            "silhouette": silhouettes,
-            "shape point + silhouette": np.c_[shape_points, silhouettes],
-        }.items():
-            maps[name] = reader(x, bins, train).predict_proba(x)
+        maps, shape_right = fold_maps(
+            fold,
+            args.checkpoints,
+            lambda meta: frames_at(meta["input_size"], meta["garment_window"]),
+            silhouettes,
+            labels,
+        )
+        test = np.isin(garments, fold.test)
         print(f"fold {fold.number}: held-out weight triplet accuracy, all frames / hanging")
         for name, points in maps.items():
-            every = triplet_accuracy(points[test], bins[test])
-            hung = triplet_accuracy(points[test & hanging], bins[test & hanging])
+            every = triplet_accuracy(points[test], labels["bin"][test])
+            hung = triplet_accuracy(points[test & hanging], labels["bin"][test & hanging])
             print(f"  {name:30s} {every:.3f} / {hung:.3f}")
-        right = reader(features, shapes, train).predict(features[test]) == shapes[test]
-        print(f"  held-out frames whose shape the frozen features tell: {right.mean():.1%}")
+        print(f"  held-out frames whose shape the frozen features tell: {shape_right:.1%}")
 
 
 if __name__ == "__main__":
