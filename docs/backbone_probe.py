@@ -6,7 +6,7 @@ the shape network's 2-D point with the silhouette; and how often the frozen feat
 a held-out frame's shape.
 
 A probe before a build: if a linear reader of the features the weight head sees scores no
-better than the weight network, a new head will not lift the weight bar; if the silhouette
+better than the weight network, a new head is unlikely to lift the weight bar; if the silhouette
 lifts it, the features lack size. Each reader's class probabilities are its map (3-D), so
 its figure is the same ``triplet_accuracy`` the training and the issue's bar report. All
 frames, and the hanging frames 16-35 alone. Reads the ``cpu`` checkpoints of
@@ -31,7 +31,7 @@ from sklearn.preprocessing import StandardScaler
 from garnet_viz.data.folds import Fold, make_folds
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.layout import split_garment_id
-from garnet_viz.data.probes import HANGING, silhouette_features
+from garnet_viz.data.probes import HANGING, probe_frames
 from garnet_viz.model.checkpoints import checkpoint_name, load_checkpoint
 from garnet_viz.model.embeddings import embed_frames
 from garnet_viz.model.network import GarNet
@@ -42,15 +42,20 @@ FEATURE_COMPONENTS = 64
 
 
 @torch.inference_mode()
-def backbone_features(model: GarNet, frames: np.ndarray, mean: float, std: float) -> np.ndarray:
-    """The flattened feature map the head reads, each frame's averaged with its mirror
-    image's as the ``cpu`` networks average their points (N, 512 x side x side)."""
-    out = []
+def features_and_points(
+    model: GarNet, frames: np.ndarray, mean: float, std: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """The flattened feature map the head reads (N, 512 x side x side) and the network's
+    point (N, 2), each the mean of the frame's and its mirror image's, as the ``cpu``
+    networks average their points: one backbone pass per image serves both."""
+    features, points = [], []
     for start in range(0, len(frames), 512):
         x = torch.from_numpy(frames[start : start + 512]).float().div_(255).unsqueeze(1)
         x = (x - mean) / std
-        out.append(((model.backbone(x) + model.backbone(x.flip(-1))) / 2).flatten(1).numpy())
-    return np.concatenate(out)
+        seen, mirrored = model.backbone(x), model.backbone(x.flip(-1))
+        features.append(((seen + mirrored) / 2).flatten(1).numpy())
+        points.append(((model.head(seen) + model.head(mirrored)) / 2).numpy())
+    return np.concatenate(features), np.concatenate(points)
 
 
 def reader(features: np.ndarray, labels: np.ndarray, train: np.ndarray):
@@ -62,7 +67,7 @@ def reader(features: np.ndarray, labels: np.ndarray, train: np.ndarray):
 def fold_maps(
     fold: Fold,
     checkpoints: Path,
-    frames_of: Callable[[dict], np.ndarray],
+    frames_at: Callable[[int, float], np.ndarray],
     silhouettes: np.ndarray,
     labels: dict[str, np.ndarray],
 ) -> tuple[dict[str, np.ndarray], float]:
@@ -74,13 +79,12 @@ def fold_maps(
     weight_net, weight_meta = load_checkpoint(
         checkpoints / checkpoint_name("weight", fold.number, "cpu", "depth")
     )
-    frames = frames_of(meta)
+    frames = frames_at(meta["input_size"], meta["garment_window"])
     train = np.isin(labels["garment"], fold.train)
     test = np.isin(labels["garment"], fold.test)
-    features = backbone_features(shape_net, frames, meta["mean"], meta["std"])
+    features, shape_points = features_and_points(shape_net, frames, meta["mean"], meta["std"])
     components = make_pipeline(StandardScaler(), PCA(FEATURE_COMPONENTS, random_state=0))
     features = components.fit(features[train]).transform(features)
-    shape_points = embed_frames(shape_net, frames, meta["mean"], meta["std"])
     maps = {
         "weight network": embed_frames(weight_net, frames, weight_meta["mean"], weight_meta["std"])
     }
@@ -109,18 +113,16 @@ def main() -> None:
     rows = database.index.frames[database.index.frames.modality == "depth"]
     rows = rows.sort_values(["sequence", "frame"]).reset_index(drop=True)
     paths = list(rows.path)
-    stored = (
-        int(database.index.sequences.width.iloc[0]),
-        int(database.index.sequences.height.iloc[0]),
-    )
-    silhouettes = np.log1p([silhouette_features(f) for f in load_frames_parallel(paths, stored)])
-    garments = rows.garment_id.to_numpy()
+    probed = probe_frames(database.index)  # the same frames, sorted alike
+    garments = probed.garment_id
+    assert (garments == rows.garment_id.to_numpy()).all() and (probed.frame == rows.frame).all()
+    silhouettes = np.log1p(probed.silhouettes)
     labels = {
         "garment": garments,
         "bin": np.array([weight[g] for g in garments]),
         "shape": np.array([split_garment_id(g)[0] for g in garments]),
     }
-    hanging = rows.frame.between(*HANGING).to_numpy()
+    hanging = (probed.frame >= HANGING[0]) & (probed.frame <= HANGING[1])
 
     @cache
     def frames_at(size: int, window: float) -> np.ndarray:
@@ -128,13 +130,7 @@ def main() -> None:
 
     wanted = {int(f) for f in args.fold.split(",")}
     for fold in (f for f in make_folds(sorted(weight)) if f.number in wanted):
-        maps, shape_right = fold_maps(
-            fold,
-            args.checkpoints,
-            lambda meta: frames_at(meta["input_size"], meta["garment_window"]),
-            silhouettes,
-            labels,
-        )
+        maps, shape_right = fold_maps(fold, args.checkpoints, frames_at, silhouettes, labels)
         test = np.isin(garments, fold.test)
         print(f"fold {fold.number}: held-out weight triplet accuracy, all frames / hanging")
         for name, points in maps.items():
