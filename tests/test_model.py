@@ -25,7 +25,12 @@ from garnet_viz.model.dataset import split_sequences
 from garnet_viz.model.embeddings import embed_database
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
 from garnet_viz.model.training import TrainRequest, train
-from garnet_viz.model.triplets import batch_all_loss, random_offline_triplets, triplet_loss
+from garnet_viz.model.triplets import (
+    batch_all_loss,
+    random_offline_triplets,
+    triplet_accuracy,
+    triplet_loss,
+)
 from garnet_viz.pipeline.database import open_database
 
 
@@ -67,6 +72,36 @@ def test_random_offline_triplets_follow_the_rules():
     assert (triplets[:, 0] == np.arange(len(labels))).all()
     assert (labels[triplets[:, 1]] == labels).all() and (triplets[:, 1] != triplets[:, 0]).all()
     assert (labels[triplets[:, 2]] != labels).all()
+
+
+def _drawn_triplet_accuracy(points: np.ndarray, labels: np.ndarray) -> float:
+    """Every valid triplet by brute force, each weighted by its chance under the earlier
+    sample (uniform anchor; positive uniform over the anchor's label, self dropped;
+    negative uniform over all frames, same label dropped): 1 / (size of the anchor's label)."""
+    d = ((points[:, None] - points[None]) ** 2).sum(-1)
+    hits = total = 0.0
+    for a, label in enumerate(labels):
+        weight = 1 / (labels == label).sum()
+        for p in np.flatnonzero((labels == label) & (np.arange(len(labels)) != a)):
+            for n in np.flatnonzero(labels != label):
+                hits += weight * (d[a, p] < d[a, n])
+                total += weight
+    return hits / total
+
+
+def test_triplet_accuracy_is_exact_over_every_triplet():
+    rng = np.random.default_rng(3)
+    labels = np.array([0] * 7 + [1] * 4 + [2] * 2 + [3])  # unbalanced, one label alone
+    points = rng.integers(0, 4, (len(labels), 2)).astype(float)  # many ties, which fail
+    expected = _drawn_triplet_accuracy(points, labels)
+    assert 0.3 < expected < 0.9
+    for chunk in (1, 3, 256):  # however the anchors are cut into chunks
+        assert triplet_accuracy(points, labels, chunk=chunk) == pytest.approx(expected, abs=1e-12)
+    apart = np.array([[0.0, 0.0], [0.1, 0.0], [5.0, 0.0], [5.1, 0.0]])
+    assert triplet_accuracy(apart, np.array([0, 0, 1, 1])) == 1.0
+    assert triplet_accuracy(apart, np.array([0, 1, 0, 1])) == pytest.approx(0.25)
+    assert triplet_accuracy(np.zeros((4, 2)), np.array([0, 0, 1, 1])) == 0.0  # ties fail
+    assert np.isnan(triplet_accuracy(apart, np.zeros(4)))
 
 
 def test_torchvision_format_weights_load_and_freeze(tmp_path):

@@ -51,21 +51,49 @@ def batch_all_loss(embeddings: torch.Tensor, labels: torch.Tensor, margin: float
     return loss, accuracy
 
 
-def triplet_accuracy(points: np.ndarray, labels: np.ndarray, seed: int = 0, n: int = 20000):
-    """Share of random triplets whose positive is nearer the anchor than the negative."""
+def triplet_accuracy(points: np.ndarray, labels: np.ndarray, chunk: int = 256) -> float:
+    """Share of triplets (an anchor frame, a positive of its label, a negative of another)
+    whose positive is strictly nearer the anchor than the negative: how well a map keeps
+    classes apart, 0.5 being chance. NaN for fewer than two labels.
+
+    Exact, over every triplet, each weighted as this project's earlier 20,000-triplet
+    sample drew it (anchor a uniform frame; positive a uniform frame of its label, dropped
+    when it is the anchor; negative a uniform frame, dropped when of the anchor's label),
+    so the figure is that sample's expected value: the sample wandered by about +-0.005,
+    too much for a bar at 0.75 that folds missed by 0.001-0.002 (docs/training.md,
+    session 19). No library counts these; each anchor's negatives are sorted once and its
+    positives looked up in them.
+    """
+    points = np.asarray(points, np.float64).reshape(len(points), -1)
     labels = np.asarray(labels)
-    if len(np.unique(labels)) < 2:
+    classes = np.unique(labels)
+    if len(classes) < 2:
         return float("nan")
-    rng = np.random.default_rng(seed)
-    order = np.argsort(labels, kind="stable")
-    sorted_labels = labels[order]
-    start = np.searchsorted(sorted_labels, labels, "left")
-    count = np.searchsorted(sorted_labels, labels, "right") - start
-    anchors = rng.integers(len(labels), size=n)
-    positives = order[start[anchors] + rng.integers(0, count[anchors])]
-    negatives = rng.integers(len(labels), size=n)
-    keep = (positives != anchors) & (labels[negatives] != labels[anchors])
-    a, p, q = anchors[keep], positives[keep], negatives[keep]
-    d_ap = ((points[a] - points[p]) ** 2).sum(1)
-    d_an = ((points[a] - points[q]) ** 2).sum(1)
-    return float((d_ap < d_an).mean())
+    total = weights = 0.0
+    for label in classes:
+        positives, negatives = points[labels == label], points[labels != label]
+        if len(positives) < 2:
+            continue
+        hits = 0
+        for start in range(0, len(positives), chunk):
+            anchors = positives[start : start + chunk]
+            to_negatives = np.sort(_squared_distances(anchors, negatives), axis=1)
+            to_positives = _squared_distances(anchors, positives)
+            rows = np.arange(len(anchors))
+            to_positives[rows, start + rows] = np.inf  # the anchor is not its own positive
+            for near, far in zip(to_positives, to_negatives, strict=True):
+                hits += len(negatives) * len(near) - np.searchsorted(far, near, "right").sum()
+        # an anchor's weight is (kept draws) n_neg (n_pos - 1) / n_pos, its accuracy
+        # hits / (n_neg (n_pos - 1)): their product is hits / n_pos
+        total += hits / len(positives)
+        weights += len(negatives) * (len(positives) - 1)
+    return float(total / weights) if weights else float("nan")
+
+
+def _squared_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(len(a), len(b)) squared Euclidean distances, a coordinate at a time (maps have two or
+    three: a (len(a), len(b), dims) difference array would be slower)."""
+    out = np.zeros((len(a), len(b)))
+    for dim in range(a.shape[1]):
+        out += np.subtract.outer(a[:, dim], b[:, dim]) ** 2
+    return out
