@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import torch
+from scipy.spatial.distance import cdist
 
 
 def squared_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -77,8 +78,8 @@ def triplet_accuracy(points: np.ndarray, labels: np.ndarray, chunk: int = 256) -
         hits = 0
         for start in range(0, len(positives), chunk):
             anchors = positives[start : start + chunk]
-            to_negatives = np.sort(_squared_distances(anchors, negatives), axis=1)
-            to_positives = _squared_distances(anchors, positives)
+            to_negatives = np.sort(cdist(anchors, negatives, "sqeuclidean"), axis=1)
+            to_positives = cdist(anchors, positives, "sqeuclidean")
             rows = np.arange(len(anchors))
             to_positives[rows, start + rows] = np.inf  # the anchor is not its own positive
             for near, far in zip(to_positives, to_negatives, strict=True):
@@ -88,12 +89,3 @@ def triplet_accuracy(points: np.ndarray, labels: np.ndarray, chunk: int = 256) -
         total += hits / len(positives)
         weights += len(negatives) * (len(positives) - 1)
     return float(total / weights) if weights else float("nan")
-
-
-def _squared_distances(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(len(a), len(b)) squared Euclidean distances, a coordinate at a time (maps have two or
-    three: a (len(a), len(b), dims) difference array would be slower)."""
-    out = np.zeros((len(a), len(b)))
-    for dim in range(a.shape[1]):
-        out += np.subtract.outer(a[:, dim], b[:, dim]) ** 2
-    return out
