@@ -3,15 +3,20 @@ the weight network's own held-out triplet accuracy beside that of linear readers
 regression, trained on the fold's training garments' frames) of the frozen shape backbone's
 features, of the garment's silhouette in the stored frame (size in pixels), of both, and of
 the shape network's 2-D point with the silhouette; and how often the frozen features tell
-a held-out frame's shape.
+a held-out frame's shape. Then two weight maps placed from the shape network's 2-D point
+alone: a linear reader of it, and a small head trained on it by the ``cpu`` config's loss
+(batch-all triplets on the bins, a softmax of three outputs as the map, margin 0.2, 150
+balanced batches; the mean of three seeds): does a map that can only re-read the shape map
+carry to new garments better than a weight network trained on the features?
 
 A probe before a build: if a linear reader of the features the weight head sees scores no
 better than the weight network, a new head is unlikely to lift the weight bar; if the silhouette
 lifts it, the features lack size. Each reader's class probabilities are its map (3-D), so
 its figure is the same ``triplet_accuracy`` the training and the issue's bar report. All
 frames, and the hanging frames 16-35 alone. Reads the ``cpu`` checkpoints of
-``garnet-viz train ROOT --task both``; docs/training.md (session 18) holds the figures for
-the default simulated database.
+``garnet-viz train ROOT --task both`` (a folder with the shape networks alone will do: the
+weight network's row is then left out); docs/training.md (sessions 18 and 21) holds the
+figures for the simulated databases.
 
 python docs/backbone_probe.py ROOT CHECKPOINTS --fold 1,2
 """
@@ -30,15 +35,16 @@ from sklearn.preprocessing import StandardScaler
 
 from garnet_viz.data.folds import Fold, make_folds
 from garnet_viz.data.frames import load_frames_parallel
-from garnet_viz.data.layout import split_garment_id
+from garnet_viz.data.layout import WEIGHT_BINS, split_garment_id
 from garnet_viz.data.probes import HANGING, probe_frames
 from garnet_viz.model.checkpoints import checkpoint_name, load_checkpoint
 from garnet_viz.model.embeddings import embed_frames
 from garnet_viz.model.network import GarNet
-from garnet_viz.model.triplets import triplet_accuracy
+from garnet_viz.model.triplets import batch_all_loss, triplet_accuracy
 from garnet_viz.pipeline.database import open_database
 
 FEATURE_COMPONENTS = 64
+HEAD_SEEDS = 3
 
 
 @torch.inference_mode()
@@ -64,37 +70,67 @@ def reader(features: np.ndarray, labels: np.ndarray, train: np.ndarray):
     return model.fit(features[train], labels[train])
 
 
+def point_head_map(
+    points: np.ndarray, bins: np.ndarray, train: np.ndarray, seed: int, steps: int = 150
+) -> np.ndarray:
+    """Every frame's point on a weight map that only re-reads the shape map: a 2-32-3 head
+    with a softmax over its outputs, trained on the training frames' 2-D shape points by
+    the ``cpu`` config's loss (batch-all triplets on the bins, balanced batches of 16 frames
+    a bin; margin 0.2, as the softmax's points lie within sqrt(2) of each other)."""
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    x = torch.tensor((points - points[train].mean(0)) / points[train].std(0), dtype=torch.float32)
+    y = torch.tensor([WEIGHT_BINS.index(b) for b in bins])
+    members = [np.flatnonzero(train & (y.numpy() == k)) for k in y[train].unique().tolist()]
+    head = torch.nn.Sequential(torch.nn.Linear(2, 32), torch.nn.PReLU(), torch.nn.Linear(32, 3))
+    optimiser = torch.optim.Adam(head.parameters(), 3e-3)
+    for _ in range(steps):
+        batch = np.concatenate([rng.choice(m, 16) for m in members])
+        loss, _ = batch_all_loss(head(x[batch]).softmax(1), y[batch], margin=0.2)
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+    with torch.no_grad():
+        return head(x).softmax(1).numpy()
+
+
 def fold_maps(
     fold: Fold,
     checkpoints: Path,
     frames_at: Callable[[int, float], np.ndarray],
     silhouettes: np.ndarray,
     labels: dict[str, np.ndarray],
-) -> tuple[dict[str, np.ndarray], float]:
-    """Every frame's point on the weight network's map and on each reader's (its class
-    probabilities), and the share of the fold's test frames whose shape a reader of the
-    frozen features tells; readers fitted on the fold's training garments' frames."""
+) -> tuple[dict[str, np.ndarray | list[np.ndarray]], float]:
+    """Every frame's point on the weight network's map (where the folder has it), on each
+    reader's (its class probabilities) and on each seed's head on the shape point, and the
+    share of the fold's test frames whose shape a reader of the frozen features tells;
+    readers and heads fitted on the fold's training garments' frames."""
     path = checkpoints / checkpoint_name("shape", fold.number, "cpu", "depth")
     shape_net, meta = load_checkpoint(path)
-    weight_net, weight_meta = load_checkpoint(
-        checkpoints / checkpoint_name("weight", fold.number, "cpu", "depth")
-    )
     frames = frames_at(meta["input_size"], meta["garment_window"])
     train = np.isin(labels["garment"], fold.train)
     test = np.isin(labels["garment"], fold.test)
     features, shape_points = features_and_points(shape_net, frames, meta["mean"], meta["std"])
     components = make_pipeline(StandardScaler(), PCA(FEATURE_COMPONENTS, random_state=0))
     features = components.fit(features[train]).transform(features)
-    maps = {
-        "weight network": embed_frames(weight_net, frames, weight_meta["mean"], weight_meta["std"])
-    }
+    maps: dict[str, np.ndarray | list[np.ndarray]] = {}
+    weight_path = checkpoints / checkpoint_name("weight", fold.number, "cpu", "depth")
+    if weight_path.exists():
+        weight_net, weight_meta = load_checkpoint(weight_path)
+        maps["weight network"] = embed_frames(
+            weight_net, frames, weight_meta["mean"], weight_meta["std"]
+        )
     for name, x in {
         "frozen features": features,
         "frozen features + silhouette": np.c_[features, silhouettes],
         "silhouette": silhouettes,
         "shape point + silhouette": np.c_[shape_points, silhouettes],
+        "shape point": shape_points,
     }.items():
         maps[name] = reader(x, labels["bin"], train).predict_proba(x)
+    maps["head on the shape point"] = [
+        point_head_map(shape_points, labels["bin"], train, seed) for seed in range(HEAD_SEEDS)
+    ]
     shapes = labels["shape"]
     right = reader(features, shapes, train).predict(features[test]) == shapes[test]
     return maps, float(right.mean())
@@ -133,10 +169,13 @@ def main() -> None:
         maps, shape_right = fold_maps(fold, args.checkpoints, frames_at, silhouettes, labels)
         test = np.isin(garments, fold.test)
         print(f"fold {fold.number}: held-out weight triplet accuracy, all frames / hanging")
-        for name, points in maps.items():
-            every = triplet_accuracy(points[test], labels["bin"][test])
-            hung = triplet_accuracy(points[test & hanging], labels["bin"][test & hanging])
-            print(f"  {name:30s} {every:.3f} / {hung:.3f}")
+        for name, found in maps.items():
+            seeds = found if isinstance(found, list) else [found]  # a head's: mean of its seeds
+            every = np.mean([triplet_accuracy(p[test], labels["bin"][test]) for p in seeds])
+            hung = np.mean(
+                [triplet_accuracy(p[test & hanging], labels["bin"][test & hanging]) for p in seeds]
+            )
+            print(f"  {name:30s} {every:.3f} / {hung:.3f}", flush=True)
         print(f"  held-out frames whose shape the frozen features tell: {shape_right:.1%}")
 
 
