@@ -66,9 +66,17 @@ def load_checkpoint(path: str | Path) -> tuple[GarNet, dict[str, Any]]:
     """The network in eval mode, and its metadata."""
     state = read_checkpoint(path)
     meta = state["meta"]
-    model = GarNet(meta["input_size"], mirror_average=mirror_average_of(meta))
+    model = GarNet(
+        meta["input_size"], mirror_average=mirror_average_of(meta), point_heads=point_heads_of(meta)
+    )
     model.load_state_dict(state["state_dict"])
     return model.eval(), meta
+
+
+def point_heads_of(meta: dict[str, Any]) -> int:
+    """How many heads re-read another network's point (0: a network of its own, as every
+    checkpoint written before the setting, and the network whose point is read)."""
+    return int(meta.get("point_heads", 0))
 
 
 def mirror_average_of(meta: dict[str, Any]) -> bool:

@@ -64,6 +64,10 @@ class TrainConfig:
     # at use (eval mode), each frame's point is the mean of its and its mirror image's
     # (garnet_viz.model.network.GarNet); for networks trained with hflip
     mirror_average: bool = False
+    # with backbone_from: 0, the task trains a head on the frozen backbone's features; K, it
+    # keeps the other task's whole network, frozen, and fits K small heads on its 2-D point
+    # (garnet_viz.model.point_reader), so that its map re-reads the other task's map
+    point_heads: int = 0
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
     precision: str = "fp32"  # "bf16": the forward pass under bfloat16 autocast
@@ -85,6 +89,8 @@ class TrainConfig:
             "backbone_from": self.backbone_from in ("", *task_names()),
             "noise": self.noise >= 0,
             "precision": self.precision in PRECISIONS,
+            # heads on a point need another task's network to give it
+            "point_heads": self.point_heads == 0 or (self.point_heads > 0 and self.backbone_from),
         }
         for name, ok in problems.items():
             if not ok:

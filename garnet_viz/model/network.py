@@ -12,6 +12,8 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from garnet_viz.model.point_reader import PointReader
+
 
 class BasicBlock(nn.Module):
     """ResNet's two 3x3 convolutions with a shortcut."""
@@ -67,9 +69,19 @@ class GarNet(nn.Module):
     time, the two are views of the same garment, and their mean is steadier than either
     (``docs/training.md``, session 14). Training mode is the plain network, so the loss
     sees each training frame once, as before.
+
+    With ``point_heads`` the network is another task's network (its backbone and head,
+    frozen) followed by a :class:`PointReader` of its point: a map placed from that task's
+    map, fitted by ``garnet_viz.model.training`` without training the network itself.
     """
 
-    def __init__(self, input_size: int = 256, hidden: int = 256, mirror_average: bool = False):
+    def __init__(
+        self,
+        input_size: int = 256,
+        hidden: int = 256,
+        mirror_average: bool = False,
+        point_heads: int = 0,
+    ):
         super().__init__()
         self.input_size = input_size
         self.mirror_average = mirror_average
@@ -83,12 +95,15 @@ class GarNet(nn.Module):
             nn.PReLU(),
             nn.Linear(hidden, 2),
         )
+        self.reader = PointReader(point_heads) if point_heads else None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         if self.training or not self.mirror_average:
-            return self.head(self.backbone(x))
-        points = self.head(self.backbone(torch.cat([x, x.flip(-1)])))
-        return points.view(2, -1, 2).mean(0)
+            points = self.head(self.backbone(x))
+        else:
+            points = self.head(self.backbone(torch.cat([x, x.flip(-1)])))
+            points = points.view(2, -1, 2).mean(0)
+        return points if self.reader is None else self.reader(points)
 
 
 def load_backbone_weights(model: GarNet, path: str | Path) -> list[str]:

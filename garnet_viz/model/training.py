@@ -18,14 +18,16 @@ from garnet_viz.data.layout import MODALITIES
 from garnet_viz.data.tasks import get_task
 from garnet_viz.model.checkpoints import (
     checkpoint_name,
+    load_checkpoint,
     read_checkpoint,
     read_checkpoint_meta,
     save_checkpoint,
 )
 from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, VALIDATIONS, TrainConfig
 from garnet_viz.model.dataset import load_split, split_sequences
-from garnet_viz.model.embeddings import embed_frames, warn_if_bf16_is_emulated
+from garnet_viz.model.embeddings import embed_database, embed_frames, warn_if_bf16_is_emulated
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
+from garnet_viz.model.point_reader import fit_point_reader
 from garnet_viz.model.triplets import (
     batch_all_loss,
     random_offline_triplets,
@@ -313,8 +315,9 @@ def _epoch(run: _Run, epoch: int) -> dict:
     }
 
 
-def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool):
-    """(run, metadata): the fold's data loaded, the model, optimiser and schedule made."""
+def _load_splits(index: DatabaseIndex, labels: LabelSet, request: TrainRequest):
+    """(splits, train frames, validation frames) of the request's fold, its backbone
+    network checked against the training garments."""
     config = request.config
     label_of = {g: labels.label(request.task, g) for g in request.fold.train}
     splits = split_sequences(index, request.fold, request.validation, label_of)
@@ -330,10 +333,17 @@ def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, prog
         )
         for s in ("train", "val")
     )
-    mean, std = _normalisation(config, train_data.frames)
     if request.backbone_from:
         garments = index.sequences.garment_id.loc[splits["train"]].unique()
         _check_backbone_source(request, index, list(garments))
+    return splits, train_data, val_data
+
+
+def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool):
+    """(run, metadata): the fold's data loaded, the model, optimiser and schedule made."""
+    config = request.config
+    splits, train_data, val_data = _load_splits(index, labels, request)
+    mean, std = _normalisation(config, train_data.frames)
     model = _new_model(request)
     if config.precision == "bf16":
         warn_if_bf16_is_emulated(request.device)
@@ -352,8 +362,11 @@ def train(
     """Train on the fold's training garments only; returns the checkpoint's path.
 
     Each epoch writes a ``.partial`` checkpoint, from which an interrupted run resumes.
+    A config with ``point_heads`` fits heads on the backbone network's points instead.
     """
     request.out.mkdir(parents=True, exist_ok=True)
+    if request.config.point_heads and request.backbone_from:
+        return _fit_point_reader(index, labels, request, progress)
     run, meta = _prepare(index, labels, request, progress)
     partial = request.path.with_suffix(".partial.pt")
     start, seconds, history = _resume(partial, meta, run.model, run.optimiser, run.scheduler)
@@ -372,4 +385,63 @@ def train(
     final = read_checkpoint(partial)
     save_checkpoint(request.path, run.model, final["meta"])
     partial.unlink()
+    return request.path
+
+
+def _fit_point_reader(
+    index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool
+) -> Path:
+    """The backbone task's network, frozen whole, with a :class:`PointReader` of its point
+    fitted on the training frames (seconds, no epochs): the map re-reads that task's map.
+    The source network's points come from the embeddings cache in ``out/embeddings``, the
+    one the views fill, so a network that the views have shown is not run again. Its one
+    history row holds the training and validation triplet accuracies."""
+    started = time.perf_counter()
+    config = request.config
+    label_of = {g: labels.label(request.task, g) for g in request.fold.train}
+    splits = split_sequences(index, request.fold, request.validation, label_of)
+    garments = index.sequences.garment_id.loc[splits["train"]].unique()
+    _check_backbone_source(request, index, list(garments))
+    model, source_meta = load_checkpoint(request.backbone_from)
+    if model.mirror_average != config.mirror_average:
+        raise ValueError(
+            f"backbone {request.backbone_from}: its mirror_average is {model.mirror_average}, "
+            f"this network's {config.mirror_average}: the reader would read other points"
+        )
+    table = embed_database(index, [request.backbone_from], None, request.out / "embeddings")
+    table = table[table.modality == request.modality]
+    points, classes = {}, {}
+    for side in ("train", "val"):
+        rows = table[table.sequence.isin(splits[side])]
+        points[side] = rows[["x", "y"]].to_numpy(np.float32)
+        classes[side] = rows.garment_id.map(label_of).to_numpy(np.int64)
+    model.reader, loss = fit_point_reader(
+        points["train"],
+        classes["train"],
+        len(class_names(request.task)),
+        config.point_heads,
+        config.seed,
+        config.batch,
+    )
+    with torch.no_grad():
+        accuracy = {
+            f"{side}_triplet_accuracy": triplet_accuracy(
+                model.reader(torch.from_numpy(points[side])).numpy(), classes[side]
+            )
+            for side in ("train", "val")
+        }
+    if progress:
+        print(
+            f"{request.task} fold {request.fold.number}: {config.point_heads} heads on the "
+            f"points of {request.backbone_from.name}, val triplet accuracy "
+            f"{accuracy['val_triplet_accuracy']:.3f}"
+        )
+    meta = _metadata(request, index, labels, splits, source_meta["mean"], source_meta["std"])
+    progress_meta = {
+        "point_heads": config.point_heads,
+        "epochs": 1,
+        "train_seconds": time.perf_counter() - started,
+        "history": [{"epoch": 1, "loss": loss, **accuracy}],
+    }
+    save_checkpoint(request.path, model, {**meta, **progress_meta})
     return request.path

@@ -112,7 +112,8 @@ def recipe_changes(meta: dict, config: TrainConfig) -> dict[str, tuple]:
     current = config.as_dict()
     ignored = {"name"}
     if meta.get("task") == config.backbone_from:
-        ignored.add("backbone_from")  # the source task trains its own backbone either way
+        # the source task trains its own backbone and head either way
+        ignored.update(("backbone_from", "point_heads"))
     return {
         k: (recorded.get(k), v)
         for k, v in current.items()
@@ -148,16 +149,23 @@ def ensure_models(db: Database, job: TrainJob, report=print) -> list[Path]:
     current labels; returns the ones trained."""
     trained = []
     for request in missing_requests(db, job):
-        config = request.config
-        source = request.backbone_from
-        on = f", on the frozen backbone of {source.name}" if source else ""
-        report(
-            f"[2/4] training {request.task} fold {request.fold.number} ({config.name} config: "
-            f"{config.epochs} epochs of {config.steps_per_epoch} steps{on}; a few minutes on "
-            "2 cores) ..."
-        )
+        report(f"[2/4] {_plan(request)} ...")
         trained.append(train(db.index, db.labels, request))
     return trained
+
+
+def _plan(request: TrainRequest) -> str:
+    """What training a request does, in a line for the user."""
+    config, source = request.config, request.backbone_from
+    name = f"{request.task} fold {request.fold.number} ({config.name} config"
+    if source and config.point_heads:
+        heads = f"{config.point_heads} heads on the points of {source.name}"
+        return f"fitting {name}: {heads}; seconds)"
+    on = f", on the frozen backbone of {source.name}" if source else ""
+    return (
+        f"training {name}: {config.epochs} epochs of {config.steps_per_epoch} steps{on}; "
+        "a few minutes on 2 cores)"
+    )
 
 
 def usable(meta: dict, db: Database, check_labels: bool = True) -> bool:
