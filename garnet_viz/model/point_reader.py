@@ -78,7 +78,7 @@ def fit_point_reader(
     reader.centre.copy_(x.mean(0))
     reader.scale.copy_(x.std(0).clamp_min(1e-6))
     z = (x - reader.centre) / reader.scale
-    y = torch.as_tensor(labels, dtype=torch.int64)
+    y = torch.tensor(np.asarray(labels, np.int64))
     members = [np.flatnonzero(labels == c) for c in np.unique(labels)]
     losses = []
     for k, head in enumerate(reader.heads):
