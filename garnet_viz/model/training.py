@@ -426,7 +426,7 @@ def _fit_point_reader(
     with torch.no_grad():
         accuracy = {
             f"{side}_triplet_accuracy": triplet_accuracy(
-                model.reader(torch.from_numpy(points[side])).numpy(), classes[side]
+                model.reader(torch.tensor(points[side])).numpy(), classes[side]
             )
             for side in ("train", "val")
         }
