@@ -315,12 +315,23 @@ def _epoch(run: _Run, epoch: int) -> dict:
     }
 
 
-def _load_splits(index: DatabaseIndex, labels: LabelSet, request: TrainRequest):
-    """(splits, train frames, validation frames) of the request's fold, its backbone
-    network checked against the training garments."""
-    config = request.config
+def _checked_splits(
+    index: DatabaseIndex, labels: LabelSet, request: TrainRequest
+) -> tuple[dict, dict]:
+    """(each training garment's class, the fold's sequences by split), the backbone
+    network, if any, checked against the training garments."""
     label_of = {g: labels.label(request.task, g) for g in request.fold.train}
     splits = split_sequences(index, request.fold, request.validation, label_of)
+    if request.backbone_from:
+        garments = index.sequences.garment_id.loc[splits["train"]].unique()
+        _check_backbone_source(request, index, list(garments))
+    return label_of, splits
+
+
+def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool):
+    """(run, metadata): the fold's data loaded, the model, optimiser and schedule made."""
+    config = request.config
+    _, splits = _checked_splits(index, labels, request)
     train_data, val_data = (
         load_split(
             index,
@@ -333,16 +344,6 @@ def _load_splits(index: DatabaseIndex, labels: LabelSet, request: TrainRequest):
         )
         for s in ("train", "val")
     )
-    if request.backbone_from:
-        garments = index.sequences.garment_id.loc[splits["train"]].unique()
-        _check_backbone_source(request, index, list(garments))
-    return splits, train_data, val_data
-
-
-def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool):
-    """(run, metadata): the fold's data loaded, the model, optimiser and schedule made."""
-    config = request.config
-    splits, train_data, val_data = _load_splits(index, labels, request)
     mean, std = _normalisation(config, train_data.frames)
     model = _new_model(request)
     if config.precision == "bf16":
@@ -398,10 +399,7 @@ def _fit_point_reader(
     history row holds the training and validation triplet accuracies."""
     started = time.perf_counter()
     config = request.config
-    label_of = {g: labels.label(request.task, g) for g in request.fold.train}
-    splits = split_sequences(index, request.fold, request.validation, label_of)
-    garments = index.sequences.garment_id.loc[splits["train"]].unique()
-    _check_backbone_source(request, index, list(garments))
+    label_of, splits = _checked_splits(index, labels, request)
     model, source_meta = load_checkpoint(request.backbone_from)
     if model.mirror_average != config.mirror_average:
         raise ValueError(
