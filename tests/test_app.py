@@ -36,6 +36,14 @@ def test_app_runs_end_to_end_and_reuses_everything(trained_copy, tmp_path, capsy
     for column in ("train", "val", "held_out"):
         assert training[f"{column}_triplet_accuracy"].between(0, 1).all()
     assert (training.train_seconds > 0).all() and (training.epochs == 2).all()
+    from garnet_viz.analysis.label_quality import shape_only_triplet_accuracy
+    from garnet_viz.pipeline.database import open_database
+
+    alone = shape_only_triplet_accuracy(
+        open_database(root).labels.weight, ("light", "medium", "heavy")
+    )
+    rows = training.set_index("task").shape_alone_triplet_accuracy
+    assert rows["weight"] == round(alone[1], 3) and pd.isna(rows["shape"])  # weight's reference
     report = json.loads((tmp_path / "results" / "evaluation.json").read_text())
     names = recording_names(tmp_path / "app.rrd")
     sequences = {r["sequence"] for r in report["per_video"] if r["fold"] == 1}

@@ -18,10 +18,12 @@ from garnet_viz.analysis.evaluation import (
     fold_maps,
     map_axis_ratio,
 )
+from garnet_viz.analysis.label_quality import shape_only_triplet_accuracy
 from garnet_viz.analysis.report import ABLATION_MASSES, evaluation_report
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.labels import class_names
 from garnet_viz.data.synth.database import is_simulated
+from garnet_viz.data.tasks import versioned_task
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.triplets import triplet_accuracy
 from garnet_viz.pipeline.database import Database, open_database
@@ -115,7 +117,13 @@ def training_table(
     in ``embeddings``: training seconds and epochs, and triplet accuracy on the training
     frames, on the validation videos or garments (last epoch) and on the held-out garments
     (0.5 is chance): how well each network generalises, beside its cost; and how
-    two-dimensional its map of the training frames is (``map_axis_ratio``)."""
+    two-dimensional its map of the training frames is (``map_axis_ratio``). For the weight
+    bins also the held-out figure a map would get that knew each garment's shape and nothing
+    else (``shape_alone_triplet_accuracy``): where the bins leave a fold's test garments
+    with a bin none of their shape's training garments has, the network's figure is read
+    against that, not against 1."""
+    versioned = versioned_task()
+    shape_alone = shape_only_triplet_accuracy(db.labels.weight, versioned.classes)
     rows = []
     for _, meta in checkpoints:
         part = embeddings[
@@ -140,6 +148,9 @@ def training_table(
                 "validation": meta.get("validation", "videos"),
                 "val_triplet_accuracy": round(meta["history"][-1]["val_triplet_accuracy"], 3),
                 "held_out_triplet_accuracy": round(accuracy["test"], 3),
+                "shape_alone_triplet_accuracy": (
+                    round(shape_alone[meta["fold"]], 3) if meta["task"] == versioned.name else None
+                ),
                 "map_axis_ratio": round(map_axis_ratio(points["train"]), 2),
             }
         )
