@@ -4,9 +4,9 @@ regression, trained on the fold's training garments' frames) of the frozen shape
 features, of the garment's silhouette in the stored frame (size in pixels), of both, and of
 the shape network's 2-D point with the silhouette; and how often the frozen features tell
 a held-out frame's shape. Then two weight maps placed from the shape network's 2-D point
-alone: a linear reader of it, and a small head trained on it by the ``cpu`` config's loss
-(batch-all triplets on the bins, a softmax of three outputs as the map, margin 0.2, 150
-balanced batches; the mean of three seeds): does a map that can only re-read the shape map
+alone: a linear reader of it, and the one-head point reader that ``--set point_heads=1``
+fits (batch-all triplets on the bins, a softmax of three outputs as the map, margin 0.2,
+150 balanced batches; the mean of three seeds): does a map that can only re-read the shape map
 carry to new garments better than a weight network trained on the features?
 
 A probe before a build: if a linear reader of the features the weight head sees scores no
@@ -40,7 +40,8 @@ from garnet_viz.data.probes import HANGING, probe_frames
 from garnet_viz.model.checkpoints import checkpoint_name, load_checkpoint
 from garnet_viz.model.embeddings import embed_frames
 from garnet_viz.model.network import GarNet
-from garnet_viz.model.triplets import batch_all_loss, triplet_accuracy
+from garnet_viz.model.point_reader import fit_point_reader
+from garnet_viz.model.triplets import triplet_accuracy
 from garnet_viz.pipeline.database import open_database
 
 FEATURE_COMPONENTS = 64
@@ -71,27 +72,15 @@ def reader(features: np.ndarray, labels: np.ndarray, train: np.ndarray):
 
 
 def point_head_map(
-    points: np.ndarray, bins: np.ndarray, train: np.ndarray, seed: int, steps: int = 150
+    points: np.ndarray, bins: np.ndarray, train: np.ndarray, seed: int
 ) -> np.ndarray:
-    """Every frame's point on a weight map that only re-reads the shape map: a 2-32-3 head
-    with a softmax over its outputs, trained on the training frames' 2-D shape points by
-    the ``cpu`` config's loss (batch-all triplets on the bins, balanced batches of 16 frames
-    a bin; margin 0.2, as the softmax's points lie within sqrt(2) of each other)."""
-    torch.manual_seed(seed)
-    rng = np.random.default_rng(seed)
-    x = torch.tensor((points - points[train].mean(0)) / points[train].std(0), dtype=torch.float32)
-    y = torch.tensor([WEIGHT_BINS.index(b) for b in bins])
-    members = [np.flatnonzero(train & (y.numpy() == k)) for k in y[train].unique().tolist()]
-    head = torch.nn.Sequential(torch.nn.Linear(2, 32), torch.nn.PReLU(), torch.nn.Linear(32, 3))
-    optimiser = torch.optim.Adam(head.parameters(), 3e-3)
-    for _ in range(steps):
-        batch = np.concatenate([rng.choice(m, 16) for m in members])
-        loss, _ = batch_all_loss(head(x[batch]).softmax(1), y[batch], margin=0.2)
-        optimiser.zero_grad()
-        loss.backward()
-        optimiser.step()
+    """Every frame's point on a weight map that only re-reads the shape map: the class
+    probabilities of a one-head ``PointReader`` fitted on the training frames' 2-D shape
+    points, as ``--set point_heads=1`` fits it (garnet_viz.model.point_reader)."""
+    y = np.array([WEIGHT_BINS.index(b) for b in bins])
+    found, _ = fit_point_reader(points[train], y[train], len(WEIGHT_BINS), heads=1, seed=seed)
     with torch.no_grad():
-        return head(x).softmax(1).numpy()
+        return found.probabilities(torch.tensor(points, dtype=torch.float32)).numpy()
 
 
 def fold_maps(
