@@ -1,4 +1,5 @@
-"""A weight map placed from the shape network's point: the reader, and its checkpoints."""
+"""A weight map placed from the shape network's point: the reader, the shared map, and their
+checkpoints and cached points."""
 
 import dataclasses
 
@@ -9,7 +10,7 @@ from fake_database import make_fake_database
 from trained_fixture import tiny_config
 
 from garnet_viz.model.checkpoints import load_checkpoint, read_checkpoint
-from garnet_viz.model.embeddings import embed_frames
+from garnet_viz.model.embeddings import embed_database, embed_frames
 from garnet_viz.model.point_reader import fit_point_reader, simplex_plane
 from garnet_viz.model.triplets import triplet_accuracy
 from garnet_viz.pipeline.database import open_database
@@ -51,6 +52,24 @@ def test_a_reader_refuses_what_it_cannot_map():
         fit_point_reader(points, labels[:-1], classes=3, heads=1, seed=0)
     with pytest.raises(ValueError, match="bad point_heads 2"):
         dataclasses.replace(tiny_config(), backbone_from="", point_heads=2)
+    with pytest.raises(ValueError, match="bad share_map True"):
+        dataclasses.replace(tiny_config(), backbone_from="", share_map=True)
+    with pytest.raises(ValueError, match="bad share_map True"):  # heads or the map as it is
+        dataclasses.replace(tiny_config(), backbone_from="shape", point_heads=1, share_map=True)
+
+
+def cached_points_are_the_networks(db, path, cache):
+    """The points the views read from the cache for ``path`` are the ones its network gives
+    when run over every frame (no cache)."""
+    written = sorted(cache.glob("*.parquet"))
+    cached = embed_database(db.index, [path], db.labels.fingerprint, cache)
+    assert sorted(cache.glob("*.parquet")) == written  # read, not run and written now
+    run = embed_database(db.index, [path], db.labels.fingerprint, None)
+    assert cached[["sequence", "frame", "task", "split"]].equals(
+        run[["sequence", "frame", "task", "split"]]
+    )
+    assert np.allclose(cached[["x", "y"]], run[["x", "y"]], atol=1e-4)
+    return cached
 
 
 def test_a_weight_map_from_the_shape_point_keeps_the_shape_network_and_serves_live(tmp_path):
@@ -86,3 +105,32 @@ def test_a_weight_map_from_the_shape_point_keeps_the_shape_network_and_serves_li
     for runtime in ("onnx", "torchscript"):
         live = point_network(weight_net, runtime, threads=1)(x)
         assert np.allclose(live, points, atol=1e-4), runtime
+    cached_points_are_the_networks(db, weight_path, tmp_path / "ck" / "embeddings")
+
+
+def test_a_shared_map_is_the_shape_map_saved_for_the_weight_bins(tmp_path):
+    from garnet_viz.pipeline.models import TrainJob, ensure_models
+
+    root = make_fake_database(
+        tmp_path / "db", shapes=("jeans", "towels", "t-shirts"), garments=3, videos=2, frames=6
+    )
+    db = open_database(root)
+    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32", "share_map": "true"}
+    job = TrainJob(["weight"], [1], epochs=1, out=tmp_path / "ck", overrides=tiny)
+    said = []
+    shape_path, weight_path = ensure_models(db, job, report=said.append)
+    assert said[1] == (
+        "[2/4] sharing weight fold 1 (cpu config: the map of shape_fold1_cpu_depth.pt, "
+        "no training; seconds) ..."
+    )
+    shape, weight = read_checkpoint(shape_path), read_checkpoint(weight_path)
+    assert shape["state_dict"].keys() == weight["state_dict"].keys()  # no reader
+    for key, value in shape["state_dict"].items():
+        assert torch.equal(weight["state_dict"][key], value), key
+    assert weight["meta"]["task"] == "weight" and weight["meta"]["share_map"]
+    (row,) = weight["meta"]["history"]
+    assert 0 <= row["val_triplet_accuracy"] <= 1
+    cache = tmp_path / "ck" / "embeddings"
+    points = cached_points_are_the_networks(db, weight_path, cache)
+    shape_points = embed_database(db.index, [shape_path], None, cache)
+    assert np.array_equal(points[["x", "y"]], shape_points[["x", "y"]])

@@ -68,6 +68,10 @@ class TrainConfig:
     # keeps the other task's whole network, frozen, and fits K small heads on its 2-D point
     # (garnet_viz.model.point_reader), so that its map re-reads the other task's map
     point_heads: int = 0
+    # with backbone_from: True, the task's map is the other task's map itself, unchanged
+    # (its network saved for this task, no training): what the validation garments
+    # preferred for the weight bins on the simulated database (docs/training.md, session 22)
+    share_map: bool = False
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
     precision: str = "fp32"  # "bf16": the forward pass under bfloat16 autocast
@@ -91,6 +95,8 @@ class TrainConfig:
             "precision": self.precision in PRECISIONS,
             # heads on a point need another task's network to give it
             "point_heads": self.point_heads == 0 or (self.point_heads > 0 and self.backbone_from),
+            # a shared map is the other task's map as it is: no heads to fit on it
+            "share_map": not self.share_map or (self.backbone_from and self.point_heads == 0),
         }
         for name, ok in problems.items():
             if not ok:

@@ -24,6 +24,7 @@ from garnet_viz.model.checkpoints import (
     file_digest,
     garment_window_of,
     load_checkpoint,
+    read_checkpoint_meta,
 )
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.inference import inference_model
@@ -160,6 +161,31 @@ def embed_database(
             cache.parent.mkdir(parents=True, exist_ok=True)
             tables[-1].to_parquet(cache, index=False)
     return pd.concat(tables, ignore_index=True)
+
+
+def cache_mapped_points(
+    index: DatabaseIndex,
+    path: Path,
+    source: pd.DataFrame,
+    points: np.ndarray,
+    cache_dir: str | Path,
+) -> None:
+    """Write the fp32 cache entry of the checkpoint at ``path`` from ``points`` (N, 2), its
+    map of the rows of ``source``, another network's cached table: for a network whose map is
+    computed from that network's points (a point reader, a shared map), so that the views
+    read its points at once instead of running the network over every frame again."""
+    meta = read_checkpoint_meta(path)
+    train, val = set(meta["train_garments"]), set(meta.get("validation_garments", []))
+    table = source.assign(
+        task=meta["task"],
+        fold=meta["fold"],
+        x=points[:, 0],
+        y=points[:, 1],
+        split=_splits(source.garment_id, train, val),
+    )
+    cache = _cache_file(path, index.fingerprint, cache_dir, "fp32")
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    table.reset_index(drop=True).to_parquet(cache, index=False)
 
 
 def _cache_file(

@@ -72,7 +72,8 @@ class GarNet(nn.Module):
 
     With ``point_heads`` the network is another task's network (its backbone and head,
     frozen) followed by a :class:`PointReader` of its point: a map placed from that task's
-    map, fitted by ``garnet_viz.model.training`` without training the network itself.
+    map, fitted by ``garnet_viz.model.training`` without training the network itself. A
+    shared map (``share_map``) is that network saved for another task, with no reader.
     """
 
     def __init__(
@@ -103,6 +104,11 @@ class GarNet(nn.Module):
         else:
             points = self.head(self.backbone(torch.cat([x, x.flip(-1)])))
             points = points.view(2, -1, 2).mean(0)
+        return self.map_points(points)
+
+    def map_points(self, points: torch.Tensor) -> torch.Tensor:
+        """Where the head's 2-D points land on this network's map: through the reader,
+        or unchanged where there is none (a network of its own, or a shared map)."""
         return points if self.reader is None else self.reader(points)
 
 

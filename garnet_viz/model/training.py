@@ -25,7 +25,12 @@ from garnet_viz.model.checkpoints import (
 )
 from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, VALIDATIONS, TrainConfig
 from garnet_viz.model.dataset import load_split, split_sequences
-from garnet_viz.model.embeddings import embed_database, embed_frames, warn_if_bf16_is_emulated
+from garnet_viz.model.embeddings import (
+    cache_mapped_points,
+    embed_database,
+    embed_frames,
+    warn_if_bf16_is_emulated,
+)
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
 from garnet_viz.model.point_reader import fit_point_reader
 from garnet_viz.model.triplets import (
@@ -363,10 +368,11 @@ def train(
     """Train on the fold's training garments only; returns the checkpoint's path.
 
     Each epoch writes a ``.partial`` checkpoint, from which an interrupted run resumes.
-    A config with ``point_heads`` fits heads on the backbone network's points instead.
+    A config with ``point_heads`` fits heads on the backbone network's points instead, and
+    one with ``share_map`` keeps that network's map as it is.
     """
     request.out.mkdir(parents=True, exist_ok=True)
-    if request.config.point_heads and request.backbone_from:
+    if (request.config.point_heads or request.config.share_map) and request.backbone_from:
         return _fit_point_reader(index, labels, request, progress)
     run, meta = _prepare(index, labels, request, progress)
     partial = request.path.with_suffix(".partial.pt")
@@ -393,10 +399,11 @@ def _fit_point_reader(
     index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool
 ) -> Path:
     """The backbone task's network, frozen whole, with a :class:`PointReader` of its point
-    fitted on the training frames (seconds, no epochs): the map re-reads that task's map.
-    The source network's points come from the embeddings cache in ``out/embeddings``, the
-    one the views fill, so a network that the views have shown is not run again. Its one
-    history row holds the training and validation triplet accuracies."""
+    fitted on the training frames (seconds, no epochs): the map re-reads that task's map;
+    with ``share_map``, no reader: the map is that task's map. The source network's points
+    come from the embeddings cache in ``out/embeddings``, the one the views fill, so a
+    network that the views have shown is not run again. Its one history row holds the
+    training and validation triplet accuracies."""
     started = time.perf_counter()
     config = request.config
     label_of, splits = _checked_splits(index, labels, request)
@@ -413,33 +420,39 @@ def _fit_point_reader(
         rows = table[table.sequence.isin(splits[side])]
         points[side] = rows[["x", "y"]].to_numpy(np.float32)
         classes[side] = rows.garment_id.map(label_of).to_numpy(np.int64)
-    model.reader, loss = fit_point_reader(
-        points["train"],
-        classes["train"],
-        len(class_names(request.task)),
-        config.point_heads,
-        config.seed,
-        config.batch,
-    )
+    loss = 0.0  # a shared map fits nothing
+    if config.point_heads:
+        model.reader, loss = fit_point_reader(
+            points["train"],
+            classes["train"],
+            len(class_names(request.task)),
+            config.point_heads,
+            config.seed,
+            config.batch,
+        )
     with torch.no_grad():
         accuracy = {
             f"{side}_triplet_accuracy": triplet_accuracy(
-                model.reader(torch.tensor(points[side])).numpy(), classes[side]
+                model.map_points(torch.tensor(points[side])).numpy(), classes[side]
             )
             for side in ("train", "val")
         }
     if progress:
+        how = f"{config.point_heads} heads on the points" if config.point_heads else "the map"
         print(
-            f"{request.task} fold {request.fold.number}: {config.point_heads} heads on the "
-            f"points of {request.backbone_from.name}, val triplet accuracy "
-            f"{accuracy['val_triplet_accuracy']:.3f}"
+            f"{request.task} fold {request.fold.number}: {how} of {request.backbone_from.name}, "
+            f"val triplet accuracy {accuracy['val_triplet_accuracy']:.3f}"
         )
     meta = _metadata(request, index, labels, splits, source_meta["mean"], source_meta["std"])
     progress_meta = {
         "point_heads": config.point_heads,
+        "share_map": config.share_map,
         "epochs": 1,
         "train_seconds": time.perf_counter() - started,
         "history": [{"epoch": 1, "loss": loss, **accuracy}],
     }
     save_checkpoint(request.path, model, {**meta, **progress_meta})
+    with torch.no_grad():
+        mapped = model.map_points(torch.tensor(table[["x", "y"]].to_numpy(np.float32))).numpy()
+    cache_mapped_points(index, request.path, table, mapped, request.out / "embeddings")
     return request.path

@@ -113,7 +113,7 @@ def recipe_changes(meta: dict, config: TrainConfig) -> dict[str, tuple]:
     ignored = {"name"}
     if meta.get("task") == config.backbone_from:
         # the source task trains its own backbone and head either way
-        ignored.update(("backbone_from", "point_heads"))
+        ignored.update(("backbone_from", "point_heads", "share_map"))
     return {
         k: (recorded.get(k), v)
         for k, v in current.items()
@@ -161,6 +161,8 @@ def _plan(request: TrainRequest) -> str:
     if source and config.point_heads:
         heads = f"{config.point_heads} heads on the points of {source.name}"
         return f"fitting {name}: {heads}; seconds)"
+    if source and config.share_map:
+        return f"sharing {name}: the map of {source.name}, no training; seconds)"
     on = f", on the frozen backbone of {source.name}" if source else ""
     return (
         f"training {name}: {config.epochs} epochs of {config.steps_per_epoch} steps{on}; "
