@@ -35,7 +35,8 @@ def test_app_runs_end_to_end_and_reuses_everything(trained_copy, tmp_path, capsy
     assert sorted(training.task) == ["shape", "weight"] and set(training.fold) == {1}
     for column in ("train", "val", "held_out"):
         assert training[f"{column}_triplet_accuracy"].between(0, 1).all()
-    assert (training.train_seconds > 0).all() and (training.epochs == 2).all()
+    assert (training.train_seconds > 0).all()
+    assert training.set_index("task").epochs.to_dict() == {"shape": 2, "weight": 1}  # shared
     from garnet_viz.analysis.label_quality import shape_only_triplet_accuracy
     from garnet_viz.pipeline.database import open_database
 
@@ -44,6 +45,8 @@ def test_app_runs_end_to_end_and_reuses_everything(trained_copy, tmp_path, capsy
     )
     rows = training.set_index("task").shape_alone_triplet_accuracy
     assert rows["weight"] == round(alone[1], 3) and pd.isna(rows["shape"])  # weight's reference
+    maps = training.set_index("task")["map"]  # the cpu config shares the shape map
+    assert maps["weight"] == "the shape map" and maps["shape"] == "its own network"
     report = json.loads((tmp_path / "results" / "evaluation.json").read_text())
     names = recording_names(tmp_path / "app.rrd")
     sequences = {r["sequence"] for r in report["per_video"] if r["fold"] == 1}
@@ -53,6 +56,13 @@ def test_app_runs_end_to_end_and_reuses_everything(trained_copy, tmp_path, capsy
     overview = read_rrd(tmp_path / "app.rrd", "garnet_viz")
     index = " ".join(map(str, overview["/info/videos:TextDocument:text"].dropna()))
     assert all(s in index for s in sequences) and "wrong predictions first" in index
+    texts = " ".join(
+        str(v)
+        for c in overview.columns
+        if c.endswith(":TextDocument:text")
+        for v in overview[c].dropna()
+    )
+    assert "The weight map of each fold is the shape map of that fold" in texts  # said in the view
     assert report["meta"]["simulated"] is False and report["meta"]["mode"] == "exact"
     assert {r["task"] for r in report["per_video"]} == {"shape", "weight"}
     caches = list((tmp_path / "ck" / "embeddings").glob("*.parquet"))

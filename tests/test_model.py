@@ -468,7 +468,8 @@ def test_weight_networks_take_the_folds_shape_network_as_a_frozen_backbone(tmp_p
         rgb=False,
     )
     db = open_database(root)
-    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32"}
+    # a weight network of its own (the cpu config shares the shape map instead)
+    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32", "share_map": "false"}
     out = tmp_path / "ck"
     job = TrainJob(["weight"], [1], epochs=1, out=out, overrides=tiny)
     shape_path = out / "shape_fold1_cpu_depth.pt"
@@ -512,7 +513,7 @@ def test_a_frozen_stem_keeps_every_backbone_tensor_of_the_source_network(tmp_pat
         tmp_path / "db", shapes=("jeans", "towels"), garments=3, videos=2, frames=6, rgb=False
     )
     db = open_database(root)
-    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32"}
+    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32", "share_map": "false"}
     networks = {}
     for stem in ("false", "true"):
         job = TrainJob(["weight"], [1], epochs=1, out=tmp_path / stem,

@@ -52,8 +52,6 @@ def test_a_reader_refuses_what_it_cannot_map():
         fit_point_reader(points, labels[:-1], classes=3, heads=1, seed=0)
     with pytest.raises(ValueError, match="bad point_heads 2"):
         dataclasses.replace(tiny_config(), backbone_from="", point_heads=2)
-    with pytest.raises(ValueError, match="bad share_map True"):
-        dataclasses.replace(tiny_config(), backbone_from="", share_map=True)
     with pytest.raises(ValueError, match="bad share_map True"):  # heads or the map as it is
         dataclasses.replace(tiny_config(), backbone_from="shape", point_heads=1, share_map=True)
 
@@ -80,7 +78,13 @@ def test_a_weight_map_from_the_shape_point_keeps_the_shape_network_and_serves_li
         tmp_path / "db", shapes=("jeans", "towels", "t-shirts"), garments=3, videos=2, frames=6
     )
     db = open_database(root)
-    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32", "point_heads": "2"}
+    tiny = {
+        "steps_per_epoch": "2",
+        "batch": "4",
+        "input_size": "32",
+        "point_heads": "2",
+        "share_map": "false",
+    }
     job = TrainJob(["weight"], [1], epochs=1, out=tmp_path / "ck", overrides=tiny)
     said = []
     shape_path, weight_path = ensure_models(db, job, report=said.append)
@@ -115,7 +119,7 @@ def test_a_shared_map_is_the_shape_map_saved_for_the_weight_bins(tmp_path):
         tmp_path / "db", shapes=("jeans", "towels", "t-shirts"), garments=3, videos=2, frames=6
     )
     db = open_database(root)
-    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32", "share_map": "true"}
+    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32"}  # shares by default
     job = TrainJob(["weight"], [1], epochs=1, out=tmp_path / "ck", overrides=tiny)
     said = []
     shape_path, weight_path = ensure_models(db, job, report=said.append)

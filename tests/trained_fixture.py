@@ -44,7 +44,7 @@ def make_trained(root: Path, checkpoints: Path, folds=(1, 2), videos=3, frames=2
                     db.fold(k),
                     tiny_config(),
                     out=checkpoints,
-                    # as the cpu config's weight networks: on the fold's shape backbone
+                    # as the cpu config's weight maps: the fold's shape network's map
                     backbone_from=checkpoints / checkpoint_name("shape", k, "cpu", "depth")
                     if task == "weight"
                     else None,

@@ -145,6 +145,7 @@ def _annotate(args: argparse.Namespace, result) -> None:
 
 def _recordings(result, sequence: str | None, pending=(), only=None) -> list:
     """The app's recordings of an evaluation (one sequence's and the overview, if asked)."""
+    from garnet_viz.pipeline.evaluation import map_notes
     from garnet_viz.pipeline.views import inspection_recordings
 
     recordings = inspection_recordings(
@@ -153,6 +154,7 @@ def _recordings(result, sequence: str | None, pending=(), only=None) -> list:
         result.per_video,
         rules=result.rules,
         made=result.maps,
+        notes=map_notes(result.checkpoints),
         pending=pending,
         only=only,
     )

@@ -67,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _all(args: argparse.Namespace, rules, sink) -> int:
-    from garnet_viz.pipeline.evaluation import run_evaluation
+    from garnet_viz.pipeline.evaluation import map_notes, run_evaluation
     from garnet_viz.pipeline.views import inspection_recordings
     from garnet_viz.viz.view import deliver_recordings
 
@@ -83,6 +83,7 @@ def _all(args: argparse.Namespace, rules, sink) -> int:
         rules=rules,
         modality=args.modality,
         made=result.maps,
+        notes=map_notes(result.checkpoints),
     )
     deliver_recordings(recordings, sink)
     print(f"{len(recordings) - 1} test sequences, each a recording, and the overview")

@@ -70,7 +70,8 @@ class TrainConfig:
     point_heads: int = 0
     # with backbone_from: True, the task's map is the other task's map itself, unchanged
     # (its network saved for this task, no training): what the validation garments
-    # preferred for the weight bins on the simulated database (docs/training.md, session 22)
+    # preferred for the weight bins on the simulated database, and the cpu config's choice
+    # since the 12 test folds of 3 seeds agreed (docs/training.md, sessions 22-23)
     share_map: bool = False
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
@@ -95,8 +96,9 @@ class TrainConfig:
             "precision": self.precision in PRECISIONS,
             # heads on a point need another task's network to give it
             "point_heads": self.point_heads == 0 or (self.point_heads > 0 and self.backbone_from),
-            # a shared map is the other task's map as it is: no heads to fit on it
-            "share_map": not self.share_map or (self.backbone_from and self.point_heads == 0),
+            # a shared map is the other task's map as it is: no heads to fit on it (without
+            # backbone_from there is no other map, and every task trains its own)
+            "share_map": not (self.share_map and self.point_heads),
         }
         for name, ok in problems.items():
             if not ok:
@@ -129,8 +131,9 @@ CONFIGS: dict[str, TrainConfig] = {
         scale=0.15,
         garment_window=2 / 3,
         backbone_from="shape",
-        frozen_stem=True,
+        frozen_stem=True,  # for a weight network of its own (--set share_map=false)
         mirror_average=True,
+        share_map=True,
     ),
 }
 

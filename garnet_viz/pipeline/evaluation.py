@@ -110,6 +110,36 @@ def run_evaluation(
     return Evaluation(db, embeddings, per_video, rules, warnings, maps, metas)
 
 
+def map_source(meta: dict) -> str:
+    """Where a checkpoint's map comes from, in a few words: its own network, another
+    task's map shared as it is, or heads placed on that map (so that no view shows a
+    shared map as if a network had learnt it)."""
+    source = Path(meta.get("backbone_from") or "").name.split("_fold")[0]
+    if meta.get("share_map"):
+        return f"the {source} map"
+    if meta.get("point_heads"):
+        return f"{meta['point_heads']} head(s) on the {source} map"
+    return "its own network"
+
+
+def map_notes(checkpoints: Sequence[tuple[Path, dict]]) -> dict[str, str]:
+    """Per task whose maps are not its own networks' (a shared map, a point reader), a
+    sentence for its views saying what its map is."""
+    notes = {}
+    for _, meta in checkpoints:
+        source = map_source(meta)
+        if source != "its own network":
+            notes[meta["task"]] = (
+                f"The {meta['task']} map of each fold is {source} of that fold "
+                f"({meta['config']} config): no {meta['task']} network was trained; the "
+                f"{meta['task']} classes' regions are drawn on it."
+                if source.startswith("the ")
+                else f"The {meta['task']} map of each fold is placed by {source} of that fold "
+                f"({meta['config']} config)."
+            )
+    return notes
+
+
 def training_table(
     db: Database, checkpoints: list[tuple[Path, dict]], embeddings: pd.DataFrame
 ) -> pd.DataFrame:
@@ -142,6 +172,7 @@ def training_table(
         rows.append(
             {
                 **{k: meta[k] for k in ("task", "modality", "fold", "config", "input_size")},
+                "map": map_source(meta),
                 "epochs": meta["epochs"],
                 "train_seconds": round(meta["train_seconds"], 1),
                 "train_triplet_accuracy": round(accuracy["train"], 3),

@@ -4,7 +4,7 @@ by ``garnet_viz.viz`` (which never imports the model), each returned as a ``View
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -131,11 +131,13 @@ def folds_view(
     root: str = "",
     name: str | None = None,
     made: dict | None = None,
+    note: str = "",
 ) -> View:
     """Every trained fold's map of one task side by side (each on its own scale: each
     fold's network has its own coordinates), with its test videos' decisions; its
     entities under ``root``. ``made``: maps already made, by
-    (task, fold, modality)."""
+    (task, fold, modality); ``note``: what the maps are, where not the task's own networks
+    (``garnet_viz.pipeline.evaluation.map_notes``)."""
     chosen = embeddings[(embeddings.task == task) & (embeddings.modality == modality)]
     folds = sorted(int(k) for k in chosen.fold.unique())
     if not folds:
@@ -145,6 +147,7 @@ def folds_view(
         f"**{task}** maps of folds {', '.join(map(str, folds))} on **{data_kind(db.index.root)}"
         f"** data ({db.index.root}); {rules.describe()}; labels {label_version(db)}. Curves: "
         "share of each class's test videos whose decision point votes right, frame by frame."
+        + (f" **{note}**" if note else "")
     )
     # each fold's network has its own coordinates: each map on its own scale
     scales = [bounds(m.train[["x", "y"]].to_numpy()) for m in maps]
@@ -265,18 +268,21 @@ def inspection_recordings(
     made: dict | None = None,
     pending: Sequence[str] = (),
     only: Sequence[str] | None = None,
+    notes: Mapping[str, str] | None = None,
 ) -> list[Recording]:
     """What ``python app.py`` opens: an overview recording (the video index and each task's
     folds side by side), then one recording per test sequence of the shown folds, named by
     the sequence, each on the maps of the fold that tests it (made once per fold).
     ``pending``: tasks still training, named in the index; ``only``: log just these tasks
-    (and the texts), every layout whole: to complete views a viewer already shows."""
+    (and the texts), every layout whole: to complete views a viewer already shows;
+    ``notes``: per task, what its maps are where not its own networks'."""
     present = set(embeddings.task)
     tasks = [t for t in task_names() if t in present]
     per_video = per_video[per_video.modality == modality]
     overview = [index_view(db, video_index(per_video, tasks), rules, pending)]
     for task in tasks:
-        view = folds_view(db, embeddings, task, rules=rules, made=made)
+        note = (notes or {}).get(task, "")
+        view = folds_view(db, embeddings, task, rules=rules, made=made, note=note)
         already_shown = only is not None and task not in only
         overview.append(dataclasses.replace(view, log=_nothing) if already_shown else view)
     recordings = [Recording(OVERVIEW, overview, OVERVIEW_APP_ID)]
