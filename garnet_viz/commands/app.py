@@ -3,7 +3,9 @@
 Each step reuses what an earlier run left (database, checkpoints, embedding cache), so a
 second run goes straight to the views. Where a viewer is open while the app works (served,
 spawned or connected), the shape views are sent as soon as the shape network is trained,
-and sent again with weight once the weight network is: a fresh clone waits for one network.
+and sent again with weight once the weight maps are made (the cpu config shares each fold's
+shape map: seconds; with ``--set share_map=false`` a weight network trains for minutes): a
+fresh clone waits for one network.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ HELP = (
     "GarNet visualisation. With no arguments: simulate the default database into "
     f"{DEFAULT_ROOT} if missing, train the cpu models of fold 1 if missing, evaluate, and "
     "open the views (served on 127.0.0.1 when there is no display); the shape views open "
-    "while the weight network trains."
+    "while the weight maps are made."
 )
 
 
@@ -103,7 +105,7 @@ def _show_while_training(args, db, job, folds, viewer) -> None:
     if not pending:
         return
     viewer.announce()
-    print(f"      the {', '.join(pending)} views join them once its networks are trained")
+    print(f"      the {', '.join(pending)} views join them once its maps are made")
     ensure_models(db, dataclasses.replace(job, tasks=pending))
     result = _evaluate(args, db, folds)
     viewer.send(_recordings(result, args.sequence, only=pending))

@@ -245,8 +245,8 @@ def index_view(
     """The per-video table to pick a recording from (each sequence is a recording named
     by it in the viewer's list); ``pending``: tasks whose networks are still training."""
     waiting = (
-        f"**{', '.join(pending)}: the network is training; its maps, curves and columns "
-        "join these views when it is done.**\n\n"
+        f"**{', '.join(pending)}: the network is training or its map is being made; its "
+        "maps, curves and columns join these views when it is done.**\n\n"
         if pending
         else ""
     )
