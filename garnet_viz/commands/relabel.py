@@ -113,7 +113,7 @@ def _print_report(report) -> None:
     print(report.moved.to_string(index=False) if len(report.moved) else "  none")
     print(
         "weight accuracy (%) per bin, before and after (no retraining: the weight "
-        "networks' points, new clusters):"
+        "maps' points, new clusters):"
     )
     print(report.accuracy.to_string())
     print(f"{len(report.changed_videos)} video result(s) changed")
@@ -189,7 +189,8 @@ def _retrain(args: argparse.Namespace, folds: list[int]) -> None:
 
     print(
         f"retraining the weight networks of folds {folds} for the new labels "
-        "(cpu config: a few minutes per fold) ..."
+        "(cpu config: the shape map shared again, seconds per fold; with share_map=false, "
+        "minutes) ..."
     )
     job = TrainJob([versioned_task().name], folds, out=args.checkpoints)
     for path in train_many(args.root, job):
