@@ -70,24 +70,29 @@ def cached_points_are_the_networks(db, path, cache):
     return cached
 
 
-def test_a_weight_map_from_the_shape_point_keeps_the_shape_network_and_serves_live(tmp_path):
-    from garnet_viz.model.inference import point_network
+def weight_map_of_fold1(tmp_path, **settings):
+    """A tiny database and its fold 1 weight map as ``python app.py`` makes it (the shape
+    network first), the cpu config shrunk and given ``settings``: (database, what the
+    training said, shape checkpoint, weight checkpoint)."""
     from garnet_viz.pipeline.models import TrainJob, ensure_models
 
     root = make_fake_database(
         tmp_path / "db", shapes=("jeans", "towels", "t-shirts"), garments=3, videos=2, frames=6
     )
     db = open_database(root)
-    tiny = {
-        "steps_per_epoch": "2",
-        "batch": "4",
-        "input_size": "32",
-        "point_heads": "2",
-        "share_map": "false",
-    }
+    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32", **settings}
     job = TrainJob(["weight"], [1], epochs=1, out=tmp_path / "ck", overrides=tiny)
     said = []
     shape_path, weight_path = ensure_models(db, job, report=said.append)
+    return db, said, shape_path, weight_path
+
+
+def test_a_weight_map_from_the_shape_point_keeps_the_shape_network_and_serves_live(tmp_path):
+    from garnet_viz.model.inference import point_network
+
+    db, said, shape_path, weight_path = weight_map_of_fold1(
+        tmp_path, point_heads="2", share_map="false"
+    )
     assert said[1] == (
         "[2/4] fitting weight fold 1 (cpu config: 2 heads on the points of "
         "shape_fold1_cpu_depth.pt; seconds) ..."
@@ -113,16 +118,7 @@ def test_a_weight_map_from_the_shape_point_keeps_the_shape_network_and_serves_li
 
 
 def test_a_shared_map_is_the_shape_map_saved_for_the_weight_bins(tmp_path):
-    from garnet_viz.pipeline.models import TrainJob, ensure_models
-
-    root = make_fake_database(
-        tmp_path / "db", shapes=("jeans", "towels", "t-shirts"), garments=3, videos=2, frames=6
-    )
-    db = open_database(root)
-    tiny = {"steps_per_epoch": "2", "batch": "4", "input_size": "32"}  # shares by default
-    job = TrainJob(["weight"], [1], epochs=1, out=tmp_path / "ck", overrides=tiny)
-    said = []
-    shape_path, weight_path = ensure_models(db, job, report=said.append)
+    db, said, shape_path, weight_path = weight_map_of_fold1(tmp_path)  # shares by default
     assert said[1] == (
         "[2/4] sharing weight fold 1 (cpu config: the map of shape_fold1_cpu_depth.pt, "
         "no training; seconds) ..."
