@@ -188,9 +188,9 @@ def _retrain(args: argparse.Namespace, folds: list[int]) -> None:
     from garnet_viz.pipeline.models import TrainJob, train_many
 
     print(
-        f"retraining the weight networks of folds {folds} for the new labels "
-        "(cpu config: the shape map shared again, seconds per fold; with share_map=false, "
-        "minutes) ..."
+        f"making the weight maps of folds {folds} again for the new labels (cpu config: "
+        "each fold's shape map shared again, seconds per fold; weight networks of "
+        "share_map=false train for minutes) ..."
     )
     job = TrainJob([versioned_task().name], folds, out=args.checkpoints)
     for path in train_many(args.root, job):
