@@ -97,7 +97,7 @@ def _print_coverage(weight: Mapping[str, str]) -> None:
         )
         print(
             f"  knowing each garment's shape alone gives held-out triplet accuracy {scores} "
-            "(per fold); a network beats it only by telling garments of one shape apart"
+            "(per fold); a map beats it only by telling garments of one shape apart"
         )
 
 
