@@ -127,15 +127,15 @@ def map_notes(checkpoints: Sequence[tuple[Path, dict]]) -> dict[str, str]:
     sentence for its views saying what its map is."""
     notes = {}
     for _, meta in checkpoints:
-        source = map_source(meta)
-        if source != "its own network":
-            notes[meta["task"]] = (
-                f"The {meta['task']} map of each fold is {source} of that fold "
-                f"({meta['config']} config): no {meta['task']} network was trained; the "
-                f"{meta['task']} classes' regions are drawn on it."
-                if source.startswith("the ")
-                else f"The {meta['task']} map of each fold is placed by {source} of that fold "
-                f"({meta['config']} config)."
+        task, source, config = meta["task"], map_source(meta), meta["config"]
+        if meta.get("share_map"):
+            notes[task] = (
+                f"The {task} map of each fold is {source} of that fold ({config} config): no "
+                f"{task} network was trained; the {task} classes' regions are drawn on it."
+            )
+        elif meta.get("point_heads"):
+            notes[task] = (
+                f"The {task} map of each fold is placed by {source} of that fold ({config} config)."
             )
     return notes
 
