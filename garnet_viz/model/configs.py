@@ -1,16 +1,16 @@
 """Training configurations by name: the authors' ``paper`` settings and a ``cpu`` one.
 
 ``paper`` follows the original (random offline triplets, 256x256, 30 epochs, batch 28).
-``cpu`` is sized for a 2-core CPU (a shape network took 4-11 minutes on the 2-core machines
-in docs/performance.md): 64x64 input taken from a square window around the garment (two
-thirds of the frame's height), 6 epochs of 50 balanced batches of 16 frames per class,
-batch-all in-batch triplet mining with the same loss (squared distances, margin 1),
-left-right mirroring of half the training frames and a random zoom of each by up to 15%, and
-in use each frame's point averaged with its mirror image's. It trains no weight network:
-each fold's weight map is that fold's shape map, shared as it is (``share_map``), with the
-weight bins' regions drawn on it; ``--set share_map=false`` trains a weight head on the
-frozen shape backbone instead. The window, the zoom, the mirror averaging and the shared map
-were chosen on validation garments, held out of each fold's training garments. See
+``cpu`` is sized for a 2-core CPU (a shape network took 4-11 minutes on the 2-core AMD
+machines of sessions 15-26, docs/performance.md): 64x64 input taken from a square window
+around the garment (two thirds of the frame's height), 6 epochs of 50 balanced batches of 16
+frames per class, batch-all in-batch triplet mining with the same loss (squared distances,
+margin 1), left-right mirroring of half the training frames and a random zoom of each by up
+to 15%, and in use each frame's point averaged with its mirror image's. It trains no weight
+network: each fold's weight map is that fold's shape map, shared as it is (``share_map``),
+with the weight bins' regions drawn on it; ``--set share_map=false`` trains a weight head on
+the frozen shape backbone instead. The window, the zoom, the mirror averaging and the shared
+map were chosen on validation garments, held out of each fold's training garments. See
 docs/training.md for the measurements behind each choice.
 """
 
