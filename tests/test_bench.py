@@ -53,8 +53,8 @@ def test_the_bench_reports_the_training_seconds_the_default_networks_recorded(
 ):
     import shutil
 
+    from garnet_viz.bench.app import recorded_training_check
     from garnet_viz.model.checkpoints import read_checkpoint_meta
-    from garnet_viz.pipeline.bench import recorded_training_check
 
     _, checkpoints = trained
     monkeypatch.chdir(tmp_path)

@@ -107,7 +107,7 @@ def test_unknown_bins_mode_refused():
 def test_offscreen_backend_prefers_the_users_then_egl_then_osmesa(monkeypatch):
     import ctypes.util
 
-    from garnet_viz.data.synth.capture import offscreen_backend
+    from garnet_viz.data.synth.gl import offscreen_backend
 
     monkeypatch.setenv("MUJOCO_GL", "osmesa")
     assert offscreen_backend() == "osmesa"
@@ -192,3 +192,38 @@ def test_a_folder_of_another_simulator_version_is_not_resumed(tiny_db, tmp_path)
     (root / "simulation.json").write_text(json.dumps(record))
     with pytest.raises(ValueError, match="other parameters"):
         synthesise_database(root, TINY, workers=1, progress=False)
+
+
+def test_the_database_records_its_mujoco_and_gl_and_index_and_evaluate_name_another(
+    tiny_db, tmp_path, trained_copy, capsys
+):
+    import json
+    import shutil
+
+    from garnet_viz.cli import main
+    from garnet_viz.data.synth.gl import running_simulator
+
+    record = json.loads((tiny_db / "simulation.json").read_text())
+    assert record["made_with"] == running_simulator()
+    assert main(["index", str(tiny_db)]) == 0
+    assert "note:" not in capsys.readouterr().out  # made here: nothing to say
+
+    root = shutil.copytree(tiny_db, tmp_path / "sim")
+    record["made_with"] = {"mujoco": "3.2.7", "gl": "osmesa"}
+    (root / "simulation.json").write_text(json.dumps(record))
+    assert main(["index", str(root)]) == 0
+    assert "made with MuJoCo 3.2.7 with osmesa" in capsys.readouterr().out
+    synthesise_database(root, TINY, workers=1, progress=True)  # resumed: the record is kept
+    assert "resumed with" in capsys.readouterr().out
+    kept = json.loads((root / "simulation.json").read_text())
+    assert kept["made_with"] == record["made_with"]
+    assert kept["resumed_with"] == [running_simulator()]
+
+    trained_root, checkpoints = trained_copy
+    (trained_root / "simulation.json").write_text(json.dumps(record))
+    out = tmp_path / "results"
+    evaluate = ["evaluate", str(trained_root), "--checkpoints", str(checkpoints), "--out", str(out)]
+    assert main(evaluate) == 0
+    assert "note: " in capsys.readouterr().out
+    meta = json.loads((out / "evaluation.json").read_text())["meta"]
+    assert "MuJoCo 3.2.7 with osmesa" in meta["simulator_mismatch"]

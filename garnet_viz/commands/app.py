@@ -22,6 +22,7 @@ from garnet_viz.commands.args import (
     rules_from_args,
     sink_from_args,
 )
+from garnet_viz.commands.runner import run_command
 from garnet_viz.data.layout import DEFAULT_ROOT
 
 NAME = "app"
@@ -179,6 +180,4 @@ def _report_saved(path) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python app.py``: this command with the app's own program name."""
-    from garnet_viz.cli import run_command
-
     return run_command(__name__, argv, prog="app.py")

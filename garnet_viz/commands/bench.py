@@ -15,7 +15,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from garnet_viz.pipeline.bench import write_benchmarks
+    from garnet_viz.bench.run import write_benchmarks
 
     document = write_benchmarks(args.out, args.quick)
     for f in document["figures"]:

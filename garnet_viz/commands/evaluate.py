@@ -32,5 +32,7 @@ def run(args: argparse.Namespace) -> int:
         "authors' real data"
     )
     print(format_report(tables, header))
+    if result.meta()["simulator_mismatch"]:
+        print(f"note: {result.meta()['simulator_mismatch']}")
     print(f"wrote {write_report(tables, result.per_video, result.meta(), args.out)}")
     return 0

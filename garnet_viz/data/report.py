@@ -11,6 +11,7 @@ from garnet_viz.data.labels import (
     read_garments_table,
 )
 from garnet_viz.data.problems import LabelError, Problem
+from garnet_viz.data.synth.database import simulator_mismatch
 
 
 def garments_table_problems(index: DatabaseIndex) -> list[Problem]:
@@ -41,6 +42,7 @@ def index_report(index: DatabaseIndex) -> dict[str, Any]:
         "sequences_per_garment": {k: int(v) for k, v in index.garments.n_sequences.items()},
         "extras": list(index.extras),
         "problems": [p.__dict__ for p in problems],
+        "simulator_mismatch": simulator_mismatch(index.root),
     }
 
 
@@ -58,6 +60,8 @@ def format_report(report: dict[str, Any]) -> str:
     ]
     if report["extras"]:
         lines.append(f"  {len(report['extras'])} unlabelled extra frame(s) (robot_laundry_*)")
+    if report.get("simulator_mismatch"):
+        lines.append(f"  note: {report['simulator_mismatch']}")
     problems = report["problems"]
     lines.append(f"  {len(problems)} problem(s)" + (":" if problems else ""))
     lines += [f"    {p['kind']}: {p['path']}: {p['detail']}" for p in problems]

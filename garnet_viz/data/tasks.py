@@ -9,12 +9,17 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 from garnet_viz.data.layout import SHAPES, WEIGHT_BINS, split_garment_id
 
-if TYPE_CHECKING:
-    from garnet_viz.data.labels import LabelSet
+
+class GarmentBins(Protocol):
+    """What a task needs of a label set (``garnet_viz.data.labels.LabelSet`` is one): the
+    weight bin of a garment. Named here so that the registry does not import the labels
+    module, which imports the registry."""
+
+    def bin_of(self, gid: str) -> str: ...
 
 
 @dataclass(frozen=True)
@@ -28,10 +33,10 @@ class Task:
 
     name: str
     classes: tuple[str, ...]
-    class_of: Callable[[LabelSet, str], str]
+    class_of: Callable[[GarmentBins, str], str]
     versioned: bool = False
 
-    def label(self, labels: LabelSet, garment_id: str) -> int:
+    def label(self, labels: GarmentBins, garment_id: str) -> int:
         """The class index of a garment under these labels."""
         return self.classes.index(self.class_of(labels, garment_id))
 

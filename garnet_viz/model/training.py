@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import torch
 from tqdm import tqdm
 
@@ -395,6 +397,19 @@ def train(
     return request.path
 
 
+def _points_by_side(
+    table: pd.DataFrame, splits: dict, label_of: Callable[[str], int]
+) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+    """The source network's cached points and their classes, for the training and the
+    validation sequences."""
+    points, classes = {}, {}
+    for side in ("train", "val"):
+        rows = table[table.sequence.isin(splits[side])]
+        points[side] = rows[["x", "y"]].to_numpy(np.float32)
+        classes[side] = rows.garment_id.map(label_of).to_numpy(np.int64)
+    return points, classes
+
+
 def _fit_point_reader(
     index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool
 ) -> Path:
@@ -415,11 +430,7 @@ def _fit_point_reader(
         )
     table = embed_database(index, [request.backbone_from], None, request.out / "embeddings")
     table = table[table.modality == request.modality]
-    points, classes = {}, {}
-    for side in ("train", "val"):
-        rows = table[table.sequence.isin(splits[side])]
-        points[side] = rows[["x", "y"]].to_numpy(np.float32)
-        classes[side] = rows.garment_id.map(label_of).to_numpy(np.int64)
+    points, classes = _points_by_side(table, splits, label_of)
     loss = 0.0  # a shared map fits nothing
     if config.point_heads:
         model.reader, loss = fit_point_reader(

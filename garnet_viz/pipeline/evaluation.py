@@ -22,7 +22,7 @@ from garnet_viz.analysis.label_quality import shape_only_triplet_accuracy
 from garnet_viz.analysis.report import ABLATION_MASSES, evaluation_report
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.labels import class_names
-from garnet_viz.data.synth.database import is_simulated
+from garnet_viz.data.synth.database import is_simulated, simulator_mismatch
 from garnet_viz.data.tasks import versioned_task
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.triplets import triplet_accuracy
@@ -80,6 +80,7 @@ class Evaluation:
         return {
             "root": str(db.index.root),
             "simulated": is_simulated(db.index.root),
+            "simulator_mismatch": simulator_mismatch(db.index.root),
             "database_fingerprint": db.index.fingerprint,
             "labels": db.labels.source,
             "label_fingerprint": db.labels.fingerprint,

@@ -16,18 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from garnet_viz.data.synth.garments import Garment
+from garnet_viz.data.synth.gl import offscreen_backend
 from garnet_viz.data.synth.mesh import GarmentMesh, garment_mesh
-
-
-def offscreen_backend() -> str:
-    """MuJoCo's offscreen GL: the user's MUJOCO_GL, else EGL where its library is found,
-    else OSMesa (Debian's libosmesa6), software rendering with no display."""
-    import ctypes.util
-
-    if os.environ.get("MUJOCO_GL"):
-        return os.environ["MUJOCO_GL"]
-    return "egl" if ctypes.util.find_library("EGL") else "osmesa"
-
 
 os.environ["MUJOCO_GL"] = offscreen_backend()
 import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)

@@ -24,6 +24,7 @@ from garnet_viz.data.frames import depth_to_uint8
 from garnet_viz.data.labels import DEFAULT_THRESHOLDS, GARMENTS_FILE, bins_from_grams
 from garnet_viz.data.layout import PAPER_WEIGHT_BY_SHAPE, SHAPES, frame_file_name
 from garnet_viz.data.synth.garments import Garment, make_garments
+from garnet_viz.data.synth.gl import describe, running_simulator
 
 SIMULATION_FILE = "simulation.json"
 
@@ -125,6 +126,50 @@ def _check_same_parameters(root: Path, parameters: dict) -> None:
             )
 
 
+def _write_record(root: Path, parameters: dict, progress: bool) -> None:
+    """``simulation.json``: simulated, the parameters, and which MuJoCo and GL made the
+    frames. A resumed database keeps the record of what made its first frames and lists
+    what resumed it where that differs (its new frames may not match the old ones)."""
+    path, running = root / SIMULATION_FILE, running_simulator()
+    before = json.loads(path.read_text()) if path.is_file() else {}
+    made_with = before.get("made_with", running)
+    resumed = list(before.get("resumed_with", []))
+    if running != made_with and running not in resumed:
+        resumed.append(running)
+        if progress:
+            print(
+                f"warning: {root} was made with {describe(made_with)}, resumed with "
+                f"{describe(running)}: the new captures may differ from the old ones"
+            )
+    record = {
+        "simulated": True,
+        "simulator": "MuJoCo flex cloth, garnet_viz " + __version__,
+        "parameters": parameters,
+        "made_with": made_with,
+    }
+    if resumed:
+        record["resumed_with"] = resumed
+    write_text_atomic(path, json.dumps(record, indent=2))
+
+
+def simulator_mismatch(root: str | Path) -> str | None:
+    """A sentence naming the MuJoCo and GL that made a simulated database where they are
+    not the ones running here (its frames would not be remade byte for byte); None where
+    they are, or where the database is not simulated or predates the record."""
+    path = Path(root) / SIMULATION_FILE
+    if not path.is_file():
+        return None
+    record = json.loads(path.read_text())
+    made = [record["made_with"], *record.get("resumed_with", [])] if "made_with" in record else []
+    running = running_simulator()
+    if all(m == running for m in made):
+        return None
+    return (
+        f"{path} was made with {' and '.join(describe(m) for m in made)}; running here: "
+        f"{describe(running)} (a database made here would differ)"
+    )
+
+
 def synthesise_database(
     root: str | Path,
     config: SynthConfig = SynthConfig(),
@@ -151,17 +196,7 @@ def synthesise_database(
     (root / "depth").mkdir(parents=True, exist_ok=True)
     (root / "rgb").mkdir(exist_ok=True)
     _check_same_parameters(root, parameters)
-    write_text_atomic(
-        root / SIMULATION_FILE,
-        json.dumps(
-            {
-                "simulated": True,
-                "simulator": "MuJoCo flex cloth, garnet_viz " + __version__,
-                "parameters": parameters,
-            },
-            indent=2,
-        ),
-    )
+    _write_record(root, parameters, progress)
     write_text_atomic(
         root / GARMENTS_FILE, garments_table(garments, config.bins).to_csv(index=False)
     )

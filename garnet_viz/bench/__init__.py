@@ -1,0 +1,7 @@
+"""``garnet-viz bench``: the project's speed figures, measured in one run, written as JSON.
+
+Each figure records its unit, median, min, max, repeats and input sizes; the document
+records the machine and versions. Timings belong here, never in unit tests. One module per
+area: the simulator, the network, the analysis, the live path, the served viewer and the
+app as a user runs it; ``run`` puts them together.
+"""

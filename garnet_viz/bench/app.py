@@ -1,0 +1,212 @@
+"""The app as a user runs it on the default database: second starts, the served views, the
+annotation page's click, peak memory, the recorded training time. Each needs the default
+database and its networks (``python app.py`` makes them) and runs the app as its own
+process, as a user does."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from garnet_viz.bench.measure import (
+    default_database_checkpoints,
+    figure,
+    process_cpu_percent,
+    seconds,
+)
+from garnet_viz.pipeline.database import DEFAULT_ROOT
+
+
+def run_app(*args: str) -> None:
+    """``python app.py ARGS`` as its own process (its imports counted, as a user waits for
+    them), failing loudly where it fails."""
+    subprocess.run(
+        [sys.executable, "-m", "garnet_viz.cli", "app", *args], check=True, capture_output=True
+    )
+
+
+def bench_app_second_start(repeats: int) -> dict | None:
+    """``python app.py`` with everything already made, to the views saved; None when the
+    default database and its checkpoints are not there (run ``python app.py`` once)."""
+    root = DEFAULT_ROOT
+    if not default_database_checkpoints():
+        return None
+    with tempfile.TemporaryDirectory() as folder:
+        args = ["--save", str(Path(folder) / "app.rrd"), "--results", str(Path(folder))]
+        run_app(*args)  # makes sure the embedding cache is warm
+        samples = seconds(lambda: run_app(*args), repeats)
+    return figure(
+        "app_second_start_s", "s", samples, root=str(root), views="saved .rrd", process="new"
+    )
+
+
+def bench_annotate_click_to_map(repeats: int) -> dict | None:
+    """The annotation page's bin change: the page's request, the new label version, the
+    weight maps of every fold recomputed and re-logged to a served viewer and flushed,
+    to the page's answer. On a copy of the default database (its labels untouched);
+    None where it or its checkpoints are missing."""
+    import shutil
+    import urllib.request
+
+    from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.web.server import TOKEN_HEADER, session_servers
+
+    checkpoints = default_database_checkpoints()
+    if not checkpoints:
+        return None
+    with tempfile.TemporaryDirectory() as folder:
+        root = Path(folder) / "db"
+        shutil.copytree(DEFAULT_ROOT, root, ignore=shutil.ignore_patterns("labels"))
+        session = AnnotationSession(root, checkpoints[0].parent)
+        garment = sorted(session.version.labels.weight)[0]
+        first = session.version.labels.weight[garment]
+        other = next(b for b in session.task.classes if b != first)
+        samples = []
+        with session_servers(session) as page:
+            page.start()
+            for i in range(repeats):
+                body = json.dumps({"garment": garment, "bin": (other, first)[i % 2]}).encode()
+                headers = {TOKEN_HEADER: page.token, "Content-Type": "application/json"}
+                request = urllib.request.Request(page.url + "api/set_bin", body, headers)
+                start = time.perf_counter()
+                with urllib.request.urlopen(request, timeout=60) as response:
+                    answer = json.loads(response.read())
+                samples.append(time.perf_counter() - start)
+                assert answer["version"]["number"] == i + 2
+    folds = [m.fold for m in session.weight.maps]
+    frames = sum(len(m.train) + len(m.test) for m in session.weight.maps) // len(folds)
+    return figure(
+        "annotate_click_to_map_s", "s", samples, root=str(DEFAULT_ROOT), folds=folds, frames=frames
+    )
+
+
+def bench_peak_memory() -> dict | None:
+    """Peak resident memory of indexing and embedding the default database with its
+    checkpoints, cold cache, in a child process; None where they do not exist yet or
+    where /proc is missing (not Linux)."""
+    import shutil
+
+    root, found = DEFAULT_ROOT, default_database_checkpoints()
+    if not found or not Path("/proc").is_dir():
+        return None
+    with tempfile.TemporaryDirectory() as folder:
+        for path in found:
+            shutil.copy(path, folder)
+        # The child reports its own VmHWM: the peak of its memory since its exec. (Its
+        # rusage maxrss would also count the parent's size at the fork.)
+        embed = ["embed", str(root), "--checkpoints", folder]
+        script = (
+            "import sys; from garnet_viz.cli import main; rc = main(sys.argv[1:]); "
+            "print(open('/proc/self/status').read()); sys.exit(rc)"
+        )
+        done = subprocess.run(
+            [sys.executable, "-c", script, *embed], check=True, capture_output=True, text=True
+        )
+    line = next(x for x in done.stdout.splitlines() if x.startswith("VmHWM:"))
+    peak_mb = int(line.split()[1]) / 1024
+    return figure(
+        "peak_memory_index_embed_mb",
+        "MB",
+        [peak_mb],
+        root=str(root),
+        checkpoints=len(found),
+        frames="all depth frames",
+    )
+
+
+DEFAULT_NETWORKS = 8  # 2 tasks x the 4 leave-one-garment-out folds of the paper
+
+
+TRAINING_BUDGET_S = 1800  # for those 8 default networks, on 2 cores
+
+
+def recorded_training_check() -> dict | None:
+    """The seconds the default database's networks spent in their epochs, as each checkpoint
+    recorded them while it trained (a full training is too long to repeat here), against
+    the project's budget for the 8; None where there are no checkpoints yet."""
+    from garnet_viz.model.checkpoints import read_checkpoint_meta
+
+    found = default_database_checkpoints()
+    if not found:
+        return None
+    seconds = {path.name: read_checkpoint_meta(path)["train_seconds"] for path in found}
+    total = sum(seconds.values())
+    return {
+        "networks": len(seconds),
+        "train_seconds": seconds,
+        "total_s": total,
+        "budget_s": TRAINING_BUDGET_S,
+        "within_budget": len(seconds) == DEFAULT_NETWORKS and total <= TRAINING_BUDGET_S,
+        "note": "epochs only, as recorded in each checkpoint; loading the frames excluded",
+    }
+
+
+def bench_inspection_all_folds(repeats: int) -> list[dict] | None:
+    """``python app.py --all-folds`` with everything made: every test sequence of the four
+    folds saved as recordings, the start time and the file's size; None without the
+    default database's four folds of checkpoints."""
+    if len(default_database_checkpoints()) < 8:
+        return None
+    with tempfile.TemporaryDirectory() as folder:
+        rrd = Path(folder) / "app.rrd"
+        args = ["--all-folds", "--save", str(rrd), "--results", folder]
+        run_app(*args)  # a warm embedding cache
+        samples = seconds(lambda: run_app(*args), repeats)
+        size_mb = rrd.stat().st_size / 1e6
+    return [
+        figure("app_second_start_all_folds_s", "s", samples, sequences=200, views="saved .rrd"),
+        figure("app_all_folds_rrd_mb", "MB", [size_mb], sequences=200),
+    ]
+
+
+def bench_app_serve_all_folds(repeats: int, measure_s: float = 10.0) -> list[dict] | None:
+    """``python app.py --all-folds --serve`` as a user runs it (a new process, everything
+    made): the time until it prints the viewer's address, that is until every recording
+    has been sent; then the CPU of the app and its viewer server together while idle, and
+    how many runs did not end within 30 s of Ctrl-C (killed then, and counted).
+    None without the default database's four folds of checkpoints."""
+    import signal
+
+    from garnet_viz.viz.sinks import free_port
+
+    if len(default_database_checkpoints()) < 8 or not Path("/proc").is_dir():
+        return None
+    starts, idle, stuck = [], [], 0
+    with tempfile.TemporaryDirectory() as folder:
+        for _ in range(repeats):
+            ports = ["--web-port", str(free_port()), "--grpc-port", str(free_port())]
+            command = [sys.executable, "app.py", "--all-folds", "--serve", *ports]
+            start = time.perf_counter()
+            app = subprocess.Popen(
+                [*command, "--results", folder], stdout=subprocess.PIPE, text=True
+            )
+            try:
+                for line in app.stdout:
+                    if line.startswith("serving the viewer at"):
+                        break
+                starts.append(time.perf_counter() - start)
+                time.sleep(3.0)  # settle
+                idle.append(process_cpu_percent(app.pid, measure_s, children=True))
+            finally:
+                app.send_signal(signal.SIGINT)
+                try:
+                    app.wait(30)
+                except subprocess.TimeoutExpired:  # a stuck Ctrl-C is a finding, not a lost run
+                    app.kill()
+                    app.wait()
+                    stuck += 1
+    return [
+        figure(
+            "app_serve_all_folds_to_views_s",
+            "s",
+            starts,
+            sequences=200,
+            folds=4,
+            ctrl_c_exits_over_30_s=stuck,
+        ),
+        figure("app_serve_idle_cpu_percent", "% of a core", idle, measured_s=measure_s, folds=4),
+    ]
