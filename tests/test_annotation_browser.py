@@ -6,7 +6,10 @@ import time
 import cv2
 import numpy as np
 import pytest
-from browser import (
+
+from garnet_viz.pipeline.annotation import AnnotationSession
+from garnet_viz.pipeline.database import label_store
+from garnet_viz.viz.browser import (
     capture_when,
     chromium_path,
     colour_share,
@@ -14,9 +17,6 @@ from browser import (
     local_page,
     settled,
 )
-
-from garnet_viz.pipeline.annotation import AnnotationSession
-from garnet_viz.pipeline.database import label_store
 from garnet_viz.viz.style import PALETTE
 from garnet_viz.web.server import session_servers
 

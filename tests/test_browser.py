@@ -1,9 +1,9 @@
 """The served web viewer renders the views in a real browser (headless Chromium)."""
 
 import pytest
-from browser import chromium_path, class_colour_share, drawn, screenshot_recording
 
 from garnet_viz.cli import main
+from garnet_viz.viz.browser import chromium_path, class_colour_share, drawn, screenshot_recording
 
 pytestmark = pytest.mark.skipif(
     chromium_path() is None, reason="Debian's chromium is not installed (see README)"

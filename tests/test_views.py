@@ -4,6 +4,7 @@ import argparse
 from pathlib import Path
 
 import numpy as np
+import pytest
 from rrd_table import read_rrd, values
 
 from garnet_viz.cli import main
@@ -205,3 +206,19 @@ def test_a_viewer_server_does_not_outlive_a_killed_app():
         time.sleep(0.1)
     os.kill(server, 9)
     raise AssertionError("the viewer server outlived the app that started it")
+
+
+def test_a_port_in_use_is_named_with_its_option_before_any_server_starts():
+    import socket
+
+    from garnet_viz.viz.sinks import Sink, check_ports_free, start_server
+
+    with socket.socket() as held:
+        held.bind(("127.0.0.1", 0))
+        held.listen()
+        port = held.getsockname()[1]
+        with pytest.raises(ValueError, match=f"port {port} on 127.0.0.1 is in use.*--web-port"):
+            start_server(Sink("serve", web_port=port, grpc_port=0))
+        with pytest.raises(ValueError, match="--port"):
+            check_ports_free("127.0.0.1", {"--port": port})
+    check_ports_free("127.0.0.1", {"--port": port, "--grpc-port": 0})  # free again

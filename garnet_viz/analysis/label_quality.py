@@ -108,7 +108,7 @@ def shape_only_triplet_accuracy(
 
     A one-frame network can score well above this only by reading what tells garments of
     one shape apart (their size); bins that follow shape (the authors') leave it near 1, and
-    gram bins that a fold trains on one shape leave it low (docs/training.md, session 17).
+    gram bins that a fold trains on one shape leave it low (docs/explanation/training.md).
     """
     scores = {}
     for fold in make_folds(list(weight)):

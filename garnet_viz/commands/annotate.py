@@ -45,8 +45,10 @@ def run(args: argparse.Namespace) -> int:
 
 def serve_session(session, bind: str, port: int, grpc_port: int = 0) -> None:
     """Start the viewer server and the page for a session; serve until Ctrl-C."""
+    from garnet_viz.viz.sinks import check_ports_free
     from garnet_viz.web.server import session_servers
 
+    check_ports_free(bind, {"--port": port, "--grpc-port": grpc_port})
     with session_servers(session, bind, port, grpc_port) as page:
         print(
             f"annotating {session.root} ({session.version.note}, labels "

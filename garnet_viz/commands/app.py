@@ -41,8 +41,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=DEFAULT_ROOT,
         help="database root; the authors' real Database/ works too",
     )
-    parser.add_argument("--checkpoints", type=Path, default=DEFAULT_CHECKPOINTS)
-    parser.add_argument("--results", type=Path, default=Path("results"))
+    parser.add_argument(
+        "--checkpoints", type=Path, default=DEFAULT_CHECKPOINTS, help="checkpoint folder"
+    )
+    parser.add_argument(
+        "--results", type=Path, default=Path("results"), help="where the evaluation is written"
+    )
     parser.add_argument("--all-folds", action="store_true", help="train and show all folds")
     parser.add_argument("--epochs", type=int, default=None, help="override the cpu config's")
     parser.add_argument(

@@ -113,8 +113,12 @@ def add_output_args(parser: argparse.ArgumentParser) -> None:
         default="127.0.0.1",
         help="address the web viewer binds (default 127.0.0.1, this machine)",
     )
-    parser.add_argument("--web-port", type=int, default=9090)
-    parser.add_argument("--grpc-port", type=int, default=9876)
+    parser.add_argument(
+        "--web-port", type=int, default=9090, help="with --serve: the web viewer's port"
+    )
+    parser.add_argument(
+        "--grpc-port", type=int, default=9876, help="with --serve: the viewer server's gRPC port"
+    )
 
 
 def chose_output(args: argparse.Namespace) -> bool:

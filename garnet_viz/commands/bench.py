@@ -11,7 +11,7 @@ HELP = "measure the project's speed figures and write them as JSON"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="small inputs, about a minute")
-    parser.add_argument("--out", type=Path, default=Path("bench.json"))
+    parser.add_argument("--out", type=Path, default=Path("bench.json"), help="the JSON file")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -15,7 +15,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_root(parser)
     add_checkpoints(parser)
     add_rule_args(parser)
-    parser.add_argument("--out", type=Path, default=Path("results"))
+    parser.add_argument(
+        "--out", type=Path, default=Path("results"), help="folder for the CSV and JSON files"
+    )
 
 
 def run(args: argparse.Namespace) -> int:

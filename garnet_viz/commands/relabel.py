@@ -37,7 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     action.add_argument("--list", action="store_true", help="every version")
     action.add_argument("--show", metavar="V", help="the labels of version V (3 or v3)")
-    action.add_argument("--diff", nargs=2, metavar=("V1", "V2"))
+    action.add_argument(
+        "--diff", nargs=2, metavar=("V1", "V2"), help="the garments whose bin differs"
+    )
     action.add_argument("--revert", metavar="V", help="a new version equal to V")
     action.add_argument(
         "--suggest",
@@ -47,12 +49,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--note", default="", help="why (kept with the version)")
     add_checkpoints(parser)
     add_rule_args(parser)
-    parser.add_argument("--no-recompute", action="store_true")
+    parser.add_argument(
+        "--no-recompute", action="store_true", help="write the version without recomputing"
+    )
     parser.add_argument(
         "--sequence", default=None, help="with --connect: also re-log this sequence's weight view"
     )
     parser.add_argument(
-        "--retrain", action="store_true", help="also retrain the weight networks for the new labels"
+        "--retrain",
+        action="store_true",
+        help="also make the weight checkpoints again for the new labels (cpu config: the shape "
+        "maps saved again, seconds; share_map=false: weight networks retrained, minutes)",
     )
     add_output_args(parser)
 

@@ -26,9 +26,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fold", type=folds_arg, default=[1], help="K, K,L or all")
     parser.add_argument("--config", choices=sorted(CONFIGS), default="cpu")
     add_modality(parser)
-    parser.add_argument("--epochs", type=int, default=None)
+    parser.add_argument("--epochs", type=int, default=None, help="override the config's")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
-    parser.add_argument("--out", type=Path, default=DEFAULT_CHECKPOINTS)
+    parser.add_argument(
+        "--out", type=Path, default=DEFAULT_CHECKPOINTS, help="checkpoint folder written"
+    )
     parser.add_argument(
         "--backbone-weights", type=Path, help="a torchvision-format ResNet-18 state dict on disk"
     )

@@ -1,9 +1,9 @@
 """Training configurations by name: the authors' ``paper`` settings and a ``cpu`` one.
 
 ``paper`` follows the original (random offline triplets, 256x256, 30 epochs, batch 28).
-``cpu`` is sized for a 2-core CPU (a shape network took 4-11 minutes on the 2-core AMD
-machines of sessions 15-26, docs/performance.md): 64x64 input taken from a square window
-around the garment (two thirds of the frame's height), 6 epochs of 50 balanced batches of 16
+``cpu`` is sized for a 2-core CPU (a shape network took 4-11 minutes on 2-core AMD EPYC
+machines, docs/reference/benchmarks.md): 64x64 input taken from a square window around
+the garment (two thirds of the frame's height), 6 epochs of 50 balanced batches of 16
 frames per class, batch-all in-batch triplet mining with the same loss (squared distances,
 margin 1), left-right mirroring of half the training frames and a random zoom of each by up
 to 15%, and in use each frame's point averaged with its mirror image's. It trains no weight
@@ -11,7 +11,8 @@ network: each fold's weight map is that fold's shape map, shared as it is (``sha
 with the weight bins' regions drawn on it; ``--set share_map=false`` trains a weight head on
 the frozen shape backbone instead. The window, the zoom, the mirror averaging and the shared
 map were chosen on validation garments, held out of each fold's training garments. See
-docs/training.md for the measurements behind each choice.
+docs/explanation/training.md for the evidence behind each choice; the settings no named
+config uses are kept for reproducing the research record and listed in RESEARCH_OPTIONS.
 """
 
 from __future__ import annotations
@@ -56,7 +57,7 @@ class TrainConfig:
     garment_window: float = 0.0
     # "": every task trains its own backbone. A task's name (the cpu config's "shape"): the
     # other tasks take that task's network of the same fold as their backbone, frozen, and
-    # train the head alone, as the authors froze an ImageNet backbone (docs/training.md)
+    # train the head alone, as the authors froze an ImageNet backbone
     backbone_from: str = ""
     # with a frozen backbone: False, conv1 still trains (the authors' way); True, conv1 and
     # the batch-norm statistics stay as loaded too, so the head trains on exactly the
@@ -72,7 +73,7 @@ class TrainConfig:
     # with backbone_from: True, the task's map is the other task's map itself, unchanged
     # (its network saved for this task, no training): what the validation garments
     # preferred for the weight bins on the simulated database, and the cpu config's choice
-    # since the 12 test folds of 3 seeds agreed (docs/training.md, sessions 22-23)
+    # since the 12 test folds of 3 seeds agreed (docs/explanation/training.md)
     share_map: bool = False
     normalisation: str = "paper"  # "paper": the authors' constants; "data": the fold's own
     seed: int = 42
@@ -136,6 +137,21 @@ CONFIGS: dict[str, TrainConfig] = {
         mirror_average=True,
         share_map=True,
     ),
+}
+
+
+# Settings that no named config uses, kept so that the research record
+# (docs/research/training.md) can be reproduced with ``--set KEY=VALUE``: what each was for.
+RESEARCH_OPTIONS = {
+    "stretch": "a random stretch of a training frame's width alone, besides the zoom; "
+    "tried as augmentation on validation garments and not adopted",
+    "point_heads": "K small heads fitted on the shape network's 2-D point as the weight map "
+    "(garnet_viz.model.point_reader), with share_map=false; measured below the shared map",
+    "share_map=false": "a weight network of its own: a head on the frozen shape backbone "
+    "(frozen_stem keeps conv1 and the batch-norm statistics as loaded); better than the shared "
+    "map with the authors' per-category bins",
+    "precision=bf16": "the training forward pass under bfloat16 autocast; slower than fp32 "
+    "on CPUs without AMX or AVX512-BF16",
 }
 
 

@@ -46,7 +46,7 @@ def embed_frames(
     ``fp32`` runs a frozen, inference-optimised trace of the network (the same points to
     float tolerance, faster on CPU). ``bf16`` runs the network under bfloat16 autocast,
     channels-last (fast on CPUs with AMX); its points differ by about 1e-2, so it is used
-    only where the decisions were checked to be the same (``docs/performance.md``). The
+    only where the decisions were checked to be the same (``docs/research/performance.md``). The
     model passed in is left as it was.
     """
     if precision not in PRECISIONS:

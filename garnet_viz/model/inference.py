@@ -1,6 +1,6 @@
 """Networks prepared for fast CPU inference, giving the same points to float tolerance.
 
-Two runtimes, each kept where it measured fastest here (``docs/performance.md``):
+Two runtimes, each kept where it measured fastest here (``docs/research/performance.md``):
 
 - **TorchScript** (:func:`inference_model`) for batches: freeze folds BatchNorm into the
   convolutions and ``optimize_for_inference`` picks oneDNN kernels. At 64x64, batch 256,

@@ -67,7 +67,7 @@ class GarNet(nn.Module):
     With ``mirror_average`` the network in eval mode gives each frame the mean of its point
     and its mirror image's (left-right): for a network trained on mirrored frames half the
     time, the two are views of the same garment, and their mean is steadier than either
-    (``docs/training.md``, session 14). Training mode is the plain network, so the loss
+    (``docs/explanation/training.md``). Training mode is the plain network, so the loss
     sees each training frame once, as before.
 
     With ``point_heads`` the network is another task's network (its backbone and head,

@@ -1,8 +1,9 @@
 """A map placed from another task's map: small heads that re-read a network's 2-D point.
 
-The weight bins of a new garment are carried mostly by its shape (docs/training.md,
-sessions 17-21): a weight head on the frozen backbone's features can tell each training
-garment apart, and learns those garments rather than their bins. A head that sees only
+A research option (``--set point_heads=K``, configs.RESEARCH_OPTIONS), kept to reproduce
+docs/research/training.md. The weight bins of a new garment are carried mostly by its
+shape: a weight head on the frozen backbone's features can tell each training garment
+apart, and learns those garments rather than their bins. A head that sees only
 the shape network's 2-D point can use nothing but the shape map. Each head maps the
 standardised point through 2-32-C to a softmax over the C classes; the reader's map is
 the mean of its heads' probabilities (the seed of one head moved a fold's held-out triplet
@@ -21,7 +22,7 @@ from garnet_viz.model.triplets import batch_all_loss
 
 HIDDEN = 32
 # the softmax's points lie within sqrt(2) of one another, so the networks' margin of 1
-# would leave every triplet violated; 0.2 is the margin the probe measured (session 21)
+# would leave every triplet violated; 0.2 is the margin the probe measured (2026-12-17, 1676fed)
 MARGIN = 0.2
 STEPS = 150
 LEARNING_RATE = 3e-3

@@ -72,7 +72,8 @@ def serve_file(
     """Serve a saved recording in the web viewer; returns the viewer process once its gRPC
     port accepts connections (a page opened before then shows Rerun's welcome screen and
     never the recording). It keeps a core busy while idle in rerun 0.41: see
-    docs/rerun-idle-serve.md; the views are served by ``start_server`` and sending instead."""
+    docs/research/rerun-idle-serve.md; the views are served by ``start_server`` and
+    sending instead."""
     command = [*_serve_command(bind, web_port, grpc_port), str(path)]
     return _start_listening(command, reachable_host(bind), grpc_port, timeout_s)
 
@@ -104,9 +105,28 @@ def reachable_host(bind: str) -> str:
     return "127.0.0.1" if bind in ("127.0.0.1", "0.0.0.0", "localhost") else bind
 
 
+def check_ports_free(bind: str, ports: dict[str, int]) -> None:
+    """Refuse, naming the port and its option, a port that something already holds (another
+    viewer, a second app), before a server is started that would die on it."""
+    import socket
+
+    for option, port in ports.items():
+        if port == 0:  # the system picks a free one
+            continue
+        with socket.socket() as sock:
+            try:
+                sock.bind((bind, port))
+            except OSError as err:
+                raise ValueError(
+                    f"port {port} on {bind} is in use ({err.strerror}): another viewer or app "
+                    f"holds it; stop it, or pass another {option}"
+                ) from None
+
+
 def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
     """Start the web viewer and its gRPC server with no file, and wait until the gRPC port
     accepts connections; recordings are then sent to it (idle, it costs no CPU)."""
+    check_ports_free(sink.bind, {"--web-port": sink.web_port, "--grpc-port": sink.grpc_port})
     command = _serve_command(sink.bind, sink.web_port, sink.grpc_port)
     return _start_listening(command, reachable_host(sink.bind), sink.grpc_port, timeout_s)
 
@@ -114,6 +134,7 @@ def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
 def start_grpc_server(bind: str, port: int, timeout_s: float = 30.0) -> subprocess.Popen:
     """Start a gRPC server alone (no web viewer of its own: a page embeds the viewer), and
     wait until it accepts connections."""
+    check_ports_free(bind, {"--grpc-port": port})
     command = [*rerun_command(), "--serve-grpc", "--bind", bind, "--port", str(port)]
     return _start_listening(command, reachable_host(bind), port, timeout_s)
 

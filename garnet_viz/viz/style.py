@@ -3,7 +3,7 @@
 Every class-coloured thing is logged with its colours spelled out beside its class ids:
 in rerun 0.41 a static ``AnnotationContext`` logged again at the same entity (a relabel,
 an annotation edit) is dropped by the viewer, which then draws its own colours
-(docs/rerun-annotation-context.md). Explicit colours win over any context.
+(docs/research/rerun-annotation-context.md). Explicit colours win over any context.
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """The annotation page: a small HTTP server on 127.0.0.1 that hosts Rerun's web viewer
 next to a panel, and turns the page's requests into ``AnnotationSession`` calls.
 
-Why this host (docs/relabel.md says more): only an embedded web viewer sends selections
+Why this host (docs/guides/relabel.md says more): only an embedded web viewer sends selections
 back, and the viewer bundle of the ``rerun-notebook`` wheel (``widget.js`` and its Wasm)
 installs with pip, works offline and runs in headless Chromium. The page gives that
 bundle the few calls it expects from a notebook widget and forwards the viewer's events

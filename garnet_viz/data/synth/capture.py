@@ -80,7 +80,7 @@ GRASP_SHARE = 0.1
 def grasp_vertex(points: np.ndarray, rng: np.random.Generator, reachable=None) -> int:
     """A random vertex among the 10% of the ``reachable`` vertices (default: all) nearest
     the flat garment's centre, where a gripper reaching into a spread garment lands; an edge
-    grasp hangs most garments as the same narrow ribbon (measured in docs/simulator.md)."""
+    grasp hangs most garments as the same narrow ribbon (measured in docs/research/simulator.md)."""
     reachable = np.arange(len(points)) if reachable is None else np.asarray(reachable)
     distance = np.linalg.norm(points[reachable, :2] - points[:, :2].mean(0), axis=1)
     keep = max(1, round(GRASP_SHARE * len(reachable)))

@@ -17,7 +17,7 @@ from garnet_viz.data.layout import SHAPES, garment_id
 # Per shape: (width range m, length range m, areal density range g/m^2, layers).
 # Densities are fabric weights of real garments: shirting 100-140, jersey 140-220,
 # knitwear 250-450, denim 300-460, terry towelling 300-600 g/m^2. Sizes sit at the small end
-# of adult size charts (docs/simulator.md, "Variants of version 7", cites two and says why
+# of adult size charts (docs/research/simulator.md, "Variants of version 7", cites two and says why
 # real S-XL spreads were not taken).
 _RANGES: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float], int]] = {
     "jeans": ((0.36, 0.42), (0.88, 1.00), (280.0, 520.0), 2),
@@ -28,7 +28,7 @@ _RANGES: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, 
 }
 # Bending-spring stiffness per unit mass (1/s^2), the same for every fabric: with it a
 # hanging garment keeps some width instead of collapsing to a ribbon. (Stiffness by fabric,
-# denim stiff and jersey soft, measured no better on held-out garments: docs/simulator.md.)
+# denim stiff and jersey soft, measured no better on held-out garments: docs/research/simulator.md.)
 BENDING = 3000.0
 _TARGET_CELLS = 110  # about 130-180 vertices: fast enough for 200 captures in minutes
 

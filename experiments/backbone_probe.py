@@ -15,10 +15,10 @@ lifts it, the features lack size. Each reader's class probabilities are its map 
 its figure is the same ``triplet_accuracy`` the training and the issue's bar report. All
 frames, and the hanging frames 16-35 alone. Reads the ``cpu`` checkpoints of
 ``garnet-viz train ROOT --task both`` (a folder with the shape networks alone will do: the
-weight network's row is then left out); docs/training.md (sessions 18 and 21) holds the
-figures for the simulated databases.
+weight network's row is then left out); docs/research/training.md (2026-12-16, 904d0a4,
+and 2026-12-17, 1676fed) holds the figures for the simulated databases.
 
-python docs/backbone_probe.py ROOT CHECKPOINTS --fold 1,2
+python experiments/backbone_probe.py ROOT CHECKPOINTS --fold 1,2
 """
 
 import argparse

@@ -1,26 +1,16 @@
 """Screenshots of the views for the README, from the web viewer in headless Chromium.
 
-python docs/make_screenshots.py datasets/garnet-sim --checkpoints checkpoints
+python experiments/make_screenshots.py datasets/garnet-sim --checkpoints checkpoints
 """
 
 import argparse
 import shutil
-import sys
 import tempfile
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).parents[1] / "tests"))  # the browser driver
-
-from browser import (  # noqa: E402
-    capture,
-    launch,
-    local_page,
-    screenshot_recording,
-    settled,
-)
-
-from garnet_viz.cli import main as garnet_viz  # noqa: E402
+from garnet_viz.cli import main as garnet_viz
+from garnet_viz.viz.browser import capture, launch, local_page, screenshot_recording, settled
 
 
 def main() -> None:
@@ -28,7 +18,7 @@ def main() -> None:
     parser.add_argument("root", type=Path)
     parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
     parser.add_argument("--sequence", default="shirts_1_video_01")
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "images")
+    parser.add_argument("--out", type=Path, default=Path(__file__).parents[1] / "docs" / "images")
     args = parser.parse_args()
     folder = Path(tempfile.mkdtemp())
     common = [str(args.root), "--checkpoints", str(args.checkpoints)]

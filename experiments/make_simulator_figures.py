@@ -1,6 +1,6 @@
-"""Make docs/images/sim_*.png and print the weight-bin table of docs/simulator.md.
+"""Make docs/images/sim_*.png and print the weight-bin table of docs/explanation/simulator.md.
 
-python docs/make_simulator_figures.py datasets/garnet-sim
+python experiments/make_simulator_figures.py datasets/garnet-sim
 """
 
 import argparse
@@ -17,7 +17,7 @@ FRAMES = [3, 12, 22, 32, 37, 38, 40, 50]  # lying, lifting, hanging, held, falli
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("root", type=Path)
-    parser.add_argument("--out", type=Path, default=Path(__file__).parent / "images")
+    parser.add_argument("--out", type=Path, default=Path(__file__).parents[1] / "docs" / "images")
     args = parser.parse_args()
     index = index_database(args.root)
     table = read_garments_table(args.root / "garments.csv")

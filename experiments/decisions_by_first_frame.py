@@ -4,9 +4,9 @@ the same networks, maps and rules, as if each test video began at a later frame.
 The early stop decides from frame 20 on, and most videos stop there, so the first frames
 weigh most; this shows what the frames before the lift (or before the garment hangs) cost.
 An analysis of the evaluation, not a rule of the paper: the reported accuracy is the
-first row. docs/training.md holds its figures.
+first row. docs/research/training.md holds its figures.
 
-python docs/decisions_by_first_frame.py datasets/garnet-sim --checkpoints checkpoints
+python experiments/decisions_by_first_frame.py datasets/garnet-sim --checkpoints checkpoints
 """
 
 import argparse

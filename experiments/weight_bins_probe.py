@@ -8,9 +8,9 @@ bar, measured without a network: how far the look of the garments goes in each f
 
 A garment's grams are its area x layers x fabric density; the density is not in a single
 depth frame, so these classifiers say how far the look of a garment (shape, size) goes
-towards its bin. docs/training.md holds the figures for the default simulated database.
+towards its bin. docs/research/training.md holds the figures for the default simulated database.
 
-python docs/weight_bins_probe.py datasets/garnet-sim
+python experiments/weight_bins_probe.py datasets/garnet-sim
 """
 
 import argparse

@@ -22,10 +22,10 @@ A reader told the true shape is where a map that reads the shape perfectly and n
 else would land; one told it only in the air, with the forest's reading elsewhere, where a
 perfect reader of the lifted garment would. A network passes them only by reading more than
 the shape (size, pose), which the readers given the silhouette and the look measure
-linearly. No network is needed, only the database. docs/training.md (session 20) holds the
-figures for three seeds of the simulated database.
+linearly. No network is needed, only the database. docs/research/training.md (2026-12-17,
+68e46d2) holds the figures for three seeds of the simulated database.
 
-python docs/weight_ceiling_probe.py ROOT [ROOT ...]
+python experiments/weight_ceiling_probe.py ROOT [ROOT ...]
 """
 
 import argparse
