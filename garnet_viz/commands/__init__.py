@@ -9,6 +9,7 @@ from garnet_viz.commands import (
     embed,
     evaluate,
     folds,
+    import_model,
     index,
     live,
     probe,
@@ -30,6 +31,7 @@ COMMANDS = (
     relabel,
     annotate,
     live,
+    import_model,
     bench,
     app,
 )

@@ -47,8 +47,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--results", type=Path, default=Path("results"), help="where the evaluation is written"
     )
+    parser.add_argument(
+        "--config",
+        choices=("cpu", "paper"),
+        default="cpu",
+        help="the networks to use, trained where missing: cpu (minutes on 2 cores) or paper "
+        "(the authors' recipe, hours without a GPU; what import-model writes)",
+    )
     parser.add_argument("--all-folds", action="store_true", help="train and show all folds")
-    parser.add_argument("--epochs", type=int, default=None, help="override the cpu config's")
+    parser.add_argument("--epochs", type=int, default=None, help="override the config's")
     parser.add_argument(
         "--sequence", default=None, help="show only this test sequence (default: all of them)"
     )
@@ -78,7 +85,7 @@ def run(args: argparse.Namespace) -> int:
         f"{len(db.index.problems)} problem(s) (garnet-viz index {args.root} lists them)"
     )
     folds = db.fold_numbers if args.all_folds else db.fold_numbers[:1]
-    job = TrainJob(task_names(), folds, epochs=args.epochs, out=args.checkpoints)
+    job = TrainJob(task_names(), folds, args.config, epochs=args.epochs, out=args.checkpoints)
     for notice in kept_recipe_notices(db, job):
         print(notice)
     if args.annotate or args.no_view or sink.mode == "save":  # one delivery, at the end

@@ -93,10 +93,12 @@ def incompatibility(
 ) -> str | None:
     """Why a checkpoint cannot be used with this database or label set; None if it can.
 
-    A checkpoint records the label fingerprint only for a task whose labels are versioned.
+    A checkpoint records the label fingerprint only for a task whose labels are versioned, and
+    one imported from the authors' files (``garnet_viz.model.authors``) neither.
     """
     name = f"checkpoint {meta['task']} fold {meta['fold']} ({meta['config']}, {meta['modality']})"
-    if meta["database_fingerprint"] != database_fingerprint:
+    # an imported network records no database (None): any database of the layout may use it
+    if meta["database_fingerprint"] not in (None, database_fingerprint):
         return (
             f"{name} was trained on database {meta['database_fingerprint']}, "
             f"not this one ({database_fingerprint}): retrain, or point at its database"

@@ -120,6 +120,8 @@ def map_source(meta: dict) -> str:
         return f"the {source} map"
     if meta.get("point_heads"):
         return f"{meta['point_heads']} head(s) on the {source} map"
+    if meta.get("imported_from"):
+        return f"the authors' network ({Path(meta['imported_from']['file']).name})"
     return "its own network"
 
 
@@ -178,7 +180,7 @@ def training_table(
                 "train_seconds": round(meta["train_seconds"], 1),
                 "train_triplet_accuracy": round(accuracy["train"], 3),
                 "validation": meta.get("validation", "videos"),
-                "val_triplet_accuracy": round(meta["history"][-1]["val_triplet_accuracy"], 3),
+                "val_triplet_accuracy": _last_validation(meta),
                 "held_out_triplet_accuracy": round(accuracy["test"], 3),
                 "shape_alone_triplet_accuracy": (
                     round(shape_alone[meta["fold"]], 3) if meta["task"] == versioned.name else None
@@ -189,6 +191,13 @@ def training_table(
     if not rows:
         return pd.DataFrame(index=pd.MultiIndex.from_tuples([], names=["task", "modality", "fold"]))
     return pd.DataFrame(rows).set_index(["task", "modality", "fold"]).sort_index()
+
+
+def _last_validation(meta: dict) -> float | None:
+    """The last epoch's validation triplet accuracy; None for a network trained elsewhere
+    (an imported one records no epochs)."""
+    history = meta.get("history") or []
+    return round(history[-1]["val_triplet_accuracy"], 3) if history else None
 
 
 def view_maps(

@@ -190,7 +190,17 @@ def usable_checkpoint_metas(db: Database, folder: str | Path) -> list[tuple[Path
     """(path, metadata) of the checkpoints in ``folder`` trained on this database (others
     are left alone; labels are checked where the points are used); each file read once."""
     found = [(p, read_checkpoint_meta(p)) for p in checkpoint_paths(folder)]
-    return [(p, m) for p, m in found if usable(m, db, check_labels=False)]
+    found = [(p, m) for p, m in found if usable(m, db, check_labels=False)]
+    seen: dict[tuple, Path] = {}
+    for path, meta in found:
+        key = (meta["task"], meta["fold"], meta["modality"])
+        if key in seen:  # their points would be mixed on one map
+            raise ValueError(
+                f"two networks for {key[0]} fold {key[1]} ({key[2]}) in {folder}: "
+                f"{seen[key].name} and {path.name}; keep one per folder (another --out)"
+            )
+        seen[key] = path
+    return found
 
 
 def load_embeddings(

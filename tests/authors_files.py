@@ -1,0 +1,115 @@
+"""Files in the form of the authors' artefacts, made here: a whole pickled
+``TripletNet(ResNet18_Embedding())`` saved from ``__main__`` beside a stand-in
+``torchvision.models.resnet`` (the structure of the authors' code, random weights), and CSVs
+in the layout of their published embeddings. Nothing of theirs is copied or committed."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+AUTHORS_SCRIPT = """
+import sys, types
+import torch
+from torch import nn
+
+resnet = types.ModuleType("torchvision.models.resnet")
+sys.modules.update({"torchvision": types.ModuleType("torchvision"),
+                    "torchvision.models": types.ModuleType("torchvision.models"),
+                    "torchvision.models.resnet": resnet})
+
+
+class BasicBlock(nn.Module):
+    expansion = 1
+
+    def __init__(self, inplanes, planes, stride=1, downsample=None):
+        super().__init__()
+        self.conv1 = nn.Conv2d(inplanes, planes, 3, stride, 1, bias=False)
+        self.bn1 = nn.BatchNorm2d(planes)
+        self.relu = nn.ReLU(inplace=True)
+        self.conv2 = nn.Conv2d(planes, planes, 3, 1, 1, bias=False)
+        self.bn2 = nn.BatchNorm2d(planes)
+        self.downsample = downsample
+        self.stride = stride
+
+    def forward(self, x):
+        identity = x if self.downsample is None else self.downsample(x)
+        out = self.relu(self.bn1(self.conv1(x)))
+        return self.relu(self.bn2(self.conv2(out)) + identity)
+
+
+BasicBlock.__module__ = "torchvision.models.resnet"
+resnet.BasicBlock = BasicBlock
+
+
+def layer(inp, out, stride):
+    down = None
+    if stride != 1 or inp != out:
+        down = nn.Sequential(nn.Conv2d(inp, out, 1, stride, bias=False), nn.BatchNorm2d(out))
+    return nn.Sequential(BasicBlock(inp, out, stride, down), BasicBlock(out, out))
+
+
+class ResNet18_Embedding(nn.Module):
+    def __init__(self, classes=2):
+        super().__init__()
+        self.features = nn.Sequential(
+            nn.Conv2d(3, 64, 7, 2, 3, bias=False), nn.BatchNorm2d(64), nn.ReLU(inplace=True),
+            nn.MaxPool2d(3, 2, 1), layer(64, 64, 1), layer(64, 128, 2), layer(128, 256, 2),
+            layer(256, 512, 2))
+        self.features[0] = nn.Conv2d(
+            1, 64, kernel_size=(7, 7), stride=(2, 2), padding=(3, 3), bias=False)
+        self.fc = nn.Sequential(nn.Linear(512 * 8 * 8, 256), nn.PReLU(), nn.Linear(256, 256),
+                                nn.PReLU(), nn.Linear(256, classes))
+
+    def forward(self, x):
+        output = self.features(x)
+        output = output.reshape(output.shape[0], -1)
+        return self.fc(output)
+
+    def get_emdding(self, x):
+        return self.forward(x)
+
+
+class TripletNet(nn.Module):
+    def __init__(self, embedding_net):
+        super().__init__()
+        self.embedding_net = embedding_net
+
+    def forward(self, x1, x2, x3):
+        return self.embedding_net(x1), self.embedding_net(x2), self.embedding_net(x3)
+
+    def get_emdding(self, x):
+        return self.embedding_net(x)
+
+
+path, kind, seed, classes = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+torch.manual_seed(seed)
+model = TripletNet(ResNet18_Embedding(classes))
+with torch.no_grad():  # statistics and slopes that are not the defaults
+    for m in model.modules():
+        if isinstance(m, nn.BatchNorm2d):
+            m.running_mean.uniform_(-0.2, 0.2)
+            m.running_var.uniform_(0.5, 1.5)
+            m.weight.uniform_(0.5, 1.5)
+            m.bias.uniform_(-0.1, 0.1)
+        elif isinstance(m, nn.PReLU):
+            m.weight.uniform_(0.05, 0.4)
+model.eval()
+torch.save(model if kind == "whole" else model.state_dict(), path)
+x = (torch.rand(3, 1, 256, 256) - 0.00586554) / 0.03234654  # normalised 256x256 inputs
+with torch.no_grad():
+    torch.save({"x": x, "points": model.get_emdding(x)}, path + ".expected")
+"""
+
+
+def write_authors_model(path: Path, kind: str = "whole", seed: int = 0, classes: int = 2) -> Path:
+    """An authors-style model file (``kind`` "whole": ``torch.save(model)``; "state":
+    its state dict) and beside it ``PATH.expected``: inputs and the original's points."""
+    done = subprocess.run(
+        [sys.executable, "-c", AUTHORS_SCRIPT, str(path), kind, str(seed), str(classes)],
+        capture_output=True,
+        text=True,
+    )
+    assert done.returncode == 0, done.stderr
+    return path
