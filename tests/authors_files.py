@@ -113,3 +113,28 @@ def write_authors_model(path: Path, kind: str = "whole", seed: int = 0, classes:
     )
     assert done.returncode == 0, done.stderr
     return path
+
+
+PUBLISHED_HEADER = "no,x,y,shape_labels,video_labels"
+
+
+def write_published_map(
+    path: Path, fold: int, videos: int = 2, frames: int = 22, bad_rows: int = 0, far: float = 0.0
+) -> Path:
+    """A CSV in the layout of the authors' published maps: per shape number 1-5, three
+    training garments x ``videos`` runs of ``frames`` rows (video numbers restart per
+    garment), points around a centre per shape; then ``bad_rows`` rows holding only ``no``
+    and ``x``, as one of the published files has. ``far`` moves shape 5 that far right."""
+    import numpy as np
+
+    rng = np.random.default_rng(fold)
+    centres = {1: (-2.0, 0.0), 2: (0.0, 2.0), 3: (2.0, 0.0), 4: (0.0, -2.0), 5: (far, 0.0)}
+    lines = [PUBLISHED_HEADER]
+    for shape in range(1, 6):
+        for _garment in range(3):
+            for video in range(1, videos + 1):
+                for x, y in rng.normal(centres[shape], 0.35, (frames, 2)):
+                    lines.append(f"{shape},{x:.10f},{y:.10f},{shape},{video}")
+    lines += [f"6,{rng.normal():.10f},,," for _ in range(bad_rows)]
+    path.write_text("\n".join(lines) + "\n")
+    return path

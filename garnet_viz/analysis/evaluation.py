@@ -90,6 +90,7 @@ def fold_map(
         rules.mode,
         rules.mass,
         grid=rules.grid,
+        fold=int(fold_points.fold.iloc[0]),
     )
     first = fold_points.iloc[0]
     return FoldMap(first.task, int(first.fold), first.modality, regions, train, test)

@@ -32,6 +32,14 @@ PAPER_SCALE = 10.0
 GRID = 256
 # The integer grid (x10 units) of ``early_stop`` in the authors' Continuous_Perception.py.
 AUTHORS_GRID = (np.arange(-40, 60), np.arange(-10, 50))
+# The grid of each fold in the authors' KCNet-GarNet-ROS src/kcnet_garnet_project/src/main.py
+# (``confid_circs``: x from, x to, y from, y to), for their published maps of those folds.
+AUTHORS_FOLD_GRIDS = {
+    1: (np.arange(-30, 50), np.arange(-30, 30)),
+    2: (np.arange(-30, 30), np.arange(-30, 40)),
+    3: (np.arange(-20, 30), np.arange(-20, 30)),
+    4: (np.arange(-40, 30), np.arange(-50, 20)),
+}
 
 
 @dataclass
@@ -149,21 +157,25 @@ def _contours(xs, ys, z, level: float) -> list[np.ndarray]:
     return [line for line in lines if len(line) >= 2]
 
 
-def _paper_grid(scaled: np.ndarray, grid: str) -> tuple[np.ndarray, np.ndarray]:
+def _paper_grid(scaled: np.ndarray, grid: str, fold: int | None) -> tuple[np.ndarray, np.ndarray]:
     if grid == "authors":
         return AUTHORS_GRID
+    if grid == "authors-folds":
+        if fold not in AUTHORS_FOLD_GRIDS:
+            raise ValueError(f"fold {fold}: the authors' grids are for folds 1-4")
+        return AUTHORS_FOLD_GRIDS[fold]
     low, high = np.floor(scaled.min(0)) - 5, np.ceil(scaled.max(0)) + 5
     return np.arange(low[0], high[0] + 1), np.arange(low[1], high[1] + 1)
 
 
 def _paper_region(
-    name: str, points: np.ndarray, mass: float, seed: int, grid: str = "fitted"
+    name: str, points: np.ndarray, mass: float, seed: int, grid: str, fold: int | None
 ) -> ClassRegion:
     scaled = points * PAPER_SCALE
     kde = _class_kde(name, scaled)
     sample = kde.resample(1000, seed=np.random.default_rng(seed))
     level = float(np.percentile(kde(sample), 100 * (1 - mass)))
-    xs, ys = _paper_grid(scaled, grid)
+    xs, ys = _paper_grid(scaled, grid, fold)
     outside = (
         (scaled[:, 0] < xs[0])
         | (scaled[:, 0] > xs[-1])
@@ -214,13 +226,15 @@ def confidence_regions(
     mass: float = 0.95,
     seed: int = 0,
     grid: str = "fitted",
+    fold: int | None = None,
 ) -> ConfidenceRegions:
     """Regions of every class from training points (N, 2) and class indices (N,);
-    ``grid`` is the paper mode's contour grid (``fitted`` or ``authors``)."""
+    ``grid`` is the paper mode's contour grid (``fitted``, ``authors``, or
+    ``authors-folds``: that of ``fold``)."""
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}: expected one of {MODES}")
-    if grid not in GRIDS or (grid == "authors" and mode != "paper"):
-        raise ValueError(f"grid {grid!r}: expected one of {GRIDS} ('authors' in paper mode)")
+    if grid not in GRIDS or (grid != "fitted" and mode != "paper"):
+        raise ValueError(f"grid {grid!r}: expected one of {GRIDS} (the authors' in paper mode)")
     if not 0 < mass < 1:
         raise ValueError(f"mass {mass}: expected a share between 0 and 1 (e.g. 0.95)")
     points = np.asarray(points, np.float64)
@@ -232,7 +246,7 @@ def confidence_regions(
         elif len(members) < 3:
             raise ValueError(f"class {name!r} has {len(members)} training point(s): need 3")
         elif mode == "paper":
-            regions.append(_paper_region(name, members, mass, seed + k, grid))
+            regions.append(_paper_region(name, members, mass, seed + k, grid, fold))
         else:
             regions.append(_exact_region(name, members, mass))
     return ConfidenceRegions(tuple(classes), regions, mode, mass)

@@ -5,7 +5,9 @@ says when a video's prediction is taken: ``first`` is the paper's text (the firs
 from ``min_frame`` on where one class holds ``threshold`` of the votes), ``final`` is the
 authors' published code (the class holding ``threshold`` at the video's last frame).
 ``grid`` matters in ``paper`` mode only: ``fitted`` sizes the contour grid to the points,
-``authors`` is the fixed grid of the published code, which can clip a region.
+``authors`` is the fixed grid of the published code (``early_stop`` in GarNet's
+Continuous_Perception.py), ``authors-folds`` the fixed grid of each fold in the authors'
+KCNet-GarNet-ROS ``main.py`` (``confid_circs``); either can clip a region.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from dataclasses import asdict, dataclass
 
 MODES: tuple[str, ...] = ("paper", "exact")
 STOP_RULES: tuple[str, ...] = ("first", "final")
-GRIDS: tuple[str, ...] = ("fitted", "authors")
+GRIDS: tuple[str, ...] = ("fitted", "authors", "authors-folds")
 MIN_FRAME = 20
 THRESHOLD = 0.8
 
@@ -41,7 +43,7 @@ class DecisionRules:
             raise ValueError(f"threshold {self.threshold}: expected a share in (0, 1]")
         if self.min_frame < 1:
             raise ValueError(f"min_frame {self.min_frame}: frames count from 1")
-        if self.grid == "authors" and self.mode != "paper":
+        if self.grid != "fitted" and self.mode != "paper":
             raise ValueError("the authors' fixed contour grid is a paper-mode option")
 
     def as_dict(self) -> dict:
@@ -50,7 +52,10 @@ class DecisionRules:
 
     def describe(self) -> str:
         """One line for reports and info panels."""
-        grid = ", the authors' fixed grid" if self.grid == "authors" else ""
+        grid = {
+            "authors": ", the authors' fixed grid",
+            "authors-folds": ", the authors' grid of each fold",
+        }.get(self.grid, "")
         return (
             f"{self.mode} regions at {self.mass:.0%}{grid}; stop rule {self.stop_rule} "
             f"({self.threshold:.0%} from frame {self.min_frame})"

@@ -9,6 +9,7 @@ from garnet_viz.commands import (
     embed,
     evaluate,
     folds,
+    import_map,
     import_model,
     index,
     live,
@@ -32,6 +33,7 @@ COMMANDS = (
     annotate,
     live,
     import_model,
+    import_map,
     bench,
     app,
 )

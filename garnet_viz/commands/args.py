@@ -82,8 +82,9 @@ def add_rule_args(parser: argparse.ArgumentParser) -> None:
         "--paper-grid",
         choices=GRIDS,
         default="fitted",
-        help="paper mode's contour grid: fitted to the points, or the authors' fixed "
-        "grid (x -40..59, y -10..49 in x10 units), which clips regions reaching past it",
+        help="paper mode's contour grid: fitted to the points; the authors' fixed grid "
+        "(x -40..59, y -10..49 in x10 units); or authors-folds, the fixed grid of each fold in "
+        "their KCNet-GarNet-ROS code: a fixed grid clips regions reaching past it",
     )
 
 

@@ -24,7 +24,10 @@ def run(args: argparse.Namespace) -> int:
     from garnet_viz.analysis.report import format_report, write_report
     from garnet_viz.pipeline.database import data_kind
     from garnet_viz.pipeline.evaluation import run_evaluation
+    from garnet_viz.pipeline.maps import is_map_database
 
+    if is_map_database(args.root):
+        return _evaluate_published(args)
     result = run_evaluation(args.root, args.checkpoints, rules_from_args(args))
     tables = result.tables()
     db = result.db
@@ -37,4 +40,31 @@ def run(args: argparse.Namespace) -> int:
     if result.meta()["simulator_mismatch"]:
         print(f"note: {result.meta()['simulator_mismatch']}")
     print(f"wrote {write_report(tables, result.per_video, result.meta(), args.out)}")
+    return 0
+
+
+def _evaluate_published(args: argparse.Namespace) -> int:
+    """Imported maps: each video decided by the regions of all the others, per fold."""
+    import json
+    import sys
+
+    from garnet_viz.data.atomic import write_text_atomic
+    from garnet_viz.pipeline.maps import evaluate_published, open_map_database
+
+    maps = open_map_database(args.root)
+    rules = rules_from_args(args)
+    per_video, table, warnings = evaluate_published(maps, rules)
+    for line in warnings:
+        print(f"warning: {line}", file=sys.stderr)
+    print(
+        f"{maps.meta['kind']} ({args.root}): {maps.meta['note']}; {rules.describe()}\n"
+        "shape, decision points, % of videos right (leave one video out):"
+    )
+    print(table.to_string())
+    args.out.mkdir(parents=True, exist_ok=True)
+    per_video.to_csv(args.out / "per_video.csv", index=False)
+    table.to_csv(args.out / "accuracy_shape_lovo.csv")
+    meta = {"root": str(args.root), **maps.meta, **rules.as_dict(), "warnings": warnings}
+    write_text_atomic(args.out / "evaluation.json", json.dumps({"meta": meta}, indent=1))
+    print(f"wrote {args.out}")
     return 0

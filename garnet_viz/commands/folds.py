@@ -18,10 +18,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.commands.args import tasks_from_arg
     from garnet_viz.pipeline.database import open_database
+    from garnet_viz.pipeline.maps import is_map_database, open_map_database
     from garnet_viz.pipeline.models import load_embeddings
-    from garnet_viz.pipeline.views import folds_view
+    from garnet_viz.pipeline.views import folds_view, published_folds_view
     from garnet_viz.viz.view import deliver
 
+    if is_map_database(args.root):  # imported maps: no frames, no networks
+        view = published_folds_view(open_map_database(args.root), rules_from_args(args))
+        deliver([view], sink_from_args(args), "folds-published")
+        return 0
     tasks = tasks_from_arg(args.task)
     if len(tasks) != 1:
         raise ValueError("folds shows one task at a time: --task shape or --task weight")

@@ -23,6 +23,7 @@ from garnet_viz.pipeline.database import (
     label_version,
 )
 from garnet_viz.pipeline.evaluation import view_maps
+from garnet_viz.pipeline.maps import MapDatabase, left_out_decisions
 from garnet_viz.viz import entities
 from garnet_viz.viz.blueprints import bounds, folds_layout, index_layout, sequence_layout
 from garnet_viz.viz.logging import log_text
@@ -157,6 +158,27 @@ def folds_view(
         log_fold_grid(rec, maps, [decide_fold(m, rules) for m in maps], info, root)
 
     return View(name or f"{task}: folds", layout, log)
+
+
+def published_folds_view(maps: MapDatabase, rules: DecisionRules) -> View:
+    """The imported maps of every fold side by side, each video's decision points against
+    the regions of all the other videos (the maps hold seen garments only)."""
+    decided = left_out_decisions(maps, rules)
+    folds = sorted(decided)
+    fold_maps_ = [decided[k][0] for k in folds]
+    files = ", ".join(Path(s["file"]).name for s in maps.meta["files"])
+    info = (
+        f"**shape** maps of folds {', '.join(map(str, folds))}: **{maps.meta['kind']}** "
+        f"({files}; real data): {maps.meta['note']}. {rules.describe()}. Curves: share of "
+        "each class's videos whose decision point votes right, frame by frame."
+    )
+    scales = [bounds(m.train[["x", "y"]].to_numpy()) for m in fold_maps_]
+    layout = folds_layout(folds, "shape", scales, "", None)
+
+    def log(rec) -> None:
+        log_fold_grid(rec, fold_maps_, [decided[k][2] for k in folds], info)
+
+    return View("shape: published maps", layout, log)
 
 
 def relabel_recordings(
