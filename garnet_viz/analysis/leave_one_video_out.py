@@ -28,7 +28,7 @@ def decide_left_out_videos(
     rows, decided, truths = [], [], []
     for sequence, frames in fold.train.groupby("sequence", sort=True):
         truth = int(frames.label.iloc[0])
-        regions = _regions_without(fold, sequence, truth, rules)
+        regions = regions_without(fold, sequence, truth, rules)
         points = frames.sort_values("frame")[["x", "y"]].to_numpy()
         d = decide_video(regions, points, rules)
         rows.append(
@@ -53,7 +53,7 @@ def decide_left_out_videos(
     return pd.DataFrame(rows).assign(fold=fold.fold), decisions
 
 
-def _regions_without(fold: FoldMap, sequence: str, label: int, rules: DecisionRules):
+def regions_without(fold: FoldMap, sequence: str, label: int, rules: DecisionRules):
     """The fold's regions with the class ``label`` fitted again without one video."""
     train = fold.train
     rest = train[(train.label == label) & (train.sequence != sequence)]

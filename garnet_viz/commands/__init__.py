@@ -8,6 +8,7 @@ from garnet_viz.commands import (
     bench,
     embed,
     evaluate,
+    figures,
     folds,
     import_map,
     import_model,
@@ -34,6 +35,7 @@ COMMANDS = (
     live,
     import_model,
     import_map,
+    figures,
     bench,
     app,
 )
