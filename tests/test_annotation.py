@@ -207,3 +207,39 @@ def test_bad_requests_are_refused_with_a_reason(page):
     assert status == 400 and b"must be a number" in body
     assert request(page, "/api/nosuch", {}, token)[0] == 404
     assert label_store(page.session.root).numbers() == [1]
+
+
+def raw_request(server, head: str, timeout: float = 10.0) -> bytes:
+    """Send a request's bytes as written, return what the server answered."""
+    import socket
+
+    host, port = server.server_address[:2]
+    with socket.create_connection((host, port), timeout=timeout) as sock:
+        sock.sendall(head.encode())
+        chunks = []
+        while chunk := sock.recv(65536):
+            chunks.append(chunk)
+    return b"".join(chunks)
+
+
+@pytest.mark.parametrize("length", ["abc", "-5", "1.5"])
+def test_a_content_length_that_is_not_a_count_gets_400(page, length):
+    host = f"127.0.0.1:{page.server_address[1]}"
+    answer = raw_request(
+        page, f"POST /api/state HTTP/1.1\r\nHost: {host}\r\nContent-Length: {length}\r\n\r\n"
+    )
+    assert answer.startswith(b"HTTP/1.0 400") and b"bad Content-Length" in answer
+
+
+def test_a_body_that_never_arrives_times_out(page, monkeypatch):
+    import time
+
+    from garnet_viz.web import server
+
+    monkeypatch.setattr(server._Handler, "timeout", 0.5)
+    host = f"127.0.0.1:{page.server_address[1]}"
+    start = time.perf_counter()
+    answer = raw_request(
+        page, f"POST /api/state HTTP/1.1\r\nHost: {host}\r\nContent-Length: 10\r\n\r\n"
+    )
+    assert answer.startswith(b"HTTP/1.0 408") and time.perf_counter() - start < 5

@@ -146,6 +146,7 @@ def _thresholds(values) -> list[float]:
 
 class _Handler(BaseHTTPRequestHandler):
     server: AnnotationServer
+    timeout = 10.0  # seconds a request (its headers or its body) may take to arrive
 
     def log_message(self, format: str, *args) -> None:  # noqa: A002 (the base's name)
         return
@@ -188,12 +189,23 @@ class _Handler(BaseHTTPRequestHandler):
         if not self.path.startswith("/api/"):
             self._send(HTTPStatus.NOT_FOUND, b"not found", "text/plain")
             return
-        length = int(self.headers.get("Content-Length") or 0)
-        if length > MAX_BODY:
+        text = (self.headers.get("Content-Length") or "0").strip()
+        if not text.isdigit():  # a number, not negative: anything else is refused
+            self._json(HTTPStatus.BAD_REQUEST, {"error": f"bad Content-Length {text!r}"})
+            self.close_connection = True
+            return
+        if int(text) > MAX_BODY:
             self._json(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, {"error": "request too large"})
+            self.close_connection = True
             return
         try:
-            body = json.loads(self.rfile.read(length) or b"{}")
+            raw = self.rfile.read(int(text))
+        except TimeoutError:  # the body never came: answer, and free the thread
+            self._json(HTTPStatus.REQUEST_TIMEOUT, {"error": "the request's body did not arrive"})
+            self.close_connection = True
+            return
+        try:
+            body = json.loads(raw or b"{}")
         except json.JSONDecodeError as err:
             self._json(HTTPStatus.BAD_REQUEST, {"error": f"the request is not JSON: {err}"})
             return
