@@ -184,3 +184,26 @@ def test_views_sent_again_name_the_pending_task_and_log_only_the_new_one(trained
     assert not any(c.startswith("/weight/") for c in shown.columns)
     overview = read_rrd(tmp_path / "again.rrd", "garnet_viz").columns
     assert any("weight" in c for c in overview) and not any("shape" in c for c in overview)
+
+
+def test_app_without_a_display_opens_the_workbench_on_every_fold_with_networks(
+    trained_copy, tmp_path, monkeypatch
+):
+    import garnet_viz.commands.annotate as annotate
+    from garnet_viz.viz import sinks
+
+    root, checkpoints = trained_copy
+    opened = {}
+
+    def serve(session, bind, port, grpc_port=0, workbench=None):  # the page: test_workbench*.py
+        opened.update(session=session, workbench=workbench, bind=bind, port=port)
+
+    monkeypatch.setattr(annotate, "serve_session", serve)
+    monkeypatch.setattr(sinks, "has_display", lambda: False)
+    args = ["--root", str(root), "--checkpoints", str(checkpoints), "--port", "9998"]
+    assert main([*args, "--results", str(tmp_path / "results")]) == 0
+    assert opened["bind"] == "127.0.0.1" and opened["port"] == 9998
+    assert opened["workbench"] is not None
+    assert [m.fold for m in opened["session"].weight.maps] == [1, 2]  # not only fold 1
+    folds = {row["fold"] for row in opened["workbench"].videos()}
+    assert folds == {1, 2}

@@ -19,6 +19,7 @@ from garnet_viz.commands import (
     synth,
     train,
     view,
+    workbench,
 )
 
 COMMANDS = (
@@ -32,6 +33,7 @@ COMMANDS = (
     folds,
     relabel,
     annotate,
+    workbench,
     live,
     import_model,
     import_map,

@@ -43,15 +43,17 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def serve_session(session, bind: str, port: int, grpc_port: int = 0) -> None:
-    """Start the viewer server and the page for a session; serve until Ctrl-C."""
+def serve_session(session, bind: str, port: int, grpc_port: int = 0, workbench=None) -> None:
+    """Start the viewer server and the page for a session (with ``workbench``, the whole
+    workbench; else the Annotate tab alone); serve until Ctrl-C."""
     from garnet_viz.viz.sinks import check_ports_free
     from garnet_viz.web.server import session_servers
 
     check_ports_free(bind, {"--port": port, "--grpc-port": grpc_port})
-    with session_servers(session, bind, port, grpc_port) as page:
+    with session_servers(session, bind, port, grpc_port, workbench) as page:
+        what = "the workbench of" if workbench is not None else "annotating"
         print(
-            f"annotating {session.root} ({session.version.note}, labels "
+            f"{what} {session.root} ({session.version.note}, labels "
             f"v{session.version.number}) at {page.url} (bound to {bind}); Ctrl-C to stop"
         )
         with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C: close everything, quietly

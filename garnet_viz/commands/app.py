@@ -29,8 +29,9 @@ NAME = "app"
 HELP = (
     "GarNet visualisation. With no arguments: simulate the default database into "
     f"{DEFAULT_ROOT} if missing, train the cpu models of fold 1 if missing, evaluate, and "
-    "open the views (served on 127.0.0.1 when there is no display); the shape views open "
-    "while the weight maps are made."
+    "open the views: the native viewer with a display (the shape views open while the weight "
+    "maps are made), else the workbench page on 127.0.0.1 (every test video of every fold "
+    "with networks, the folds, the annotation; --serve for the web viewer alone)."
 )
 
 
@@ -88,11 +89,12 @@ def run(args: argparse.Namespace) -> int:
     job = TrainJob(task_names(), folds, args.config, epochs=args.epochs, out=args.checkpoints)
     for notice in kept_recipe_notices(db, job):
         print(notice)
-    if args.annotate or args.no_view or sink.mode == "save":  # one delivery, at the end
+    workbench = _opens_workbench(args, sink)
+    if args.annotate or args.no_view or sink.mode == "save" or workbench:  # one delivery
         ensure_models(db, job)
         result = _evaluate(args, db, folds)
-        if args.annotate:
-            _annotate(args, result)
+        if args.annotate or workbench:
+            _annotate(args, result, workbench)
         elif not args.no_view:
             _report_saved(deliver_recordings(_recordings(result, args.sequence), sink))
         return 0
@@ -146,15 +148,33 @@ def _evaluate(args: argparse.Namespace, db, folds, tasks=None):
     return result
 
 
-def _annotate(args: argparse.Namespace, result) -> None:
+def _opens_workbench(args: argparse.Namespace, sink) -> bool:
+    """With no display and no output option the app opens the workbench page: the
+    browser is where the views are seen (``--serve`` still serves the web viewer alone)."""
+    chosen = args.save or args.connect or args.serve or args.spawn
+    return not chosen and sink.mode == "serve" and not (args.no_view or args.annotate)
+
+
+def _annotate(args: argparse.Namespace, result, workbench: bool = False) -> None:
+    """The annotation page on the evaluated database, or (``workbench``) the whole
+    workbench: every fold with networks, not only the folds evaluated."""
     from garnet_viz.commands.annotate import serve_session
     from garnet_viz.pipeline.annotation import AnnotationSession
 
-    print("[4/4] opening the annotation page (weight bins) ...")
-    session = AnnotationSession(
-        args.root, args.checkpoints, result.rules, db=result.db, embeddings=result.embeddings
+    if not workbench:
+        print("[4/4] opening the annotation page (weight bins) ...")
+        session = AnnotationSession(
+            args.root, args.checkpoints, result.rules, db=result.db, embeddings=result.embeddings
+        )
+        serve_session(session, args.bind, args.port, args.grpc_port)
+        return
+    from garnet_viz.pipeline.workbench import Workbench
+
+    print("[4/4] opening the workbench (every test video, the folds, the annotation) ...")
+    session = AnnotationSession(args.root, args.checkpoints, result.rules, db=result.db)
+    serve_session(
+        session, args.bind, args.port, args.grpc_port, Workbench(session, args.checkpoints)
     )
-    serve_session(session, args.bind, args.port, args.grpc_port)
 
 
 def _recordings(result, sequence: str | None, pending=(), only=None) -> list:

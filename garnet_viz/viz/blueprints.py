@@ -57,8 +57,14 @@ def _task_column(task: str) -> rrb.Vertical:
 
 
 def share_view(origin: str, name: str) -> rrb.TimeSeriesView:
-    """Shares between 0 and 1 over the frames."""
-    return rrb.TimeSeriesView(origin=origin, name=name, axis_y=rrb.ScalarAxis(range=(0.0, 1.0)))
+    """Shares between 0 and 1 over the frames; the legend in the right bottom corner, away
+    from the first frames, where the decision forms."""
+    return rrb.TimeSeriesView(
+        origin=origin,
+        name=name,
+        axis_y=rrb.ScalarAxis(range=(0.0, 1.0)),
+        plot_legend=rrb.PlotLegend(corner=rrb.Corner2D.RightBottom),
+    )
 
 
 def live_layout(tasks: Sequence[str]) -> rrb.Horizontal:

@@ -25,11 +25,13 @@ from collections.abc import Iterator
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
+from urllib.parse import unquote, urlsplit
 
 from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
+from garnet_viz.pipeline.workbench import FOLDS_RECORDING, Workbench
 from garnet_viz.viz.sinks import free_port, grpc_url, reachable_host, start_grpc_server
 
-PAGE = Path(__file__).with_name("annotate.html")
+PAGE = Path(__file__).with_name("page.html")
 MAX_BODY = 1 << 20
 TOKEN_HEADER = "X-Garnet-Token"
 
@@ -55,10 +57,16 @@ class AnnotationServer(ThreadingHTTPServer):
     daemon_threads = True
 
     def __init__(
-        self, session: AnnotationSession, grpc_url: str, bind: str = "127.0.0.1", port: int = 0
+        self,
+        session: AnnotationSession,
+        grpc_url: str,
+        bind: str = "127.0.0.1",
+        port: int = 0,
+        workbench: Workbench | None = None,
     ) -> None:
         super().__init__((bind, port), _Handler)
         self.session = session
+        self.workbench = workbench  # None: the Annotate tab alone (garnet-viz annotate)
         self.grpc_url = grpc_url
         self.token = secrets.token_urlsafe(24)
         self.assets = viewer_assets()
@@ -89,6 +97,7 @@ class AnnotationServer(ThreadingHTTPServer):
         """The page, with this session's token and gRPC address filled in."""
         text = PAGE.read_text()
         text = text.replace("__TOKEN__", json.dumps(self.token))
+        text = text.replace("__MODE__", json.dumps("workbench" if self.workbench else "annotate"))
         return text.replace("__GRPC_URL__", json.dumps(self.grpc_url)).encode()
 
     def act(self, action: str, body: dict) -> dict:
@@ -97,6 +106,8 @@ class AnnotationServer(ThreadingHTTPServer):
         base = body.get("base")
         if action == "state":
             return session.state()
+        if action == "videos" and self.workbench is not None:
+            return self.videos()
         if action == "event":
             return session.select_from_event(body.get("event", "{}"))
         if action == "select":
@@ -111,10 +122,28 @@ class AnnotationServer(ThreadingHTTPServer):
             return session.revert(int(body.get("version")), base)
         raise KeyError(action)
 
+    def videos(self) -> dict:
+        """The Videos tab: every test video, the folds and the classes to filter by."""
+        rows = self.workbench.videos()
+        classes = [
+            c for m in self.session.shape.maps[:1] + self.session.weight.maps[:1] for c in m.classes
+        ]
+        return {"videos": rows, "folds": sorted({r["fold"] for r in rows}), "classes": classes}
+
+    def recording(self, name: str) -> bytes:
+        """An .rrd the viewer opens by URL: the folds, or one test sequence."""
+        if name == FOLDS_RECORDING:
+            return self.workbench.folds_rrd()
+        return self.workbench.sequence_rrd(name)
+
 
 @contextlib.contextmanager
 def session_servers(
-    session: AnnotationSession, bind: str = "127.0.0.1", port: int = 0, grpc_port: int = 0
+    session: AnnotationSession,
+    bind: str = "127.0.0.1",
+    port: int = 0,
+    grpc_port: int = 0,
+    workbench: Workbench | None = None,
 ) -> Iterator[AnnotationServer]:
     """A gRPC viewer server, the session's recording connected to it and the page's server
     (not yet serving: ``serve_forever()`` or ``start()``); all closed on exit."""
@@ -124,7 +153,7 @@ def session_servers(
     try:
         url = grpc_url(bind, grpc_port)
         rec = connect_session(session, url)
-        page = AnnotationServer(session, url, bind, port)
+        page = AnnotationServer(session, url, bind, port, workbench)
         yield page
     finally:
         if page is not None:
@@ -174,14 +203,17 @@ class _Handler(BaseHTTPRequestHandler):
         return None
 
     def do_GET(self) -> None:
+        path = urlsplit(self.path).path  # the page takes a query (?sequence=NAME)
         if self.headers.get("Host") not in self.server.hosts:
             self._send(HTTPStatus.FORBIDDEN, b"unexpected Host", "text/plain")
-        elif self.path in ("/", "/index.html"):
+        elif path in ("/", "/index.html"):
             self._send(HTTPStatus.OK, self.server.page(), "text/html; charset=utf-8")
-        elif self.path in ("/widget.js", "/re_viewer_bg.wasm"):
-            self._asset(self.path[1:])
-        elif self.path == "/api/state":
-            self._api("state", {})
+        elif path in ("/widget.js", "/re_viewer_bg.wasm"):
+            self._asset(path[1:])
+        elif path in ("/api/state", "/api/videos"):
+            self._api(path.removeprefix("/api/"), {})
+        elif path.startswith("/rrd/") and self.server.workbench is not None:
+            self._rrd(path.removeprefix("/rrd/"))
         else:
             self._send(HTTPStatus.NOT_FOUND, b"not found", "text/plain")
 
@@ -222,6 +254,20 @@ class _Handler(BaseHTTPRequestHandler):
             self._json(HTTPStatus.NOT_FOUND, {"error": f"no action {action!r}"})
         except (TypeError, ValueError) as err:
             self._json(HTTPStatus.BAD_REQUEST, {"error": str(err)})
+
+    def _rrd(self, rest: str) -> None:
+        """``/rrd/TOKEN/NAME.rrd``: the viewer fetches it without our header, so the token
+        is in the path; a wrong one, or a name of no test video, gets 403 or 404."""
+        token, _, name = rest.partition("/")
+        if not secrets.compare_digest(unquote(token), self.server.token):
+            self._send(HTTPStatus.FORBIDDEN, b"missing or wrong session token", "text/plain")
+            return
+        try:
+            data = self.server.recording(unquote(name).removesuffix(".rrd"))
+        except KeyError as err:
+            self._send(HTTPStatus.NOT_FOUND, str(err).encode(), "text/plain")
+            return
+        self._send(HTTPStatus.OK, data, "application/octet-stream")
 
     def _asset(self, name: str) -> None:
         path = self.server.assets / name

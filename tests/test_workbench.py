@@ -1,0 +1,73 @@
+"""The workbench: every test video listed, each sequence's recording made on demand, and
+the page's server handing recordings to the viewer only with the session's token."""
+
+import urllib.error
+import urllib.request
+
+import pytest
+from rrd_table import read_rrd, recording_names
+
+from garnet_viz.pipeline.annotation import AnnotationSession
+from garnet_viz.pipeline.workbench import Workbench
+from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
+
+
+@pytest.fixture(scope="module")
+def workbench(trained):
+    root, checkpoints = trained
+    return Workbench(AnnotationSession(root, checkpoints), checkpoints)
+
+
+def test_every_test_video_of_every_fold_is_listed_wrong_ones_first(workbench):
+    rows = workbench.videos()
+    tests = workbench.session.per_video[workbench.session.per_video.method == "DP"]
+    assert len(rows) == tests.sequence.nunique() == 18  # 2 folds x 3 garments x 3 videos
+    assert {r["fold"] for r in rows} == {1, 2}
+    wrong = [r["wrong"] for r in rows]
+    assert wrong == sorted(wrong, reverse=True)  # every wrong one before every right one
+    for row in rows:
+        assert row["wrong"] == (not (row["shape"]["correct"] and row["weight"]["correct"]))
+        assert set(row["shape"]) == {"truth", "prediction", "correct", "stop_frame", "share"}
+
+
+def test_a_sequence_recording_is_made_on_demand_with_its_frames_and_maps(workbench, tmp_path):
+    sequence = workbench.videos()[0]["sequence"]
+    path = tmp_path / "one.rrd"
+    path.write_bytes(workbench.sequence_rrd(sequence))
+    assert recording_names(path) == [sequence]
+    columns = set(read_rrd(path).columns)
+    assert any(c.startswith("/camera/depth") for c in columns)
+    for task in ("shape", "weight"):
+        assert any(c.startswith(f"/{task}/map/regions/") for c in columns), task
+    with pytest.raises(KeyError, match="no sequence"):
+        workbench.sequence_rrd("nosuch_video_01")
+
+
+def get(server, path, headers=None):
+    request = urllib.request.Request(server.url.rstrip("/") + path, headers=headers or {})
+    try:
+        with urllib.request.urlopen(request, timeout=60) as response:
+            return response.status, response.read()
+    except urllib.error.HTTPError as err:
+        return err.code, err.read()
+
+
+def test_recordings_and_the_list_need_the_token(workbench):
+    server = AnnotationServer(
+        workbench.session, "rerun+http://127.0.0.1:1/proxy", workbench=workbench
+    )
+    server.start()
+    try:
+        sequence = workbench.videos()[0]["sequence"]
+        assert get(server, f"/rrd/guess/{sequence}.rrd")[0] == 403
+        assert get(server, f"/rrd/{server.token}/nosuch_video_01.rrd")[0] == 404
+        status, data = get(server, f"/rrd/{server.token}/{sequence}.rrd")
+        assert status == 200 and data.startswith(b"RRF2")
+        status, data = get(server, f"/rrd/{server.token}/folds.rrd")
+        assert status == 200 and data.startswith(b"RRF2")
+        assert get(server, "/api/videos")[0] == 403
+        status, body = get(server, "/api/videos", {TOKEN_HEADER: server.token})
+        assert status == 200 and sequence.encode() in body
+        assert b'"workbench"' in get(server, "/")[1]  # the page opens as the workbench
+    finally:
+        server.close()
