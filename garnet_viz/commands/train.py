@@ -8,9 +8,12 @@ from pathlib import Path
 from garnet_viz.commands.args import (
     DEFAULT_CHECKPOINTS,
     add_modality,
+    add_output_args,
     add_root,
     add_task,
+    chose_output,
     folds_arg,
+    sink_from_args,
     tasks_from_arg,
 )
 
@@ -54,6 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="freeze the backbone except conv1 (with --backbone-weights)",
     )
+    add_output_args(parser)  # with one: each epoch's map, loss and validation, on "epoch"
 
 
 def setting_arg(text: str) -> tuple[str, str]:
@@ -66,6 +70,7 @@ def setting_arg(text: str) -> tuple[str, str]:
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.models import TrainJob, train_many
+    from garnet_viz.pipeline.training_view import EpochRecorder
 
     if args.validation == "garments" and args.out.resolve() == DEFAULT_CHECKPOINTS.resolve():
         raise SystemExit(
@@ -87,6 +92,12 @@ def run(args: argparse.Namespace) -> int:
         validation=args.validation,
         overrides=dict(args.set),
     )
-    for path in train_many(args.root, job):
+    recorder = EpochRecorder(sink_from_args(args)) if chose_output(args) else None
+    try:
+        paths = train_many(args.root, job, on_epoch=recorder)
+    finally:
+        if recorder is not None:
+            recorder.close()
+    for path in paths:
         print(f"wrote {path}")
     return 0

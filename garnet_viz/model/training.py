@@ -259,6 +259,33 @@ def _resume(partial: Path, meta: dict, model, optimiser, scheduler) -> tuple[int
     return done["epochs"], done["train_seconds"], done["history"]
 
 
+SAMPLE_FRAMES = 600  # training frames shown on the map each epoch, the same every epoch
+
+
+@dataclass
+class EpochReport:
+    """What one epoch of a network did, for watching the map form: its losses step by step,
+    the validation videos' points and triplet accuracy, and the points of a fixed sample of
+    the training frames (every epoch the same frames, taken without a random draw, so that
+    the training itself is as it is without the report)."""
+
+    task: str
+    fold: int
+    epoch: int  # 1-based
+    epochs: int
+    classes: tuple[str, ...]
+    step_losses: list[float]
+    loss: float
+    val_triplet_accuracy: float
+    val_points: np.ndarray
+    val_labels: np.ndarray
+    sample_points: np.ndarray
+    sample_labels: np.ndarray
+
+
+EpochCallback = Callable[[EpochReport], None]
+
+
 @dataclass
 class _Run:
     """One training run's state: what an epoch needs besides its number."""
@@ -273,14 +300,15 @@ class _Run:
     mean: float
     std: float
     progress: bool
+    on_epoch: EpochCallback | None = None
 
     @property
     def name(self) -> str:
         return f"{self.request.task} fold {self.request.fold.number}"
 
 
-def _train_epoch(run: _Run, rng: np.random.Generator, desc: str) -> tuple[float, float]:
-    """One epoch of steps; (mean loss, mean in-batch triplet accuracy)."""
+def _train_epoch(run: _Run, rng: np.random.Generator, desc: str) -> tuple[list, float]:
+    """One epoch of steps; (the losses step by step, mean in-batch triplet accuracy)."""
     config, data = run.request.config, run.train_data
     run.model.train()
     if run.request.fixed_backbone:
@@ -297,18 +325,21 @@ def _train_epoch(run: _Run, rng: np.random.Generator, desc: str) -> tuple[float,
         losses.append(loss.item())
         accuracies.append(accuracy.item())
         bar.set_postfix(loss=f"{np.mean(losses):.3f}", acc=f"{np.mean(accuracies):.3f}")
-    return float(np.mean(losses)), float(np.mean(accuracies))
+    return losses, float(np.mean(accuracies))
 
 
 def _epoch(run: _Run, epoch: int) -> dict:
     """Train one epoch and measure the validation videos; the epoch's history row."""
     config = run.request.config
     rng = np.random.default_rng([config.seed, epoch])
-    loss, accuracy = _train_epoch(run, rng, f"{run.name} epoch {epoch + 1}")
+    losses, accuracy = _train_epoch(run, rng, f"{run.name} epoch {epoch + 1}")
+    loss = float(np.mean(losses))
     run.scheduler.step()
     val = run.val_data
     val_points = embed_frames(run.model, val.frames, run.mean, run.std, run.request.device)
     val_accuracy = triplet_accuracy(val_points, val.labels)
+    if run.on_epoch is not None:
+        run.on_epoch(_report(run, epoch, losses, loss, val_accuracy, val_points))
     if run.progress:
         print(
             f"{run.name} epoch {epoch + 1}/{config.epochs}: loss {loss:.3f}, "
@@ -320,6 +351,28 @@ def _epoch(run: _Run, epoch: int) -> dict:
         "train_triplet_accuracy": accuracy,
         "val_triplet_accuracy": val_accuracy,
     }
+
+
+def _report(run: _Run, epoch: int, losses, loss, val_accuracy, val_points) -> EpochReport:
+    """The epoch's report, with the points of the fixed sample of training frames (in eval
+    mode, no random numbers drawn: the next epoch trains as it would without it)."""
+    data, request = run.train_data, run.request
+    sample = np.unique(np.linspace(0, len(data.labels) - 1, SAMPLE_FRAMES).round().astype(int))
+    points = embed_frames(run.model, data.frames[sample], run.mean, run.std, request.device)
+    return EpochReport(
+        request.task,
+        request.fold.number,
+        epoch + 1,
+        request.config.epochs,
+        tuple(class_names(request.task)),
+        [float(v) for v in losses],
+        loss,
+        val_accuracy,
+        val_points,
+        np.asarray(run.val_data.labels),
+        points,
+        np.asarray(data.labels[sample]),
+    )
 
 
 def _checked_splits(
@@ -335,7 +388,13 @@ def _checked_splits(
     return label_of, splits
 
 
-def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool):
+def _prepare(
+    index: DatabaseIndex,
+    labels: LabelSet,
+    request: TrainRequest,
+    progress: bool,
+    on_epoch: EpochCallback | None = None,
+):
     """(run, metadata): the fold's data loaded, the model, optimiser and schedule made."""
     config = request.config
     _, splits = _checked_splits(index, labels, request)
@@ -359,15 +418,31 @@ def _prepare(index: DatabaseIndex, labels: LabelSet, request: TrainRequest, prog
     scheduler = torch.optim.lr_scheduler.StepLR(optimiser, config.lr_step, config.lr_gamma)
     labels_t = torch.as_tensor(train_data.labels.copy(), device=request.device)
     run = _Run(
-        request, model, optimiser, scheduler, train_data, val_data, labels_t, mean, std, progress
+        request,
+        model,
+        optimiser,
+        scheduler,
+        train_data,
+        val_data,
+        labels_t,
+        mean,
+        std,
+        progress,
+        on_epoch,
     )
     return run, _metadata(request, index, labels, splits, mean, std)
 
 
 def train(
-    index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool = True
+    index: DatabaseIndex,
+    labels: LabelSet,
+    request: TrainRequest,
+    progress: bool = True,
+    on_epoch: EpochCallback | None = None,
 ) -> Path:
     """Train on the fold's training garments only; returns the checkpoint's path.
+    ``on_epoch`` is given each epoch's :class:`EpochReport` (the trained weights are the
+    same with it or without).
 
     Each epoch writes a ``.partial`` checkpoint, from which an interrupted run resumes.
     A config with ``point_heads`` fits heads on the backbone network's points instead, and
@@ -376,7 +451,7 @@ def train(
     request.out.mkdir(parents=True, exist_ok=True)
     if (request.config.point_heads or request.config.share_map) and request.backbone_from:
         return _fit_point_reader(index, labels, request, progress)
-    run, meta = _prepare(index, labels, request, progress)
+    run, meta = _prepare(index, labels, request, progress, on_epoch)
     partial = request.path.with_suffix(".partial.pt")
     start, seconds, history = _resume(partial, meta, run.model, run.optimiser, run.scheduler)
     for epoch in range(start, request.config.epochs):

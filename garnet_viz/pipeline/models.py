@@ -89,10 +89,11 @@ def _finished(path: Path, db: Database) -> bool:
     return path.is_file() and usable(read_checkpoint_meta(path), db)
 
 
-def train_many(root, job: TrainJob, *, progress: bool = True) -> list[Path]:
-    """Train every network of the job; returns the checkpoint paths."""
+def train_many(root, job: TrainJob, *, progress: bool = True, on_epoch=None) -> list[Path]:
+    """Train every network of the job; returns the checkpoint paths. ``on_epoch`` is given
+    each epoch's report (``garnet_viz.model.training.EpochReport``)."""
     db = open_database(root)
-    return [train(db.index, db.labels, r, progress) for r in job.requests(db)]
+    return [train(db.index, db.labels, r, progress, on_epoch) for r in job.requests(db)]
 
 
 def missing_requests(db: Database, job: TrainJob) -> list[TrainRequest]:

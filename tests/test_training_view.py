@@ -1,0 +1,45 @@
+"""Watching GarNet learn: ``train --save`` writes each epoch's map, loss and validation
+accuracy on an ``epoch`` timeline, and the weights trained are the same without it."""
+
+import hashlib
+
+import rerun as rr
+import torch
+from fake_database import make_fake_database
+
+from garnet_viz.cli import main
+
+TINY = ["--epochs", "2", "--set", "steps_per_epoch=2", "--set", "batch=4", "--set", "input_size=32"]
+
+
+def weights_digest(path) -> str:
+    state = torch.load(path, weights_only=True)["state_dict"]
+    digest = hashlib.sha256()
+    for name in sorted(state):
+        digest.update(name.encode())
+        digest.update(state[name].numpy().tobytes())
+    return digest.hexdigest()
+
+
+def test_train_save_logs_every_epoch_and_trains_the_same_weights(tmp_path):
+    root = make_fake_database(
+        tmp_path / "db", shapes=("jeans", "towels", "t-shirts"), garments=2, videos=3, frames=24
+    )
+    train = ["train", str(root), "--task", "shape", "--fold", "1", *TINY]
+    rrd = tmp_path / "training.rrd"
+    assert main([*train, "--out", str(tmp_path / "watched"), "--save", str(rrd)]) == 0
+    assert main([*train, "--out", str(tmp_path / "plain")]) == 0
+    name = "shape_fold1_cpu_depth.pt"
+    assert weights_digest(tmp_path / "watched" / name) == weights_digest(tmp_path / "plain" / name)
+
+    recording = rr.chunk.RrdReader(rrd).stream().collect()
+    by_epoch = recording.reader(index="epoch").to_pandas()
+    base = "/training/shape/fold1"
+    points = by_epoch[f"{base}/map/validation:Points2D:positions"].dropna()
+    assert by_epoch.loc[points.index, "epoch"].tolist() == [1, 2]
+    assert all(len(p) > 0 for p in points)
+    assert by_epoch[f"{base}/map/training_sample:Points2D:positions"].dropna().size == 2
+    assert by_epoch[f"{base}/val_triplet_accuracy:Scalars:scalars"].dropna().size == 2
+    by_step = recording.reader(index="step").to_pandas()
+    losses = by_step[f"{base}/loss:Scalars:scalars"].dropna()
+    assert by_step.loc[losses.index, "step"].tolist() == [0, 1, 2, 3]  # 2 epochs x 2 steps
