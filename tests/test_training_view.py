@@ -43,3 +43,49 @@ def test_train_save_logs_every_epoch_and_trains_the_same_weights(tmp_path):
     by_step = recording.reader(index="step").to_pandas()
     losses = by_step[f"{base}/loss:Scalars:scalars"].dropna()
     assert by_step.loc[losses.index, "step"].tolist() == [0, 1, 2, 3]  # 2 epochs x 2 steps
+
+
+def test_two_train_processes_on_one_folder_train_each_network_once(tmp_path):
+    import subprocess
+    import sys
+    import threading
+
+    from garnet_viz.data.atomic import file_lock
+
+    root = make_fake_database(
+        tmp_path / "db", shapes=("jeans", "towels", "t-shirts"), garments=2, videos=3, frames=24
+    )
+    out = tmp_path / "shared"
+    command = [sys.executable, "-m", "garnet_viz.cli", "train", str(root), "--task", "shape"]
+    command += ["--fold", "1,2", *TINY, "--out", str(out)]
+    outputs = [[], []]
+    both_wait = threading.Barrier(3)
+
+    def run(k: int) -> None:
+        job = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
+        for line in job.stdout:
+            outputs[k].append(line)
+            if line.startswith("waiting for shape_fold1"):
+                both_wait.wait(timeout=300)
+        outputs[k].append(f"rc {job.wait()}")
+
+    with file_lock(out / "shape_fold1_cpu_depth.pt.lock"):  # both start, and both wait
+        threads = [threading.Thread(target=run, args=(k,)) for k in (0, 1)]
+        for thread in threads:
+            thread.start()
+        both_wait.wait(timeout=300)
+    for thread in threads:
+        thread.join(timeout=600)
+    text = ["".join(o) for o in outputs]
+    assert all(t.endswith("rc 0") for t in text), text
+    for fold in (1, 2):
+        trained = sum(t.count(f"shape fold {fold} epoch 2/2:") for t in text)
+        assert trained == 1, text  # one process trained it, the other kept it
+    assert sum(t.count("another process trained it") for t in text) == 2
+    names = sorted(p.name for p in out.iterdir() if p.is_file())
+    assert names == [
+        "shape_fold1_cpu_depth.pt",
+        "shape_fold1_cpu_depth.pt.lock",
+        "shape_fold2_cpu_depth.pt",
+        "shape_fold2_cpu_depth.pt.lock",
+    ]  # no partial checkpoint, no temporary file left

@@ -10,13 +10,12 @@ from __future__ import annotations
 
 import contextlib
 import datetime
-import fcntl
 import json
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from garnet_viz.data.atomic import write_text_atomic
+from garnet_viz.data.atomic import file_lock, write_text_atomic
 from garnet_viz.data.labels import LabelSet, bins_from_grams, check_thresholds
 from garnet_viz.data.layout import WEIGHT_BINS
 from garnet_viz.data.problems import LabelError
@@ -116,13 +115,8 @@ class LabelStore:
     def locked(self) -> Iterator[None]:
         """Hold the store's lock (an advisory ``flock`` on ``.lock``): writers in other
         processes, a second annotation session or the CLI, wait for it."""
-        self.folder.mkdir(parents=True, exist_ok=True)
-        with open(self.folder / LOCK, "a") as handle:
-            fcntl.flock(handle, fcntl.LOCK_EX)
-            try:
-                yield
-            finally:
-                fcntl.flock(handle, fcntl.LOCK_UN)
+        with file_lock(self.folder / LOCK):
+            yield
 
     def commit(self, labels: LabelSet, note: str, expected_head: int | None = ANY_HEAD) -> Version:
         """Store a new version and make it current; returns it.

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from garnet_viz.data.atomic import file_lock
 from garnet_viz.data.folds import Fold, validation_fold
 from garnet_viz.data.tasks import get_task
 from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta
@@ -93,7 +94,33 @@ def train_many(root, job: TrainJob, *, progress: bool = True, on_epoch=None) -> 
     """Train every network of the job; returns the checkpoint paths. ``on_epoch`` is given
     each epoch's report (``garnet_viz.model.training.EpochReport``)."""
     db = open_database(root)
-    return [train(db.index, db.labels, r, progress, on_epoch) for r in job.requests(db)]
+    requests = job.requests(db)
+    found = [_stamp(r.path) for r in requests]  # what was there when this job started
+    return [_train_once(db, r, progress, on_epoch, s) for r, s in zip(requests, found, strict=True)]
+
+
+def _train_once(db: Database, request: TrainRequest, progress: bool, on_epoch, before=None) -> Path:
+    """Train one network under its lock (``NAME.pt.lock``): a second process on the same
+    checkpoint folder waits, then keeps the network that another finished since this
+    job started (``before``: the checkpoint then) instead of training it again (a lab's
+    scheduler may start the 8 jobs of a run at once, or twice)."""
+    path = request.path
+
+    def waiting() -> None:
+        if progress:
+            print(f"waiting for {path.name}: another process is training it", flush=True)
+
+    with file_lock(path.with_name(path.name + ".lock"), waiting):
+        if before != _stamp(path) and _finished(path, db):
+            if progress:
+                print(f"kept {path}: another process trained it since this job started")
+            return path
+        return train(db.index, db.labels, request, progress, on_epoch)
+
+
+def _stamp(path: Path) -> tuple[int, int] | None:
+    """What identifies one version of a file: its size and modification time."""
+    return (path.stat().st_size, path.stat().st_mtime_ns) if path.is_file() else None
 
 
 def missing_requests(db: Database, job: TrainJob) -> list[TrainRequest]:
@@ -151,7 +178,7 @@ def ensure_models(db: Database, job: TrainJob, report=print) -> list[Path]:
     trained = []
     for request in missing_requests(db, job):
         report(f"[2/4] {_plan(request)} ...")
-        trained.append(train(db.index, db.labels, request))
+        trained.append(_train_once(db, request, True, None))
     return trained
 
 
