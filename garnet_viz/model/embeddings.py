@@ -40,6 +40,7 @@ def embed_frames(
     device: str = "cpu",
     batch: int = 256,
     precision: str = "fp32",
+    traced=None,
 ) -> np.ndarray:
     """Points (N, 2) float32 of uint8 frames (N, H, W) at the network's input size.
 
@@ -47,11 +48,15 @@ def embed_frames(
     float tolerance, faster on CPU). ``bf16`` runs the network under bfloat16 autocast,
     channels-last (fast on CPUs with AMX); its points differ by about 1e-2, so it is used
     only where the decisions were checked to be the same (``docs/research/performance.md``). The
-    model passed in is left as it was.
+    model passed in is left as it was. ``traced``: the fp32 trace of this model made
+    already (``inference_model``), to embed several sets of frames with one trace.
     """
     if precision not in PRECISIONS:
         raise ValueError(f"precision {precision!r}: expected one of {PRECISIONS}")
-    run = inference_model(model) if precision == "fp32" else _bf16_runner(model)
+    if precision == "fp32":
+        run = traced if traced is not None else inference_model(model)
+    else:
+        run = _bf16_runner(model)
     out = np.empty((len(frames), 2), np.float32)
     for start in range(0, len(frames), batch):
         chunk = torch.from_numpy(frames[start : start + batch]).to(device, torch.float32)

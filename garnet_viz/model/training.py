@@ -33,6 +33,7 @@ from garnet_viz.model.embeddings import (
     embed_frames,
     warn_if_bf16_is_emulated,
 )
+from garnet_viz.model.inference import inference_model
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
 from garnet_viz.model.point_reader import fit_point_reader
 from garnet_viz.model.triplets import (
@@ -259,7 +260,7 @@ def _resume(partial: Path, meta: dict, model, optimiser, scheduler) -> tuple[int
     return done["epochs"], done["train_seconds"], done["history"]
 
 
-SAMPLE_FRAMES = 600  # training frames shown on the map each epoch, the same every epoch
+SAMPLE_FRAMES = 300  # training frames shown on the map each epoch, the same every epoch
 
 
 @dataclass
@@ -336,10 +337,14 @@ def _epoch(run: _Run, epoch: int) -> dict:
     loss = float(np.mean(losses))
     run.scheduler.step()
     val = run.val_data
-    val_points = embed_frames(run.model, val.frames, run.mean, run.std, run.request.device)
+    traced = inference_model(run.model)  # one trace for the validation and the report
+    val_points = embed_frames(
+        run.model, val.frames, run.mean, run.std, run.request.device, traced=traced
+    )
     val_accuracy = triplet_accuracy(val_points, val.labels)
     if run.on_epoch is not None:
-        run.on_epoch(_report(run, epoch, losses, loss, val_accuracy, val_points))
+        report = _report(run, epoch, losses, loss, val_accuracy, val_points, traced)
+        run.on_epoch(report)
     if run.progress:
         print(
             f"{run.name} epoch {epoch + 1}/{config.epochs}: loss {loss:.3f}, "
@@ -353,12 +358,13 @@ def _epoch(run: _Run, epoch: int) -> dict:
     }
 
 
-def _report(run: _Run, epoch: int, losses, loss, val_accuracy, val_points) -> EpochReport:
+def _report(run: _Run, epoch: int, losses, loss, val_accuracy, val_points, traced) -> EpochReport:
     """The epoch's report, with the points of the fixed sample of training frames (in eval
     mode, no random numbers drawn: the next epoch trains as it would without it)."""
     data, request = run.train_data, run.request
     sample = np.unique(np.linspace(0, len(data.labels) - 1, SAMPLE_FRAMES).round().astype(int))
-    points = embed_frames(run.model, data.frames[sample], run.mean, run.std, request.device)
+    frames = data.frames[sample]
+    points = embed_frames(run.model, frames, run.mean, run.std, request.device, traced=traced)
     return EpochReport(
         request.task,
         request.fold.number,

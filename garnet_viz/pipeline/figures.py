@@ -8,7 +8,8 @@ from garnet_viz.analysis.decisions import decide_video
 from garnet_viz.analysis.evaluation import fold_maps
 from garnet_viz.analysis.leave_one_video_out import regions_without
 from garnet_viz.analysis.rules import DecisionRules
-from garnet_viz.pipeline.database import data_kind, fold_of_sequence, open_database
+from garnet_viz.data.synth.database import is_simulated
+from garnet_viz.pipeline.database import fold_of_sequence, open_database
 from garnet_viz.pipeline.evaluation import label_functions
 from garnet_viz.pipeline.maps import MapDatabase, left_out_decisions
 from garnet_viz.pipeline.models import load_embeddings
@@ -32,7 +33,8 @@ def database_figures(
     written = []
     for task in sorted({key[0] for key in maps}):
         shown = [m for key, m in sorted(maps.items()) if key[0] == task]
-        title = f"{task} maps on {data_kind(root).lower()} data ({root.name}), {rules.describe()}"
+        kind = "simulated (MuJoCo cloth)" if is_simulated(root) else "real"
+        title = f"{task} maps on {kind} data ({root.name}), {rules.describe()}"
         written += save_figure(folds_figure(shown, title), out / f"{task}_folds")
         for m in shown:
             written += save_figure(
