@@ -210,3 +210,24 @@ def bench_app_serve_all_folds(repeats: int, measure_s: float = 10.0) -> list[dic
         ),
         figure("app_serve_idle_cpu_percent", "% of a core", idle, measured_s=measure_s, folds=4),
     ]
+
+
+def bench_workbench_sequence(repeats: int) -> dict | None:
+    """The workbench's answer to a click on a video, server side: that sequence's recording
+    made from the cached points (its frames read, both maps, its decisions, logged as .rrd
+    bytes), one video after another; None without the default database's networks."""
+    from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.pipeline.workbench import Workbench
+
+    checkpoints = default_database_checkpoints()
+    if not checkpoints:
+        return None
+    session = AnnotationSession(DEFAULT_ROOT, checkpoints[0].parent)
+    workbench = Workbench(session, checkpoints[0].parent)
+    videos = workbench.videos()
+    names = [v["sequence"] for v in videos[:repeats]]
+    samples = [seconds(lambda n=n: workbench.sequence_rrd(n), 1)[0] for n in names]
+    folds = sorted({v["fold"] for v in videos})
+    return figure(
+        "workbench_sequence_recording_s", "s", samples, folds=folds, test_videos=len(videos)
+    )

@@ -13,6 +13,7 @@ from garnet_viz.bench.app import (
     bench_app_serve_all_folds,
     bench_inspection_all_folds,
     bench_peak_memory,
+    bench_workbench_sequence,
     recorded_training_check,
 )
 from garnet_viz.bench.live import bench_live_latency, live_agreement_check
@@ -56,6 +57,7 @@ def run_benchmarks(quick: bool = False) -> dict:
     checks = {}
     if not quick:
         figures += [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]
+        figures += [f for f in [bench_workbench_sequence(10)] if f]
         figures += bench_inspection_all_folds(3) or []
         figures += bench_app_serve_all_folds(3) or []
         checks["live_onnx_vs_float32_decisions"] = live_agreement_check()
