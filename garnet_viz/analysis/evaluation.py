@@ -33,6 +33,16 @@ def map_axis_ratio(points: np.ndarray) -> float:
     return float(narrow / wide) if wide > 0 else float("nan")
 
 
+@dataclass(frozen=True)
+class TestVideo:
+    """One test video of a fold: its garment, its points (T, 2) in frame order, its class."""
+
+    sequence: str
+    garment_id: str
+    points: np.ndarray
+    label: int
+
+
 @dataclass
 class FoldMap:
     """One task's similarity map on one fold: training points, regions, test frames."""
@@ -49,13 +59,24 @@ class FoldMap:
         return self.regions.classes
 
     @functools.cached_property
+    def test_videos(self) -> list[TestVideo]:
+        """Every test video in sequence order with its points in frame order, split out of
+        the table once (a pandas selection per video cost 0.5 s of a relabel's 1.1 s)."""
+        test = self.test.sort_values(["sequence", "frame"], kind="stable")
+        names = test.sequence.to_numpy()
+        points = test[["x", "y"]].to_numpy()
+        labels, garments = test.label.to_numpy(), test.garment_id.to_numpy()
+        starts = np.flatnonzero(np.r_[True, names[1:] != names[:-1]]) if len(names) else []
+        ends = np.r_[starts[1:], len(names)] if len(names) else []
+        return [
+            TestVideo(names[a], garments[a], points[a:b], int(labels[a]))
+            for a, b in zip(starts, ends, strict=True)
+        ]
+
+    @functools.cached_property
     def _test_sequences(self) -> dict[str, tuple[np.ndarray, int]]:
-        """Each test sequence's points in frame order and its class, found once (the views
-        ask for every sequence of a fold)."""
-        return {
-            s: (rows[["x", "y"]].to_numpy(), int(rows.label.iloc[0]))
-            for s, rows in self.test.groupby("sequence", sort=False)
-        }
+        """Each test sequence's points in frame order and its class, by name."""
+        return {v.sequence: (v.points, v.label) for v in self.test_videos}
 
     def _test_sequence(self, sequence: str) -> tuple[np.ndarray, int]:
         try:
@@ -113,16 +134,15 @@ def decide_test_videos(fold: FoldMap, rules: DecisionRules) -> pd.DataFrame:
     """One row per test video and method: truth, prediction, stop frame, shares at stop."""
     rows = []
     classes = fold.classes
-    for sequence, frames in fold.test.groupby("sequence", sort=True):
-        points = frames[["x", "y"]].to_numpy()
-        truth = int(frames.label.iloc[0])
+    for video in fold.test_videos:
+        sequence, points, truth = video.sequence, video.points, video.label
         for method, running_mean in METHODS.items():
             d = decide_video(fold.regions, points, rules, running_mean=running_mean)
             at = (d.stop_frame or len(points)) - 1
             rows.append(
                 {
                     "sequence": sequence,
-                    "garment_id": frames.garment_id.iloc[0],
+                    "garment_id": video.garment_id,
                     "method": method,
                     "truth": classes[truth],
                     "prediction": classes[d.prediction] if d.prediction != UNKNOWN else "unknown",
@@ -151,11 +171,11 @@ class FoldDecisions:
 
 def decide_fold(fold: FoldMap, rules: DecisionRules) -> FoldDecisions:
     """The decision points and votes of every test video of a fold."""
-    groups = [g for _, g in fold.test.groupby("sequence", sort=True)]
-    n = min(len(g) for g in groups)
-    decided = [decide_video(fold.regions, g[["x", "y"]].to_numpy()[:n], rules) for g in groups]
+    videos = fold.test_videos
+    n = min(len(v.points) for v in videos)
+    decided = [decide_video(fold.regions, v.points[:n], rules) for v in videos]
     return FoldDecisions(
-        np.array([int(g.label.iloc[0]) for g in groups]),
+        np.array([v.label for v in videos]),
         np.stack([d.points for d in decided], axis=1),
         np.stack([d.votes for d in decided], axis=1),
     )
