@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from garnet_viz.commands.annotate import add_page_args, serve_session
-from garnet_viz.commands.args import add_checkpoints, add_root, add_rule_args, rules_from_args
+from garnet_viz.commands.annotate import add_arguments as add_page_session_arguments
+from garnet_viz.commands.annotate import serve_session
+from garnet_viz.commands.args import rules_from_args
 
 NAME = "workbench"
 HELP = (
@@ -15,10 +16,8 @@ HELP = (
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    add_root(parser)
-    add_checkpoints(parser)
-    add_rule_args(parser)
-    add_page_args(parser)
+    """The annotation page's: the database, its networks, the rules and the page's ports."""
+    add_page_session_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -27,7 +26,6 @@ def run(args: argparse.Namespace) -> int:
 
     print(f"loading {args.root}: index, labels, embeddings of {args.checkpoints} ...")
     session = AnnotationSession(args.root, args.checkpoints, rules_from_args(args))
-    serve_session(
-        session, args.bind, args.port, args.grpc_port, Workbench(session, args.checkpoints)
-    )
+    workbench = Workbench(session, args.checkpoints)
+    serve_session(session, args.bind, args.port, args.grpc_port, workbench)
     return 0
