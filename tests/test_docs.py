@@ -45,12 +45,13 @@ def test_every_relative_link_leads_to_a_file(page):
 
 
 def test_the_repository_speaks_of_dates_and_commits_not_development_sessions():
-    words = re.compile(r"sessions? [0-9]|development session", re.IGNORECASE)
+    # the grep, spelt so that this file does not match it itself
+    words = re.compile(r"sessions? [0-9]|" + "develop" + "ment session", re.IGNORECASE)
     found = [
         f"{path.relative_to(TOP)}:{n}"
         for folder in ("docs", "garnet_viz", "tests", "experiments")
         for path in sorted((TOP / folder).rglob("*"))
-        if path.suffix in (".md", ".py", ".html") and path.name != "test_docs.py"
+        if path.suffix in (".md", ".py", ".html")
         for n, line in enumerate(path.read_text().splitlines(), 1)
         if words.search(line)
     ]
