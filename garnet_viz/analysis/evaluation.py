@@ -78,6 +78,10 @@ class FoldMap:
         """Each test sequence's points in frame order and its class, by name."""
         return {v.sequence: (v.points, v.label) for v in self.test_videos}
 
+    def tests(self, sequence: str) -> bool:
+        """Whether ``sequence`` is one of this fold's test videos."""
+        return sequence in self._test_sequences
+
     def _test_sequence(self, sequence: str) -> tuple[np.ndarray, int]:
         try:
             return self._test_sequences[sequence]

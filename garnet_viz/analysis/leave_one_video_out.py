@@ -13,7 +13,7 @@ import dataclasses
 import numpy as np
 import pandas as pd
 
-from garnet_viz.analysis.decisions import UNKNOWN, decide_video
+from garnet_viz.analysis.decisions import UNKNOWN, VideoDecision, decide_video
 from garnet_viz.analysis.evaluation import FoldDecisions, FoldMap
 from garnet_viz.analysis.regions import confidence_regions
 from garnet_viz.analysis.rules import DecisionRules
@@ -27,10 +27,7 @@ def decide_left_out_videos(
     all of them frame by frame for the folds view."""
     rows, decided, truths = [], [], []
     for sequence, frames in fold.train.groupby("sequence", sort=True):
-        truth = int(frames.label.iloc[0])
-        regions = regions_without(fold, sequence, truth, rules)
-        points = frames.sort_values("frame")[["x", "y"]].to_numpy()
-        d = decide_video(regions, points, rules)
+        truth, d = decide_left_out(fold, sequence, frames, rules)
         rows.append(
             {
                 "sequence": sequence,
@@ -39,7 +36,7 @@ def decide_left_out_videos(
                 "prediction": fold.classes[d.prediction] if d.prediction != UNKNOWN else "unknown",
                 "correct": d.prediction == truth,
                 "stop_frame": d.stop_frame,
-                "n_frames": len(points),
+                "n_frames": len(d.votes),
             }
         )
         decided.append(d)
@@ -51,6 +48,16 @@ def decide_left_out_videos(
         np.stack([d.votes[:n] for d in decided], axis=1),
     )
     return pd.DataFrame(rows).assign(fold=fold.fold), decisions
+
+
+def decide_left_out(
+    fold: FoldMap, sequence: str, frames: pd.DataFrame, rules: DecisionRules
+) -> tuple[int, VideoDecision]:
+    """One video of the fold's training points (its rows ``frames``): its class, and its
+    decision by decision points against the regions refitted without it."""
+    truth = int(frames.label.iloc[0])
+    points = frames.sort_values("frame")[["x", "y"]].to_numpy()
+    return truth, decide_video(regions_without(fold, sequence, truth, rules), points, rules)
 
 
 def regions_without(fold: FoldMap, sequence: str, label: int, rules: DecisionRules):

@@ -6,12 +6,12 @@ from pathlib import Path
 
 from garnet_viz.analysis.decisions import decide_video
 from garnet_viz.analysis.evaluation import fold_maps
-from garnet_viz.analysis.leave_one_video_out import regions_without
+from garnet_viz.analysis.leave_one_video_out import decide_left_out
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.synth.database import is_simulated
 from garnet_viz.pipeline.database import fold_of_sequence, open_database
 from garnet_viz.pipeline.evaluation import label_functions
-from garnet_viz.pipeline.maps import MapDatabase, left_out_decisions
+from garnet_viz.pipeline.maps import MapDatabase
 from garnet_viz.pipeline.models import load_embeddings
 from garnet_viz.viz.figures import folds_figure, map_figure, save_figure, votes_figure
 
@@ -59,8 +59,7 @@ def published_figures(
     """The imported maps side by side and fold by fold, and one video's vote curves against
     the regions of all the other videos (default: the first video of the first fold)."""
     out = Path(out)
-    decided = left_out_decisions(maps, rules)
-    shown = [decided[k][0] for k in sorted(decided)]
+    shown = [maps.fold_map(k, rules) for k in maps.folds]
     title = f"shape maps published by the authors (seen garments), {rules.describe()}"
     written = save_figure(folds_figure(shown, title), out / "published_shape_folds")
     for m in shown:
@@ -70,12 +69,10 @@ def published_figures(
         )
     first = shown[0]
     sequence = sequence or sorted(first.train.sequence.unique())[0]
-    frames = first.train[first.train.sequence == sequence].sort_values("frame")
+    frames = first.train[first.train.sequence == sequence]
     if frames.empty:
         raise KeyError(f"no video {sequence!r} in fold {first.fold} of {maps.root}")
-    truth = int(frames.label.iloc[0])
-    regions = regions_without(first, sequence, truth, rules)
-    decision = decide_video(regions, frames[["x", "y"]].to_numpy(), rules)
+    truth, decision = decide_left_out(first, sequence, frames, rules)
     title = f"{sequence}, fold {first.fold} (left out)"
     written += save_figure(
         votes_figure(decision, first.classes, truth, rules, title),

@@ -105,8 +105,9 @@ def import_published_maps(files: Sequence[str | Path], out: str | Path) -> pd.Da
     buffer = points.to_parquet(index=False)
     write_bytes_atomic(out / POINTS_FILE, buffer)
     meta = {"kind": "published GarNet maps", "simulated": False, "note": SEEN_GARMENTS}
-    write_text_atomic(out / MAP_FILE, json.dumps({**meta, "files": sources}, indent=2))
-    report = map_report(open_map_database(out))
+    meta["files"] = sources
+    write_text_atomic(out / MAP_FILE, json.dumps(meta, indent=2))
+    report = map_report(MapDatabase(out, points, meta))
     write_text_atomic(out / REPORT_FILE, report.to_csv(index=False))
     return report
 

@@ -13,9 +13,10 @@ import threading
 import pandas as pd
 
 from garnet_viz.analysis.evaluation import evaluate_maps
+from garnet_viz.data.tasks import task_names
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.evaluation import map_notes, usable_checkpoint_metas
-from garnet_viz.pipeline.views import folds_view, sequence_view_on
+from garnet_viz.pipeline.views import folds_view, sequence_view_on, video_index
 from garnet_viz.viz.blueprints import blueprint
 from garnet_viz.viz.view import APP_ID, OVERVIEW_APP_ID, View, recording
 
@@ -54,22 +55,21 @@ class Workbench:
         """Every test video of every fold, one row each: per task truth, prediction, stop
         frame and winning share (decision points), wrong ones first."""
         results = pd.concat([self.shape_results, self.session.per_video], ignore_index=True)
-        dp = results[results.method == "DP"]
-        rows: dict[str, dict] = {}
-        for r in dp.itertuples():
-            row = rows.setdefault(
-                r.sequence, {"sequence": r.sequence, "fold": int(r.fold), "wrong": False}
-            )
-            share = getattr(r, f"share_{r.prediction}", None) if r.prediction != "unknown" else None
-            row[r.task] = {
-                "truth": r.truth,
-                "prediction": r.prediction,
-                "correct": bool(r.correct),
-                "stop_frame": None if pd.isna(r.stop_frame) else int(r.stop_frame),
-                "share": None if share is None or pd.isna(share) else round(float(share), 3),
-            }
-            row["wrong"] = row["wrong"] or not r.correct
-        return sorted(rows.values(), key=lambda r: (not r["wrong"], r["fold"], r["sequence"]))
+        tasks = [t for t in task_names() if t in set(results.task)]
+        rows = []
+        for r in video_index(results, tasks).to_dict("records"):  # wrong ones first
+            row = {"sequence": r["sequence"], "fold": int(r["fold"]), "wrong": bool(r["wrong"])}
+            for t in tasks:
+                stop, share = r[f"{t} stop"], r[f"{t} share"]
+                row[t] = {
+                    "truth": r[f"{t} truth"],
+                    "prediction": r[f"{t} predicted"],
+                    "correct": r[f"{t} predicted"] == r[f"{t} truth"],
+                    "stop_frame": None if pd.isna(stop) else int(stop),
+                    "share": None if pd.isna(share) else float(share),
+                }
+            rows.append(row)
+        return rows
 
     def sequence_rrd(self, sequence: str) -> bytes:
         """The recording of one test sequence (frames, both maps with their regions, the
@@ -77,12 +77,11 @@ class Workbench:
         db = self.session.db
         if sequence not in db.index.sequences.index:
             raise KeyError(f"no sequence {sequence!r} in {db.index.root}")
-        garment = db.index.sequences.loc[sequence, "garment_id"]
         with self._lock:
             maps = {
                 m.task: m
                 for m in self.session.shape.maps + self.session.weight.maps
-                if garment in set(m.test.garment_id)
+                if m.tests(sequence)
             }
             if not maps:
                 raise KeyError(f"{sequence} is a test video of no fold with networks")
