@@ -8,12 +8,21 @@ from garnet_viz.analysis.decisions import (
     UNKNOWN,
     OnlineDecider,
     decide_video,
+    decide_videos,
     decision_points,
     early_stop,
     vote_shares,
     votes_from_membership,
 )
-from garnet_viz.analysis.evaluation import DecisionRules, accuracy_table, evaluate, map_axis_ratio
+from garnet_viz.analysis.evaluation import (
+    DecisionRules,
+    accuracy_table,
+    decide_test_videos,
+    evaluate,
+    fold_map,
+    map_axis_ratio,
+    relabel_fold_map,
+)
 from garnet_viz.analysis.regions import confidence_regions
 
 RNG = np.random.default_rng(0)
@@ -139,6 +148,42 @@ def fake_embeddings():
         rows,
         columns=["sequence", "frame", "garment_id", "fold", "task", "modality", "x", "y", "split"],
     )
+
+
+@pytest.mark.parametrize("stop_rule", ["first", "final"])
+def test_videos_decided_together_are_decided_as_one_by_one(stop_rule):
+    points, labels = blobs([(-4, 0), (4, 0)])
+    regions = confidence_regions(points, labels, ("a", "b"), "exact")
+    rng = np.random.default_rng(3)
+    videos = [rng.normal(c, 2.5, (n, 2)) for c, n in [((4, 0), 40), ((-4, 0), 25), ((0, 0), 60)]]
+    rules = DecisionRules(stop_rule=stop_rule)
+    for running_mean in (True, False):
+        together = decide_videos(regions, videos, rules, running_mean=running_mean)
+        for video, d in zip(videos, together, strict=True):
+            alone = decide_video(regions, video, rules, running_mean=running_mean)
+            assert d.votes.tolist() == alone.votes.tolist()
+            assert np.allclose(d.shares, alone.shares) and np.allclose(d.points, alone.points)
+            assert (d.prediction, d.stop_frame) == (alone.prediction, alone.stop_frame)
+
+
+@pytest.mark.parametrize("mode", ["exact", "paper"])
+def test_a_relabelled_map_is_the_map_made_afresh_under_the_new_labels(mode):
+    part = fake_embeddings()
+    part = part[part.fold == 1]
+    classes, rules = ("a", "b"), DecisionRules(mode=mode)
+    by_name = lambda gid: classes.index(gid.split("_")[0])  # noqa: E731
+    moved = lambda gid: 0 if gid == "b_2" else by_name(gid)  # noqa: E731
+    before = fold_map(part, classes, by_name, rules)
+    again = relabel_fold_map(before, moved, rules)
+    fresh = fold_map(part, classes, moved, rules)
+    for a, b in zip(again.regions.regions, fresh.regions.regions, strict=True):
+        assert a.level == b.level and np.allclose(a.centre, b.centre, equal_nan=True)
+    assert again.regions.regions[0] is not before.regions.regions[0]  # class a was redrawn
+    pd.testing.assert_frame_equal(
+        decide_test_videos(again, rules), decide_test_videos(fresh, rules)
+    )
+    same = relabel_fold_map(before, by_name, rules)  # nothing moved: every region kept
+    assert all(a is b for a, b in zip(same.regions.regions, before.regions.regions, strict=True))
 
 
 def test_evaluation_tables_on_a_known_answer():

@@ -95,6 +95,39 @@ def decide_video(
     return VideoDecision(voters, votes, shares, prediction, stop)
 
 
+def decide_videos(
+    regions: ConfidenceRegions,
+    videos: list[np.ndarray],
+    rules: DecisionRules = DecisionRules(),
+    *,
+    running_mean: bool = True,
+) -> list[VideoDecision]:
+    """``decide_video`` of many videos' points at once: the same decisions, with one
+    membership test over all their frames (a fold's test videos are 12,000 frames, and
+    a membership call per video was most of a relabel's recompute)."""
+    if not videos:
+        return []
+    voters = [decision_points(p) if running_mean else np.asarray(p, np.float64) for p in videos]
+    flat = np.concatenate(voters)
+    votes = votes_from_membership(regions.contains(flat), flat, regions.centres)
+    lengths = np.array([len(p) for p in voters])
+    starts = np.r_[0, np.cumsum(lengths)[:-1]]
+    onehot = np.zeros((len(votes), len(regions.classes)))
+    known = votes >= 0
+    onehot[np.flatnonzero(known), votes[known]] = 1
+    total = np.cumsum(onehot, axis=0)
+    before = np.vstack([np.zeros((1, onehot.shape[1])), total])[starts]
+    frame = np.arange(len(votes)) - np.repeat(starts, lengths) + 1
+    shares = (total - np.repeat(before, lengths, axis=0)) / frame[:, None]
+    decided = []
+    for points, a, b in zip(voters, starts, starts + lengths, strict=True):
+        prediction, stop = early_stop(
+            shares[a:b], rules.min_frame, rules.threshold, rules.stop_rule
+        )
+        decided.append(VideoDecision(points, votes[a:b], shares[a:b], prediction, stop))
+    return decided
+
+
 class OnlineDecider:
     """The same rules one frame at a time, for a live stream: a point in, a vote out.
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
-from garnet_viz.analysis.decisions import UNKNOWN, decide_video
+from garnet_viz.analysis.decisions import UNKNOWN, decide_videos
 from garnet_viz.analysis.regions import ConfidenceRegions, confidence_regions
 from garnet_viz.analysis.rules import DecisionRules
 
@@ -97,6 +97,24 @@ class FoldMap:
         return self._test_sequence(sequence)[1]
 
 
+def _labels(garments: pd.Series, label_of: GarmentLabel) -> np.ndarray:
+    codes, names = pd.factorize(garments)
+    return np.array([label_of(g) for g in names], dtype=np.int64)[codes]
+
+
+def _map_regions(train: pd.DataFrame, classes, rules: DecisionRules, fold: int, keep=None):
+    return confidence_regions(
+        train[["x", "y"]].to_numpy(),
+        train.label.to_numpy(),
+        classes,
+        rules.mode,
+        rules.mass,
+        grid=rules.grid,
+        fold=fold,
+        keep=keep,
+    )
+
+
 def fold_map(
     fold_points: pd.DataFrame,
     classes: tuple[str, ...],
@@ -104,21 +122,25 @@ def fold_map(
     rules: DecisionRules,
 ) -> FoldMap:
     """Regions from the training rows of one (task, fold, modality) slice of embeddings."""
-    ids = fold_points.garment_id
-    labelled = fold_points.assign(label=ids.map({g: label_of(g) for g in ids.unique()}))
+    labelled = fold_points.assign(label=_labels(fold_points.garment_id, label_of))
     train = labelled[labelled.split == "train"]
     test = labelled[labelled.split == "test"].sort_values(["sequence", "frame"])
-    regions = confidence_regions(
-        train[["x", "y"]].to_numpy(),
-        train.label.to_numpy(),
-        classes,
-        rules.mode,
-        rules.mass,
-        grid=rules.grid,
-        fold=int(fold_points.fold.iloc[0]),
-    )
     first = fold_points.iloc[0]
+    regions = _map_regions(train, classes, rules, int(first.fold))
     return FoldMap(first.task, int(first.fold), first.modality, regions, train, test)
+
+
+def relabel_fold_map(fold: FoldMap, label_of: GarmentLabel, rules: DecisionRules) -> FoldMap:
+    """The same map's frames under other labels, with their regions, made with the
+    map's own ``rules``: what a relabel changes, without selecting the fold's rows out of
+    the embeddings again, and redrawing only the regions of classes whose members moved."""
+    train = fold.train.assign(label=_labels(fold.train.garment_id, label_of))
+    test = fold.test.assign(label=_labels(fold.test.garment_id, label_of))
+    old, new = fold.train.label.to_numpy(), train.label.to_numpy()
+    moved = set(old[old != new]) | set(new[old != new])
+    keep = {k: r for k, r in enumerate(fold.regions.regions) if k not in moved}
+    regions = _map_regions(train, fold.classes, rules, fold.fold, keep)
+    return FoldMap(fold.task, fold.fold, fold.modality, regions, train, test)
 
 
 def fold_maps(
@@ -136,23 +158,26 @@ def fold_maps(
 
 def decide_test_videos(fold: FoldMap, rules: DecisionRules) -> pd.DataFrame:
     """One row per test video and method: truth, prediction, stop frame, shares at stop."""
+    classes, videos = fold.classes, fold.test_videos
+    by_method = {
+        method: decide_videos(fold.regions, [v.points for v in videos], rules, running_mean=mean)
+        for method, mean in METHODS.items()
+    }
     rows = []
-    classes = fold.classes
-    for video in fold.test_videos:
-        sequence, points, truth = video.sequence, video.points, video.label
-        for method, running_mean in METHODS.items():
-            d = decide_video(fold.regions, points, rules, running_mean=running_mean)
-            at = (d.stop_frame or len(points)) - 1
+    for i, video in enumerate(videos):
+        for method, decided in by_method.items():
+            d = decided[i]
+            at = (d.stop_frame or len(video.points)) - 1
             rows.append(
                 {
-                    "sequence": sequence,
+                    "sequence": video.sequence,
                     "garment_id": video.garment_id,
                     "method": method,
-                    "truth": classes[truth],
+                    "truth": classes[video.label],
                     "prediction": classes[d.prediction] if d.prediction != UNKNOWN else "unknown",
-                    "correct": d.prediction == truth,
+                    "correct": d.prediction == video.label,
                     "stop_frame": d.stop_frame,
-                    "n_frames": len(points),
+                    "n_frames": len(video.points),
                     **{f"share_{c}": float(d.shares[at, k]) for k, c in enumerate(classes)},
                 }
             )
@@ -177,7 +202,7 @@ def decide_fold(fold: FoldMap, rules: DecisionRules) -> FoldDecisions:
     """The decision points and votes of every test video of a fold."""
     videos = fold.test_videos
     n = min(len(v.points) for v in videos)
-    decided = [decide_video(fold.regions, v.points[:n], rules) for v in videos]
+    decided = decide_videos(fold.regions, [v.points[:n] for v in videos], rules)
     return FoldDecisions(
         np.array([v.label for v in videos]),
         np.stack([d.points for d in decided], axis=1),

@@ -30,30 +30,29 @@ def relabel_suggestions(
     if part.empty:
         raise ValueError(f"no {task} results to suggest from: train and evaluate {task} first")
     shares = part.groupby("garment_id")[[f"share_{c}" for c in classes]].mean()
-    shares.columns = list(classes)
-    rows = []
-    for gid, row in shares.iterrows():
-        current = bins[gid]
-        others = row.drop(current)
-        rows.append(
-            {
-                "garment": gid,
-                "current": current,
-                "current_share": row[current],
-                "suggested": others.idxmax(),
-                "suggested_share": others.max(),
-                "margin": others.max() - row[current],
-                "videos": int((part.garment_id == gid).sum()),
-                "videos_predicting_other": int(
-                    (
-                        (part.garment_id == gid)
-                        & (part.prediction != current)
-                        & (part.prediction != "unknown")
-                    ).sum()
-                ),
-            }
-        )
-    table = pd.DataFrame(rows).sort_values("margin", ascending=False)
+    values = shares.to_numpy()
+    index = {c: k for k, c in enumerate(classes)}
+    current = np.array([index[bins[g]] for g in shares.index])
+    own = values[np.arange(len(values)), current]
+    others = values.copy()
+    others[np.arange(len(values)), current] = -np.inf
+    best = others.argmax(axis=1)
+    bin_of = part.garment_id.map(bins)
+    other_prediction = (part.prediction != bin_of) & (part.prediction != "unknown")
+    grouped = other_prediction.groupby(part.garment_id)
+    table = pd.DataFrame(
+        {
+            "garment": shares.index,
+            "current": np.asarray(classes)[current],
+            "current_share": own,
+            "suggested": np.asarray(classes)[best],
+            "suggested_share": others.max(axis=1),
+            "margin": others.max(axis=1) - own,
+            "videos": grouped.size().reindex(shares.index).to_numpy(),
+            "videos_predicting_other": grouped.sum().reindex(shares.index).to_numpy().astype(int),
+        }
+    )
+    table = table.sort_values("margin", ascending=False, kind="stable")
     return table.reset_index(drop=True).round(3)
 
 

@@ -227,10 +227,12 @@ def confidence_regions(
     seed: int = 0,
     grid: str = "fitted",
     fold: int | None = None,
+    keep: dict[int, ClassRegion] | None = None,
 ) -> ConfidenceRegions:
     """Regions of every class from training points (N, 2) and class indices (N,);
     ``grid`` is the paper mode's contour grid (``fitted``, ``authors``, or
-    ``authors-folds``: that of ``fold``)."""
+    ``authors-folds``: that of ``fold``). ``keep``: regions already made, by class index,
+    from the same members and settings (a relabel redraws only the classes it changed)."""
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}: expected one of {MODES}")
     if grid not in GRIDS or (grid != "fitted" and mode != "paper"):
@@ -241,7 +243,9 @@ def confidence_regions(
     regions = []
     for k, name in enumerate(classes):
         members = points[labels == k]
-        if len(members) == 0:
+        if keep and k in keep:
+            regions.append(keep[k])
+        elif len(members) == 0:
             regions.append(ClassRegion.empty(name))  # a class this database does not have
         elif len(members) < 3:
             raise ValueError(f"class {name!r} has {len(members)} training point(s): need 3")

@@ -28,6 +28,7 @@ from garnet_viz.analysis.evaluation import (
     decide_fold,
     evaluate_maps,
     fold_map,
+    relabel_fold_map,
 )
 from garnet_viz.analysis.label_quality import (
     bin_coverage,
@@ -67,16 +68,25 @@ class TaskMaps:
 
 
 def task_maps(
-    embeddings: pd.DataFrame, db: Database, task: str, rules: DecisionRules, root: str = ""
+    embeddings: pd.DataFrame,
+    db: Database,
+    task: str,
+    rules: DecisionRules,
+    root: str = "",
+    previous: TaskMaps | None = None,
 ) -> TaskMaps:
-    """Every trained fold's map of ``task`` under ``db``'s labels (depth modality)."""
+    """Every trained fold's map of ``task`` under ``db``'s labels (depth modality); from
+    ``previous`` (the same task's maps under other labels) where given, reusing its rows."""
+    label_of = lambda gid: db.labels.label(task, gid)  # noqa: E731
+    if previous is not None:
+        maps = [relabel_fold_map(m, label_of, rules) for m in previous.maps]
+        return TaskMaps(maps, [decide_fold(m, rules) for m in maps], previous.garments_at)
     part = embeddings[(embeddings.task == task) & (embeddings.modality == "depth")]
     if part.empty:
         raise FileNotFoundError(f"no depth {task} checkpoint: train one with --task {task}")
     classes = get_task(task).classes
     maps = [
-        fold_map(group, classes, lambda gid: db.labels.label(task, gid), rules)
-        for _, group in part.groupby("fold", sort=True)
+        fold_map(group, classes, label_of, rules) for _, group in part.groupby("fold", sort=True)
     ]
     decided = [decide_fold(m, rules) for m in maps]
     garments_at = {}
@@ -330,7 +340,10 @@ class AnnotationSession:
     def _recompute(self) -> None:
         """The weight maps, decisions, per-video results and accuracy for the labels."""
         self.db.labels = self.version.labels
-        self.weight = task_maps(self.embeddings, self.db, self.task.name, self.rules)
+        previous = getattr(self, "weight", None)
+        self.weight = task_maps(
+            self.embeddings, self.db, self.task.name, self.rules, previous=previous
+        )
         maps = {(m.task, m.fold, m.modality): m for m in self.weight.maps}
         self.per_video = evaluate_maps(maps, self.rules)
         self.accuracy = accuracy_table(self.per_video, self.task.name, self.task.classes)
