@@ -35,6 +35,24 @@ def test_clean_database_has_its_sequences_and_no_problem(tmp_path):
     assert list(index.garments.index) == ["jeans_1", "jeans_2", "t-shirts_1", "t-shirts_2"]
 
 
+def test_a_second_index_reads_only_the_headers_of_frames_that_changed(tmp_path, monkeypatch):
+    import garnet_viz.data.index as index_module
+
+    make_fake_database(tmp_path, shapes=("jeans",), garments=1, videos=2, frames=3)
+    first = index_database(tmp_path)
+    read = []
+    real = index_module.read_png_header
+    monkeypatch.setattr(index_module, "read_png_header", lambda p: read.append(p.name) or real(p))
+    assert index_database(tmp_path).sequences.equals(first.sequences) and read == []
+    changed = tmp_path / "depth" / "jeans_1_video_02_0002.png"
+    cv2.imwrite(str(changed), np.zeros((8, 12), np.uint8))  # another size: a new file version
+    again = index_database(tmp_path)
+    assert read == [changed.name]
+    assert ("size-mismatch", "depth/jeans_1_video_02_0002.png") in kinds(again)
+    (tmp_path / ".garnet_viz" / "frame_headers.csv").write_text("not,a\ncache")
+    assert index_database(tmp_path).sequences.equals(again.sequences)  # rebuilt, not trusted
+
+
 def test_planted_faults_are_each_reported_by_name(tmp_path):
     make_fake_database(tmp_path, shapes=("shirts", "towels"), garments=2, videos=2, frames=5)
     depth = tmp_path / "depth"

@@ -231,3 +231,56 @@ def bench_workbench_sequence(repeats: int) -> dict | None:
     return figure(
         "workbench_sequence_recording_s", "s", samples, folds=folds, test_videos=len(videos)
     )
+
+
+def _seconds_to_line(command: list[str], starts: str) -> float:
+    """Seconds from starting ``command`` (a new process with no display) to its first
+    output line that starts with ``starts``; then it is stopped with Ctrl-C."""
+    import os
+    import signal
+
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    start = time.perf_counter()
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, env=env)
+    try:
+        for line in process.stdout:
+            if line.startswith(starts):
+                return time.perf_counter() - start
+        raise RuntimeError(f"{' '.join(command)} ended without printing {starts!r}")
+    finally:
+        process.send_signal(signal.SIGINT)
+        try:
+            process.wait(30)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+def bench_workbench_second_start(repeats: int) -> list[dict] | None:
+    """The workbench page's second start, to its printed address, as a user starts it on a
+    machine with no display: ``python app.py --all-folds`` and ``garnet-viz workbench``
+    on the default database with its four folds' networks (everything already made; the
+    first run of each warms the caches). None without those networks."""
+    from garnet_viz.viz.sinks import free_port
+
+    if len(default_database_checkpoints()) < 8:
+        return None
+    figures = []
+    with tempfile.TemporaryDirectory() as folder:
+        commands = {
+            "app_all_folds_workbench_second_start_s": [
+                *(sys.executable, "app.py", "--all-folds", "--results", folder)
+            ],
+            "workbench_second_start_s": [
+                *(sys.executable, "-m", "garnet_viz.cli", "workbench", str(DEFAULT_ROOT))
+            ],
+        }
+        for name, command in commands.items():
+            runs = []
+            for _ in range(repeats + 1):
+                ports = ["--port", str(free_port()), "--grpc-port", str(free_port())]
+                runs.append(_seconds_to_line([*command, *ports], "the workbench of"))
+            figures.append(
+                figure(name, "s", runs[1:], root=str(DEFAULT_ROOT), folds=4, process="new")
+            )
+    return figures

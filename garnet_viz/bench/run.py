@@ -13,9 +13,11 @@ from garnet_viz.bench.app import (
     bench_app_serve_all_folds,
     bench_inspection_all_folds,
     bench_peak_memory,
+    bench_workbench_second_start,
     bench_workbench_sequence,
     recorded_training_check,
 )
+from garnet_viz.bench.browser import bench_workbench_browser
 from garnet_viz.bench.live import bench_live_latency, live_agreement_check
 from garnet_viz.bench.measure import machine
 from garnet_viz.bench.network import (
@@ -29,8 +31,28 @@ from garnet_viz.bench.simulator import bench_synth
 from garnet_viz.model.embeddings import cpu_has_bf16
 
 
-def run_benchmarks(quick: bool = False) -> dict:
-    """Every figure; ``quick`` shrinks inputs and repeats to finish in about a minute."""
+def run_benchmarks(quick: bool = False, only: str | None = None) -> dict:
+    """Every figure; ``quick`` shrinks inputs and repeats to finish in about a minute;
+    ``only`` (one of ``garnet_viz.bench.PARTS``) measures that part alone."""
+    figures, checks = [], {}
+    if only is None:
+        figures, checks = _component_figures(quick)
+    if not quick and only in (None, "app"):
+        figures += _app_figures()
+    if not quick and only in (None, "browser"):
+        figures += bench_workbench_browser() or []
+    return {
+        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "quick": quick,
+        "only": only,
+        "machine": machine(),
+        "figures": figures,
+        "checks": checks,
+    }
+
+
+def _component_figures(quick: bool) -> tuple[list[dict], dict]:
+    """The simulator, the networks, the analysis, the live stream and the served viewer."""
     repeats = 3 if quick else 7
     figures = [bench_synth(quick)]
     figures += bench_inference(64, 64 if quick else 256, repeats)
@@ -56,26 +78,26 @@ def run_benchmarks(quick: bool = False) -> dict:
         figures += bench_serve_idle(*((1.0, 2.0) if quick else (3.0, 10.0)))
     checks = {}
     if not quick:
-        figures += [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]
-        figures += [f for f in [bench_workbench_sequence(10)] if f]
-        figures += bench_inspection_all_folds(3) or []
-        figures += bench_app_serve_all_folds(3) or []
         checks["live_onnx_vs_float32_decisions"] = live_agreement_check()
         checks["embedding_bf16_vs_fp32_decisions"] = (
             precision_agreement_check() if cpu_has_bf16() else "skipped: bf16 is emulated here"
         )
         checks["default_networks_recorded_training"] = recorded_training_check()
-    return {
-        "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
-        "quick": quick,
-        "machine": machine(),
-        "figures": figures,
-        "checks": checks,
-    }
+    return figures, checks
 
 
-def write_benchmarks(out: str | Path, quick: bool = False) -> dict:
+def _app_figures() -> list[dict]:
+    """The app as a user starts it, each run a new process on the default database."""
+    figures = [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]
+    figures += [f for f in [bench_workbench_sequence(10)] if f]
+    figures += bench_workbench_second_start(5) or []
+    figures += bench_inspection_all_folds(3) or []
+    figures += bench_app_serve_all_folds(3) or []
+    return figures
+
+
+def write_benchmarks(out: str | Path, quick: bool = False, only: str | None = None) -> dict:
     """Run and write the JSON document; returns it."""
-    document = run_benchmarks(quick)
+    document = run_benchmarks(quick, only)
     Path(out).write_text(json.dumps(document, indent=2))
     return document

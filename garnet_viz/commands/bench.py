@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from garnet_viz.bench import PARTS
+
 NAME = "bench"
 HELP = "measure the project's speed figures and write them as JSON"
 
@@ -12,12 +14,19 @@ HELP = "measure the project's speed figures and write them as JSON"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="small inputs, about a minute")
     parser.add_argument("--out", type=Path, default=Path("bench.json"), help="the JSON file")
+    parser.add_argument(
+        "--only",
+        choices=PARTS,
+        default=None,
+        help="measure one part alone: app (its starts as a user runs it, minutes) or browser "
+        "(the workbench in headless Chromium, 60 sequences: about 15 minutes on 2 cores)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.bench.run import write_benchmarks
 
-    document = write_benchmarks(args.out, args.quick)
+    document = write_benchmarks(args.out, args.quick, args.only)
     for f in document["figures"]:
         print(
             f"{f['name']:40s} {f['median']:12.4g} {f['unit']} (min {f['min']:.4g}, "

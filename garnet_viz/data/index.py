@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.explore_csv import check_explore_csv
 from garnet_viz.data.layout import EXTRA_NAME, MODALITIES, SHAPES, parse_frame_name
 from garnet_viz.data.png_header import read_png_header
@@ -53,34 +54,91 @@ class DatabaseIndex:
         return [Path(p) for p in rows.sort_values("frame").path]
 
 
-def _scan_modality(root: Path, modality: str, problems: list[Problem], extras: list[str]):
+# Per frame file: its size, time and inode, and what its header said; read again where any
+# of the three changed. Kept in the root beside the labels; a root that cannot be written
+# is indexed without it.
+HEADER_CACHE = Path(".garnet_viz") / "frame_headers.csv"
+_CACHE_COLUMNS = ["modality", "name", "bytes", "mtime_ns", "inode", "width", "height", "bit_depth"]
+Headers = dict[tuple[str, str], tuple[int, int, int, int, int, int]]
+
+
+def read_header_cache(root: Path) -> Headers:
+    """The header cache of ``root`` (empty where it is missing or unreadable: it is only
+    ever a shortcut, rebuilt from the files)."""
+    try:
+        table = pd.read_csv(root / HEADER_CACHE, dtype={"modality": str, "name": str})
+        if list(table.columns) != _CACHE_COLUMNS:
+            return {}
+        values = table[_CACHE_COLUMNS[2:]].to_numpy(dtype="int64").tolist()
+    except (OSError, ValueError, pd.errors.ParserError):
+        return {}
+    return {
+        k: tuple(v)
+        for k, v in zip(zip(table.modality, table.name, strict=True), values, strict=True)
+    }
+
+
+def write_header_cache(root: Path, headers: Headers) -> None:
+    """Keep the headers read, atomically; a root that cannot be written is left as it is."""
+    rows = [(*key, *value) for key, value in sorted(headers.items())]
+    try:
+        (root / HEADER_CACHE).parent.mkdir(exist_ok=True)
+        write_text_atomic(
+            root / HEADER_CACHE, pd.DataFrame(rows, columns=_CACHE_COLUMNS).to_csv(index=False)
+        )
+    except OSError:
+        pass
+
+
+def _header(entry: os.DirEntry, modality: str, known: Headers, seen: Headers):
+    """The (width, height, bit depth) of a frame file, from the cache where its size,
+    time and inode are those cached, else from the file."""
+    stat = entry.stat()
+    key, stamp = (modality, entry.name), (stat.st_size, stat.st_mtime_ns, stat.st_ino)
+    cached = known.get(key)
+    if cached is not None and cached[:3] == stamp:
+        dims = cached[3:]
+    else:
+        header = read_png_header(Path(entry.path))
+        dims = (header.width, header.height, header.bit_depth)
+    seen[key] = (*stamp, *dims)
+    return stat.st_size, dims
+
+
+def _scan_modality(
+    root: Path,
+    modality: str,
+    problems: list[Problem],
+    extras: list[str],
+    known: Headers,
+    seen: Headers,
+):
     rows = []
     folder = root / modality
     if not folder.is_dir():
         return rows
     for entry in sorted(os.scandir(folder), key=lambda e: e.name):
-        path = Path(entry.path)
-        rel = f"{modality}/{path.name}"
-        if path.suffix.lower() != ".png" or not entry.is_file():
-            if not path.name.startswith("."):
+        rel = f"{modality}/{entry.name}"
+        if not entry.name.lower().endswith(".png") or not entry.is_file():
+            if not entry.name.startswith("."):
                 problems.append(Problem("not-a-frame", rel, "not a PNG file; ignored"))
             continue
-        if EXTRA_NAME.match(path.name):
+        if EXTRA_NAME.match(entry.name):
             extras.append(rel)
             continue
-        name = parse_frame_name(path.name)
+        name = parse_frame_name(entry.name)
         if name is None:
             problems.append(
                 Problem("bad-name", rel, "name is not {shape}_{garment}_video_{VV}_{FFFF}.png")
             )
             continue
         try:
-            header = read_png_header(path)
+            size, (width, height, bit_depth) = _header(entry, modality, known, seen)
         except (OSError, ValueError) as err:
             problems.append(Problem("unreadable", rel, str(err)))
             continue
-        if header.bit_depth not in (8, 16):
-            problems.append(Problem("unreadable", rel, f"unsupported bit depth {header.bit_depth}"))
+        if bit_depth not in (8, 16):
+            problems.append(Problem("unreadable", rel, f"unsupported bit depth {bit_depth}"))
             continue
         rows.append(
             {
@@ -91,15 +149,26 @@ def _scan_modality(root: Path, modality: str, problems: list[Problem], extras: l
                 "video": name.video,
                 "frame": name.frame,
                 "modality": modality,
-                "name": path.name,
-                "path": str(path),
-                "width": header.width,
-                "height": header.height,
-                "bit_depth": header.bit_depth,
-                "bytes": entry.stat().st_size,
+                "name": entry.name,
+                "path": entry.path,
+                "width": width,
+                "height": height,
+                "bit_depth": bit_depth,
+                "bytes": size,
             }
         )
     return rows
+
+
+def group_mode(table: pd.DataFrame, keys: list[str], column: str) -> pd.Series:
+    """Per row, the most common value of ``column`` in its group of ``keys`` (the smallest
+    of the most common, as pandas' ``mode``), in one pass (a ``mode`` per group took
+    0.5 s of indexing 24,000 frames)."""
+    counts = table.groupby([*keys, column], sort=False).size().reset_index(name="_n")
+    order = counts.sort_values([*keys, "_n", column], ascending=[True] * len(keys) + [False, True])
+    usual = order.drop_duplicates(keys).set_index(keys)[column]
+    at = pd.MultiIndex.from_frame(table[keys]) if len(keys) > 1 else pd.Index(table[keys[0]])
+    return pd.Series(usual.reindex(at).to_numpy(), index=table.index, name=column)
 
 
 def _check_frames(frames: pd.DataFrame, problems: list[Problem]) -> None:
@@ -115,7 +184,7 @@ def _check_frames(frames: pd.DataFrame, problems: list[Problem]) -> None:
                 Problem("missing-frame", f"{modality}/{seq}_{number:04d}.png", "frame absent")
             )
     sizes = frames.width.astype(str) + "x" + frames.height.astype(str)
-    usual = sizes.groupby(keys).transform(lambda group: group.mode().iloc[0])
+    usual = group_mode(frames.assign(size=sizes), ["modality", "sequence"], "size")
     odd = frames[sizes != usual].sort_values(["modality", "sequence", "frame"])
     for row in odd.itertuples():
         problems.append(
@@ -146,13 +215,15 @@ def _sequence_table(frames: pd.DataFrame) -> pd.DataFrame:
         garment=("garment", "first"),
         garment_id=("garment_id", "first"),
         video=("video", "first"),
-        width=("width", lambda s: int(s.mode().iloc[0])),
-        height=("height", lambda s: int(s.mode().iloc[0])),
         bit_depth=("bit_depth", "max"),
     )
+    for column in ("width", "height"):
+        usual = group_mode(frames, ["sequence"], column).groupby(frames.sequence).first()
+        table.insert(4 if column == "width" else 5, column, usual.astype(int))
     depth = frames[frames.modality == "depth"].groupby("sequence").frame.count()
     table["n_frames"] = depth.reindex(table.index).fillna(0).astype(int)
-    table["modalities"] = grouped.modality.agg(lambda m: ",".join(sorted(set(m))))
+    present = frames[["sequence", "modality"]].drop_duplicates().sort_values("modality")
+    table["modalities"] = present.groupby("sequence").modality.agg(",".join)
     shape_order = {s: i for i, s in enumerate(SHAPES)}
     order = table.assign(_s=table["shape"].map(shape_order)).sort_values(["_s", "garment", "video"])
     return order.drop(columns="_s")
@@ -179,8 +250,11 @@ def index_database(root: str | Path) -> DatabaseIndex:
     problems: list[Problem] = []
     extras: list[str] = []
     rows = []
+    known, seen = read_header_cache(root), {}
     for modality in MODALITIES:
-        rows += _scan_modality(root, modality, problems, extras)
+        rows += _scan_modality(root, modality, problems, extras, known, seen)
+    if seen != known:
+        write_header_cache(root, seen)
     if not (root / "depth").is_dir() and not (root / "rgb").is_dir():
         raise DatabaseError(f"{root} has neither depth/ nor rgb/: not a GarNet database root")
     frames = pd.DataFrame(rows)

@@ -6,6 +6,7 @@ refused with a message naming the difference.
 
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 from pathlib import Path
@@ -50,10 +51,22 @@ def read_checkpoint(path: str | Path, mmap: bool = False) -> dict[str, Any]:
         raise ValueError(f"{path}: not a readable garnet_viz checkpoint ({err})") from err
 
 
+_META_MEMO: dict[tuple[str, int, int, int], dict[str, Any]] = {}
+
+
 def read_checkpoint_meta(path: str | Path) -> dict[str, Any]:
-    """A checkpoint's metadata without reading its weights (5x faster: 8 checkpoints in
-    0.06 s against 0.30 s here), for the start-up checks of which networks are usable."""
-    return read_checkpoint(path, mmap=True)["meta"]
+    """A checkpoint's metadata without reading its weights, for the start-up checks of
+    which networks are usable. Read once per file version in a process (a start asks six
+    times for each of 8 checkpoints: 1.5 s of torch's safe unpickler); a rewritten file
+    (another size or time) is read again. The caller gets its own copy."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"no checkpoint at {path}")
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_ino, stat.st_size, stat.st_mtime_ns)
+    if key not in _META_MEMO:
+        _META_MEMO[key] = read_checkpoint(path, mmap=True)["meta"]
+    return copy.deepcopy(_META_MEMO[key])
 
 
 def garment_window_of(meta: dict[str, Any]) -> float:
