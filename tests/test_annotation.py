@@ -93,6 +93,37 @@ def test_moving_a_garment_writes_a_version_and_recomputes_the_maps(session):
     assert undone["version"]["parent"] == 2
 
 
+def test_the_test_decision_points_are_off_the_maps_until_toggled_on(session):
+    import rerun.blueprint as rrb
+
+    from garnet_viz.pipeline.annotation import session_blueprint
+
+    def hidden(blueprint) -> set[str]:
+        """The entities the blueprint's 2-D views leave out."""
+        found, stack = set(), [blueprint.root_container]
+        while stack:
+            item = stack.pop()
+            if isinstance(item, rrb.Container):
+                stack += list(item.contents)
+            elif isinstance(item, rrb.Spatial2DView):
+                found |= {c[2:] for c in item.contents if c.startswith("- ")}
+        return found
+
+    decision_paths = {
+        entities.fold_test_decisions(m.fold, m.task, root)
+        for shown, root in ((session.weight, ""), (session.shape, entities.READ_ONLY_MAPS))
+        for m in shown.maps
+    }
+    logged = []
+    session.log = lambda s, what: logged.append((what, hidden(session_blueprint(s))))
+    assert session.state()["test_decisions"] is False
+    assert hidden(session_blueprint(session)) == decision_paths
+    state = session.show_test_decisions(True)
+    assert state["test_decisions"] is True and logged == [("layout", set())]
+    session.show_test_decisions(False)
+    assert logged[-1] == ("layout", decision_paths)
+
+
 def test_bad_input_shows_a_message_and_writes_nothing(session):
     store = label_store(session.root)
     for state in (

@@ -150,6 +150,7 @@ class AnnotationSession:
         self.message: dict = {"kind": "info", "text": "click a point on a map to select a garment"}
         self.change = ""
         self.relog_seconds: float | None = None
+        self.test_decisions = False  # the test videos' decision points on the maps
         self.log = None  # set by the host: called with (session, what) after each change
         self._lock = threading.Lock()
         self._versions: dict[int, Version] = {}
@@ -197,6 +198,7 @@ class AnnotationSession:
             "message": self.message,
             "relog_seconds": self.relog_seconds,
             "folds": [m.fold for m in self.weight.maps],
+            "test_decisions": self.test_decisions,
         }
 
     def _version_entry(self, version: Version) -> dict:
@@ -270,6 +272,15 @@ class AnnotationSession:
             self.selected = gid
             self.message = {"kind": "info", "text": f"selected {gid}" if gid else "cleared"}
             self._emit("selection")
+            return self._state()
+
+    def show_test_decisions(self, show: bool) -> dict:
+        """Draw the test videos' decision points on the maps, or not (the default)."""
+        with self._lock:
+            self.test_decisions = bool(show)
+            shown = "shown" if show else "hidden"
+            self.message = {"kind": "info", "text": f"test videos' decision points {shown}"}
+            self._emit("layout")
             return self._state()
 
     def set_bin(self, gid: str, weight_bin: str, base: int | None = None) -> dict:
@@ -404,12 +415,25 @@ def session_info(session: AnnotationSession) -> str:
     )
 
 
+def session_blueprint(session: AnnotationSession):
+    """The session's layout: both tasks' folds, its test decision points as toggled."""
+    shape = session.shape.maps
+    return annotation_blueprint(
+        session.weight.maps, shape, entities.READ_ONLY_MAPS, session.test_decisions
+    )
+
+
 def log_session(rec, session: AnnotationSession, what: str) -> None:
     """Log what changed: ``all`` at the start, ``labels`` after an edit (the weight maps,
-    decisions and curves again), ``selection`` (the highlight); then flush, so the viewer
-    has it when this returns."""
+    decisions and curves again), ``selection`` (the highlight), ``layout`` (the test
+    decision points toggled: the layout again); then flush, so the viewer has it when
+    this returns."""
     from garnet_viz.viz.recordings import log_fold_grid
 
+    if what == "layout":
+        rec.send_blueprint(session_blueprint(session), make_active=True)
+        rec.flush()
+        return
     if what in ("all", "labels"):
         log_fold_grid(rec, session.weight.maps, session.weight.decided, session_info(session))
     if what == "all" and session.shape.maps:
@@ -426,8 +450,7 @@ def connect_session(session: AnnotationSession, url: str, name: str = "annotate"
     from garnet_viz.viz.view import recording
 
     rec = recording(name, ANNOTATE_APP_ID)
-    layout = annotation_blueprint(session.weight.maps, session.shape.maps, entities.READ_ONLY_MAPS)
-    rec.connect_grpc(url, default_blueprint=layout)
+    rec.connect_grpc(url, default_blueprint=session_blueprint(session))
     log_session(rec, session, "all")
     session.log = lambda s, what: log_session(rec, s, what)
     return rec

@@ -20,21 +20,27 @@ HIGHLIGHT_ORDER = 29.0  # just under points' default 30: each point keeps its cl
 
 
 def annotation_blueprint(
-    editable: Sequence[FoldMap], read_only: Sequence[FoldMap], read_only_root: str
+    editable: Sequence[FoldMap],
+    read_only: Sequence[FoldMap],
+    read_only_root: str,
+    test_decisions: bool = False,
 ) -> rrb.Blueprint:
-    """The editable task's folds first, the read-only task's in a second tab."""
-    layouts = [_layout(editable, "", "edit here")]
+    """The editable task's folds first, the read-only task's in a second tab; the test
+    videos' decision points on the maps only with ``test_decisions`` (off, the training
+    points a researcher relabels are not hidden under their trails)."""
+    layouts = [_layout(editable, "", "edit here", test_decisions)]
     if read_only:
-        layouts.append(_layout(read_only, read_only_root, "read-only"))
+        layouts.append(_layout(read_only, read_only_root, "read-only", test_decisions))
     return blueprint(*layouts)
 
 
-def _layout(maps: Sequence[FoldMap], root: str, what: str):
+def _layout(maps: Sequence[FoldMap], root: str, what: str, test_decisions: bool):
     """Each fold's map on its own scale, as in the folds view: each fold's network has its
     own coordinates, so a shared scale would shrink every map to a corner."""
     scales = [bounds(m.train[["x", "y"]].to_numpy()) for m in maps]
-    task = maps[0].task
-    return folds_layout([m.fold for m in maps], task, scales, root, f"{task}: folds ({what})")
+    task, folds = maps[0].task, [m.fold for m in maps]
+    name = f"{task}: folds ({what})"
+    return folds_layout(folds, task, scales, root, name, test_decisions=test_decisions)
 
 
 def log_highlight(rec: rr.RecordingStream, points: Mapping[str, np.ndarray]) -> None:

@@ -26,10 +26,21 @@ def bounds(points: np.ndarray, pad: float = 0.1) -> rrb.VisualBounds2D:
     )
 
 
-def map_view(origin: str, name: str, view_bounds: rrb.VisualBounds2D | None = None):
-    """The similarity map of one task: training points, contours, the sequence so far."""
+def map_view(
+    origin: str,
+    name: str,
+    view_bounds: rrb.VisualBounds2D | None = None,
+    hidden: Sequence[str] = (),
+):
+    """The similarity map of one task: training points, contours, the sequence so far;
+    less the entities ``hidden``."""
+    contents = ["+ $origin/**", *(f"- {path}" for path in hidden)]
     return rrb.Spatial2DView(
-        origin=origin, name=name, visual_bounds=view_bounds, time_ranges=[UP_TO_CURSOR]
+        origin=origin,
+        name=name,
+        visual_bounds=view_bounds,
+        time_ranges=[UP_TO_CURSOR],
+        contents=contents,
     )
 
 
@@ -87,13 +98,21 @@ def folds_layout(
     view_bounds: rrb.VisualBounds2D | Sequence[rrb.VisualBounds2D],
     root: str = "",
     name: str | None = None,
+    test_decisions: bool = True,
 ):
     """One column per fold: its map above its per-class accuracy curves; ``view_bounds``
-    one scale shared by every map, or one per fold."""
+    one scale shared by every map, or one per fold. ``test_decisions=False`` leaves the
+    test videos' decision points off the maps (drawn up to the cursor they make thick
+    trails over the training points)."""
     each = view_bounds if isinstance(view_bounds, Sequence) else [view_bounds] * len(folds)
     columns = [
         rrb.Vertical(
-            map_view(entities.fold_map(k, task, root), f"fold {k} {task} map", scale),
+            map_view(
+                entities.fold_map(k, task, root),
+                f"fold {k} {task} map",
+                scale,
+                () if test_decisions else [entities.fold_test_decisions(k, task, root)],
+            ),
             share_view(entities.fold_correct(k, task, root), f"fold {k} correct votes"),
             row_shares=[3, 2],
         )

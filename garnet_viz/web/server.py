@@ -116,6 +116,8 @@ class AnnotationServer(ThreadingHTTPServer):
             return session.set_bin(str(body.get("garment")), str(body.get("bin")), base)
         if action == "thresholds":
             return session.set_thresholds(_thresholds(body.get("thresholds")), base)
+        if action == "test_decisions":
+            return session.show_test_decisions(bool(body.get("show")))
         if action == "undo":
             return session.undo(base)
         if action == "revert":
