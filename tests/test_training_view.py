@@ -89,3 +89,30 @@ def test_two_train_processes_on_one_folder_train_each_network_once(tmp_path):
         "shape_fold2_cpu_depth.pt",
         "shape_fold2_cpu_depth.pt.lock",
     ]  # no partial checkpoint, no temporary file left
+
+
+def test_the_database_shows_each_capture_as_it_is_written(tmp_path):
+    from garnet_viz.data.synth.database import SynthConfig, synthesise_database
+    from garnet_viz.pipeline.training_view import BuildRecorder
+    from garnet_viz.viz.simulation import INFO, PROGRESS, STRIP
+    from garnet_viz.viz.sinks import Sink
+
+    rrd, root = tmp_path / "building.rrd", tmp_path / "sim"
+    recorder = BuildRecorder(Sink("save", rrd), root)
+    seen = []
+
+    def shown(capture):
+        recorder.capture(capture)
+        seen.append((capture.done, capture.garment.id, capture.video))
+
+    config = SynthConfig(garments_per_shape=2, captures=1, frames=6, size=(32, 24))
+    synthesise_database(root, config, workers=1, progress=False, on_capture=shown)
+    recorder.close()
+    assert [done for done, _, _ in seen] == list(range(1, 11))  # 5 shapes x 2 garments
+
+    by_capture = rr.chunk.RrdReader(rrd).stream().collect().reader(index="capture").to_pandas()
+    strips = by_capture[f"{STRIP}:EncodedImage:blob"].dropna()
+    assert by_capture.loc[strips.index, "capture"].tolist() == list(range(1, 11))
+    assert by_capture[f"{PROGRESS}:Scalars:scalars"].dropna().iloc[-1][0] == 100.0
+    texts = by_capture[f"{INFO}:TextDocument:text"].dropna()
+    assert "SIMULATED" in str(texts.iloc[0]) and "g, weight bin" in str(texts.iloc[0])

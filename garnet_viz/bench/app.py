@@ -284,3 +284,35 @@ def bench_workbench_second_start(repeats: int) -> list[dict] | None:
                 figure(name, "s", runs[1:], root=str(DEFAULT_ROOT), folds=4, process="new")
             )
     return figures
+
+
+def bench_app_first_run() -> list[dict]:
+    """``python app.py`` as on a fresh clone (install excluded): in a new folder, with no
+    database and no networks, on a machine with no display. The seconds to the first
+    capture's frames sent to the viewer, and to the workbench's address (both tasks'
+    views of fold 1 ready). About 8 minutes on 2 cores."""
+    from garnet_viz.viz.sinks import free_port
+
+    with tempfile.TemporaryDirectory() as folder:
+        env_free = {k: v for k, v in __import__("os").environ.items() if "DISPLAY" not in k}
+        ports = ["--port", str(free_port()), "--web-port", str(free_port())]
+        ports += ["--grpc-port", str(free_port())]
+        command = [sys.executable, "-m", "garnet_viz.cli", "app", *ports]
+        start = time.perf_counter()
+        app = subprocess.Popen(command, cwd=folder, stdout=subprocess.PIPE, text=True, env=env_free)
+        marks = {}
+        try:
+            for line in app.stdout:
+                if "the first capture is in the viewer" in line:
+                    marks.setdefault("app_first_frames_s", time.perf_counter() - start)
+                if line.startswith("the workbench of"):
+                    marks["app_first_full_views_s"] = time.perf_counter() - start
+                    break
+        finally:
+            app.send_signal(__import__("signal").SIGINT)
+            try:
+                app.wait(30)
+            except subprocess.TimeoutExpired:
+                app.kill()
+    inputs = {"database": "simulated default, made in the run", "folds": [1], "display": None}
+    return [figure(name, "s", [value], **inputs) for name, value in marks.items()]

@@ -86,6 +86,23 @@ def _open(page, name: str) -> None:
         raise RuntimeError(f"the page did not open {name}")
 
 
+def _visit(page, clip: dict, names: list[str], opens: int) -> tuple[list[float], int]:
+    """Open each video in turn, each drawn before the next click: the seconds from click
+    to drawn of the first ``opens``, and how many were never drawn."""
+    samples, missed, before = [], 0, _picture(page, clip)
+    for i, name in enumerate(names):
+        start = time.perf_counter()
+        _open(page, name)
+        drawn = _drawn_after(page, clip, before, 180.0)
+        if drawn is None:
+            missed += 1
+            continue
+        if i < opens:
+            samples.append(time.perf_counter() - start)
+        before = drawn
+    return samples, missed
+
+
 def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | None:
     """Click to drawn for the first ``opens`` videos of the list (median), then more videos
     one after another, each drawn before the next click, to ``visits`` in all; the
@@ -107,7 +124,6 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
     session = AnnotationSession(DEFAULT_ROOT, checkpoints[0].parent)
     workbench = Workbench(session, checkpoints[0].parent)
     names = [v["sequence"] for v in workbench.videos()][:visits]
-    samples, missed = [], 0
     with session_servers(session, workbench=workbench) as server, sync_playwright() as pw:
         server.start()
         browser = launch(pw)
@@ -120,17 +136,7 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
             "e => {const r = e.getBoundingClientRect(); return [r.x, r.y, r.width, r.height]}",
         )
         clip = {"x": x, "y": y, "width": width, "height": min(height, SIZE[1] - y)}
-        before = _picture(page, clip)
-        for i, name in enumerate(names):
-            start = time.perf_counter()
-            _open(page, name)
-            drawn = _drawn_after(page, clip, before, 180.0)
-            if drawn is None:
-                missed += 1
-                continue
-            if i < opens:
-                samples.append(time.perf_counter() - start)
-            before = drawn
+        samples, missed = _visit(page, clip, names, opens)
         whole = _settled(page, clip, 180.0)
         memory = browser_memory_mb(os.getpid())
         browser.close()

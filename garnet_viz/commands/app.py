@@ -76,34 +76,41 @@ def run(args: argparse.Namespace) -> int:
     from garnet_viz.data.tasks import task_names
     from garnet_viz.pipeline.database import data_kind, ensure_default_database, open_database
     from garnet_viz.pipeline.models import TrainJob, ensure_models, kept_recipe_notices
+    from garnet_viz.pipeline.training_view import Building
     from garnet_viz.viz.view import ViewerSession, deliver_recordings
 
     sink = sink_from_args(args)  # bad output options are refused before any work
-    ensure_default_database(args.root, args.workers)
-    db = open_database(args.root)
-    print(
-        f"data: {data_kind(args.root)}: {args.root}, {len(db.index.sequences)} sequences, "
-        f"{len(db.index.problems)} problem(s) (garnet-viz index {args.root} lists them)"
-    )
-    folds = db.fold_numbers if args.all_folds else db.fold_numbers[:1]
-    job = TrainJob(task_names(), folds, args.config, epochs=args.epochs, out=args.checkpoints)
-    for notice in kept_recipe_notices(db, job):
-        print(notice)
     workbench = _opens_workbench(args, sink)
-    if args.annotate or args.no_view or sink.mode == "save" or workbench:  # one delivery
-        ensure_models(db, job)
-        result = _evaluate(args, db, folds)
-        if args.annotate or workbench:
-            _annotate(args, result, workbench)
-        elif not args.no_view:
-            _report_saved(deliver_recordings(_recordings(result, args.sequence), sink))
-        return 0
-    with ViewerSession(sink) as viewer:
-        _show_while_training(args, db, job, folds, viewer)
+    watched = None if args.no_view or args.annotate or sink.mode == "save" else sink
+    building = Building(watched, args.root)
+    try:
+        ensure_default_database(args.root, args.workers, on_capture=building.capture)
+        db = open_database(args.root)
+        print(
+            f"data: {data_kind(args.root)}: {args.root}, {len(db.index.sequences)} sequences, "
+            f"{len(db.index.problems)} problem(s) (garnet-viz index {args.root} lists them)"
+        )
+        folds = db.fold_numbers if args.all_folds else db.fold_numbers[:1]
+        job = TrainJob(task_names(), folds, args.config, epochs=args.epochs, out=args.checkpoints)
+        for notice in kept_recipe_notices(db, job):
+            print(notice)
+        if args.annotate or args.no_view or sink.mode == "save" or workbench:  # one delivery
+            ensure_models(db, job, on_epoch=building.epoch)
+            building.close(stop_server=True)  # the workbench serves a viewer of its own
+            result = _evaluate(args, db, folds)
+            if args.annotate or workbench:
+                _annotate(args, result, workbench)
+            elif not args.no_view:
+                _report_saved(deliver_recordings(_recordings(result, args.sequence), sink))
+            return 0
+        with ViewerSession(sink, building.take_server()) as viewer:
+            _show_while_training(args, db, job, folds, viewer, building)
+    finally:
+        building.close(stop_server=True)  # a server not handed to the views
     return 0
 
 
-def _show_while_training(args, db, job, folds, viewer) -> None:
+def _show_while_training(args, db, job, folds, viewer, building) -> None:
     """Train the first task's networks, show its views, then train the others and send
     the views again with them: the views open minutes sooner on a fresh clone."""
     import dataclasses
@@ -111,7 +118,7 @@ def _show_while_training(args, db, job, folds, viewer) -> None:
     from garnet_viz.pipeline.models import ensure_models, missing_requests
 
     first, *later = job.tasks
-    ensure_models(db, dataclasses.replace(job, tasks=[first]))
+    ensure_models(db, dataclasses.replace(job, tasks=[first]), on_epoch=building.epoch)
     pending = [t for t in later if missing_requests(db, dataclasses.replace(job, tasks=[t]))]
     shown = [t for t in job.tasks if t not in pending]
     result = _evaluate(args, db, folds, shown)
@@ -120,7 +127,7 @@ def _show_while_training(args, db, job, folds, viewer) -> None:
         return
     viewer.announce()
     print(f"      the {', '.join(pending)} views join them once its maps are made")
-    ensure_models(db, dataclasses.replace(job, tasks=pending))
+    ensure_models(db, dataclasses.replace(job, tasks=pending), on_epoch=building.epoch)
     result = _evaluate(args, db, folds)
     viewer.send(_recordings(result, args.sequence, only=pending))
     print(f"[4/4] the views now show {', '.join(job.tasks)}")

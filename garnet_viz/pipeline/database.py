@@ -80,8 +80,11 @@ def fold_of_sequence(db: Database, sequence: str) -> int:
     return next(f.number for f in db.folds if garment in f.test)
 
 
-def ensure_default_database(root: Path, workers: int | None = None, report=print) -> None:
-    """Make the simulated default database when it is missing or unfinished."""
+def ensure_default_database(
+    root: Path, workers: int | None = None, report=print, on_capture=None
+) -> None:
+    """Make the simulated default database when it is missing or unfinished (``on_capture``:
+    as ``synthesise_database`` takes it, to show each capture as it is written)."""
     if root != DEFAULT_ROOT or pending_captures(root, SynthConfig()) == 0:
         return
     report(
@@ -89,5 +92,5 @@ def ensure_default_database(root: Path, workers: int | None = None, report=print
         "2 cores; resumes if interrupted) ..."
     )
     start = time.perf_counter()
-    synthesise_database(root, SynthConfig(), workers)
+    synthesise_database(root, SynthConfig(), workers, on_capture=on_capture)
     report(f"      database ready in {time.perf_counter() - start:.0f} s")

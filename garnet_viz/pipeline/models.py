@@ -172,13 +172,13 @@ def kept_recipe_notices(db: Database, job: TrainJob) -> list[str]:
     return notices
 
 
-def ensure_models(db: Database, job: TrainJob, report=print) -> list[Path]:
+def ensure_models(db: Database, job: TrainJob, report=print, on_epoch=None) -> list[Path]:
     """Train the job's networks that have no checkpoint usable with this database and its
-    current labels; returns the ones trained."""
+    current labels; returns the ones trained (``on_epoch``: as ``train_many`` takes it)."""
     trained = []
     for request in missing_requests(db, job):
         report(f"[2/4] {_plan(request)} ...")
-        trained.append(_train_once(db, request, True, None))
+        trained.append(_train_once(db, request, True, on_epoch))
     return trained
 
 

@@ -114,6 +114,9 @@ def check_ports_free(bind: str, ports: dict[str, int]) -> None:
         if port == 0:  # the system picks a free one
             continue
         with socket.socket() as sock:
+            # as a server binds: closed connections still waiting out (TIME_WAIT) a
+            # viewer just stopped do not hold the port
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             try:
                 sock.bind((bind, port))
             except OSError as err:

@@ -123,13 +123,15 @@ class ViewerSession:
     while the weight network trains). When serving, the server starts on entry and is
     served until Ctrl-C on a clean exit, or stopped on an error."""
 
-    def __init__(self, sink: Sink) -> None:
+    def __init__(self, sink: Sink, server=None) -> None:
+        """``server``: the sink's server where someone started it already (the app, to
+        show its first run)."""
         self.sink = sink
-        self.server = None
+        self.server = server
         self.deliveries = 0
 
     def __enter__(self) -> ViewerSession:
-        if self.sink.mode == "serve":
+        if self.sink.mode == "serve" and self.server is None:
             self.server = start_server(self.sink)
         return self
 

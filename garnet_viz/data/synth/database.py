@@ -10,6 +10,8 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -27,6 +29,19 @@ from garnet_viz.data.synth.garments import Garment, make_garments
 from garnet_viz.data.synth.gl import describe, running_simulator
 
 SIMULATION_FILE = "simulation.json"
+
+
+@dataclass(frozen=True)
+class CaptureWritten:
+    """One capture whose frames are all on disk, and how far the simulation is."""
+
+    root: Path
+    garment: Garment
+    video: int
+    frames: int
+    done: int  # captures written so far, those found from an earlier run included
+    total: int
+    elapsed_s: float  # since this run started
 
 
 @dataclass(frozen=True)
@@ -95,7 +110,7 @@ def _encode_png(image: np.ndarray) -> bytes:
     return buffer.tobytes()
 
 
-def _run_capture(job: tuple[Path, Garment, int, SynthConfig]) -> int:
+def _run_capture(job: tuple[Path, Garment, int, SynthConfig]) -> tuple[str, int, int]:
     from garnet_viz.data.synth.capture import simulate_capture
 
     root, garment, video, config = job
@@ -112,7 +127,7 @@ def _run_capture(job: tuple[Path, Garment, int, SynthConfig]) -> int:
         grey = np.rint(capture.grey[f] * 255).astype(np.uint8)
         write_bytes_atomic(root / "depth" / name, _encode_png(depth_image))
         write_bytes_atomic(root / "rgb" / name, _encode_png(grey))
-    return config.frames
+    return garment.id, video, config.frames
 
 
 def _check_same_parameters(root: Path, parameters: dict) -> None:
@@ -175,11 +190,14 @@ def synthesise_database(
     config: SynthConfig = SynthConfig(),
     workers: int | None = None,
     progress: bool = True,
+    on_capture: Callable[[CaptureWritten], None] | None = None,
 ) -> Path:
     """Write (or finish writing) a simulated database at ``root``; returns ``root``.
 
     Captures whose frames all exist are kept, so an interrupted run resumes; every PNG is
     written under a temporary name and renamed, so none is ever half-written.
+    ``on_capture`` is called in this process as each capture is written (a viewer shows
+    the database as it is made).
     """
     root = Path(root)
     garments = make_garments(config.garments_per_shape, config.seed)
@@ -209,15 +227,25 @@ def synthesise_database(
         desc="simulating",
         disable=not progress,
     )
+    by_id, start = {g.id: g for g in garments}, time.perf_counter()
     with bar:
-        if workers == 1:
-            for job in todo:
-                bar.update(_run_capture(job))
-        else:
-            with multiprocessing.get_context("spawn").Pool(workers) as pool:
-                for done in pool.imap_unordered(_run_capture, todo):
-                    bar.update(done)
+        for done, (gid, video, frames) in enumerate(_captures_written(todo, workers), 1):
+            bar.update(frames)
+            if on_capture is not None:
+                elapsed, finished = time.perf_counter() - start, len(jobs) - len(todo) + done
+                on_capture(
+                    CaptureWritten(root, by_id[gid], video, frames, finished, len(jobs), elapsed)
+                )
     return root
+
+
+def _captures_written(todo: list, workers: int):
+    """Each capture's (garment id, video, frames) as its frames are written."""
+    if workers == 1:
+        yield from map(_run_capture, todo)
+        return
+    with multiprocessing.get_context("spawn").Pool(workers) as pool:
+        yield from pool.imap_unordered(_run_capture, todo)
 
 
 def is_simulated(root: str | Path) -> bool:
