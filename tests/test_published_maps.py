@@ -85,3 +85,47 @@ def test_evaluate_decides_each_video_by_the_others_and_warns_where_a_grid_clips(
     assert len(per_video) == 60 and set(per_video.fold) == {1, 2}
     meta = json.loads((out / "evaluation.json").read_text())["meta"]
     assert meta["grid"] == "authors-folds" and meta["warnings"]
+
+
+def test_the_annotation_page_opens_the_maps_read_only_and_names_a_clicked_video(maps):
+    import urllib.request
+
+    from garnet_viz.data.layout import SHAPES
+    from garnet_viz.pipeline.map_session import NOTHING_TO_EDIT, MapSession
+    from garnet_viz.viz import entities
+    from garnet_viz.web.server import TOKEN_HEADER, session_servers
+
+    session = MapSession(maps)
+    state = session.state()
+    assert state["data"].startswith("REAL") and [r["fold"] for r in state["report"]] == [1, 2, 3, 4]
+    fold = session.folds[1]
+    row = fold.train.iloc[100]
+    event = {
+        "type": "selection_change",
+        "items": [
+            {
+                "type": "entity",
+                "entity_path": entities.map_train(entities.fold_map(2, "shape")),
+                "instance_id": 100,
+            }
+        ],
+    }
+    selected = session.select_from_event(event)["selected"]
+    assert selected["sequence"] == row.sequence and selected["fold"] == 2
+    assert selected["truth"] == SHAPES[int(row.label)]
+    assert session.set_bin("jeans_1", "heavy")["message"] == {
+        "kind": "error",
+        "text": NOTHING_TO_EDIT,
+    }
+    assert not (maps / "labels").exists()  # nothing written
+    with session_servers(session) as page:
+        page.start()
+        html = urllib.request.urlopen(page.url, timeout=30).read().decode()
+        assert 'const MODE = "maps"' in html
+        request = urllib.request.Request(
+            page.url + "api/select_video",
+            json.dumps({"sequence": row.sequence}).encode(),
+            {TOKEN_HEADER: page.token, "Content-Type": "application/json"},
+        )
+        answer = json.loads(urllib.request.urlopen(request, timeout=30).read())
+        assert answer["selected"]["sequence"] == row.sequence

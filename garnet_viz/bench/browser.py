@@ -146,7 +146,7 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
             "workbench_open_sequence_s", "s", samples, **inputs, viewport=SIZE, not_drawn=missed
         ),
         figure(
-            "workbench_memory_after_60_mb",
+            f"workbench_memory_after_{len(names)}_mb",  # the full run: 60
             "MB",
             [memory],
             **inputs,

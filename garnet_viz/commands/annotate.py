@@ -36,9 +36,15 @@ def add_page_args(parser: argparse.ArgumentParser, viewer_options: bool = True) 
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.pipeline.map_session import MapSession
+    from garnet_viz.pipeline.maps import is_map_database
 
-    print(f"loading {args.root}: index, labels, embeddings of {args.checkpoints} ...")
-    session = AnnotationSession(args.root, args.checkpoints, rules_from_args(args))
+    if is_map_database(args.root):  # imported maps: the shape folds, read-only
+        print(f"loading the maps of {args.root}: each video decided by all the others ...")
+        session = MapSession(args.root, rules_from_args(args))
+    else:
+        print(f"loading {args.root}: index, labels, embeddings of {args.checkpoints} ...")
+        session = AnnotationSession(args.root, args.checkpoints, rules_from_args(args))
     serve_session(session, args.bind, args.port, args.grpc_port)
     return 0
 
@@ -53,8 +59,8 @@ def serve_session(session, bind: str, port: int, grpc_port: int = 0, workbench=N
     with session_servers(session, bind, port, grpc_port, workbench) as page:
         what = "the workbench of" if workbench is not None else "annotating"
         print(
-            f"{what} {session.root} ({session.version.note}, labels "
-            f"v{session.version.number}) at {page.url} (bound to {bind}); Ctrl-C to stop"
+            f"{what} {session.root} ({session.summary()}) at {page.url} (bound to {bind}); "
+            "Ctrl-C to stop"
         )
         with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C: close everything, quietly
             page.serve_forever()

@@ -156,6 +156,10 @@ class AnnotationSession:
         self._versions: dict[int, Version] = {}
         self._recompute()
 
+    def summary(self) -> str:
+        """The labels the page edits, for the console."""
+        return f"{self.version.note}, labels v{self.version.number}"
+
     # ---- what the page shows -------------------------------------------------------
     def state(self) -> dict:
         """The panel's state as JSON-ready data (reloads first if another writer moved

@@ -28,6 +28,7 @@ from pathlib import Path
 from urllib.parse import unquote, urlsplit
 
 from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
+from garnet_viz.pipeline.map_session import MapSession, connect_map_session
 from garnet_viz.pipeline.workbench import FOLDS_RECORDING, Workbench
 from garnet_viz.viz.sinks import free_port, grpc_url, reachable_host, start_grpc_server
 
@@ -97,7 +98,8 @@ class AnnotationServer(ThreadingHTTPServer):
         """The page, with this session's token and gRPC address filled in."""
         text = PAGE.read_text()
         text = text.replace("__TOKEN__", json.dumps(self.token))
-        text = text.replace("__MODE__", json.dumps("workbench" if self.workbench else "annotate"))
+        mode = "maps" if isinstance(self.session, MapSession) else "annotate"
+        text = text.replace("__MODE__", json.dumps("workbench" if self.workbench else mode))
         return text.replace("__GRPC_URL__", json.dumps(self.grpc_url)).encode()
 
     def act(self, action: str, body: dict) -> dict:
@@ -112,6 +114,11 @@ class AnnotationServer(ThreadingHTTPServer):
             return session.select_from_event(body.get("event", "{}"))
         if action == "select":
             return session.select(body.get("garment"))
+        if action == "select_video" and isinstance(session, MapSession):
+            fold = body.get("fold")
+            return session.select_video(
+                str(body.get("sequence")), None if fold is None else int(fold)
+            )
         if action == "set_bin":
             return session.set_bin(str(body.get("garment")), str(body.get("bin")), base)
         if action == "thresholds":
@@ -154,7 +161,8 @@ def session_servers(
     rec = page = None
     try:
         url = grpc_url(bind, grpc_port)
-        rec = connect_session(session, url)
+        connect = connect_map_session if isinstance(session, MapSession) else connect_session
+        rec = connect(session, url)
         page = AnnotationServer(session, url, bind, port, workbench)
         yield page
     finally:
