@@ -10,7 +10,8 @@ from garnet_viz.commands.args import add_checkpoints, add_root, add_rule_args, r
 NAME = "annotate"
 HELP = (
     "annotate weight bins in the browser: click a garment on the map, change its bin or the "
-    "gram thresholds, watch the clusters move (every edit a label version)"
+    "gram thresholds, watch the clusters move (every edit a label version); on a database "
+    "of maps (import-map), its shape folds read-only, a click naming the video"
 )
 
 
