@@ -121,7 +121,8 @@ def test_a_shared_map_is_the_shape_map_saved_for_the_weight_bins(tmp_path):
     db, said, shape_path, weight_path = weight_map_of_fold1(tmp_path)  # shares by default
     assert said[1] == (
         "[2/4] sharing weight fold 1 (cpu config: the map of shape_fold1_cpu_depth.pt, "
-        "no training; seconds) ..."
+        "no training; its points of every frame, cached for the views: about a minute on 2 "
+        "cores the first time) ..."
     )
     shape, weight = read_checkpoint(shape_path), read_checkpoint(weight_path)
     assert shape["state_dict"].keys() == weight["state_dict"].keys()  # no reader

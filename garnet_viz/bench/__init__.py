@@ -6,4 +6,5 @@ area: the simulator, the network, the analysis, the live path, the served viewer
 a user runs it and the workbench in a browser; ``run`` puts them together.
 """
 
-PARTS = ("app", "browser")  # what ``bench --only`` may pick: the runs a user would start
+# what ``bench --only`` may pick: the runs a user would start
+PARTS = ("app", "browser", "first-run")

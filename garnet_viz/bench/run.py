@@ -9,6 +9,7 @@ from pathlib import Path
 from garnet_viz.bench.analysis import bench_analysis, bench_log_fold, bench_relabel
 from garnet_viz.bench.app import (
     bench_annotate_click_to_map,
+    bench_app_first_run,
     bench_app_second_start,
     bench_app_serve_all_folds,
     bench_inspection_all_folds,
@@ -41,6 +42,8 @@ def run_benchmarks(quick: bool = False, only: str | None = None) -> dict:
         figures += _app_figures()
     if not quick and only in (None, "browser"):
         figures += bench_workbench_browser() or []
+    if not quick and only in (None, "first-run"):
+        figures += bench_app_first_run()
     return {
         "date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "quick": quick,

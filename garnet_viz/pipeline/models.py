@@ -190,7 +190,10 @@ def _plan(request: TrainRequest) -> str:
         heads = f"{config.point_heads} heads on the points of {source.name}"
         return f"fitting {name}: {heads}; seconds)"
     if source and config.share_map:
-        return f"sharing {name}: the map of {source.name}, no training; seconds)"
+        return (
+            f"sharing {name}: the map of {source.name}, no training; its points of every "
+            "frame, cached for the views: about a minute on 2 cores the first time)"
+        )
     on = f", on the frozen backbone of {source.name}" if source else ""
     return (
         f"training {name}: {config.epochs} epochs of {config.steps_per_epoch} steps{on}; "
