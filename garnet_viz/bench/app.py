@@ -6,6 +6,8 @@ process, as a user does."""
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -294,7 +296,7 @@ def bench_app_first_run() -> list[dict]:
     from garnet_viz.viz.sinks import free_port
 
     with tempfile.TemporaryDirectory() as folder:
-        env_free = {k: v for k, v in __import__("os").environ.items() if "DISPLAY" not in k}
+        env_free = {k: v for k, v in os.environ.items() if "DISPLAY" not in k}
         ports = ["--port", str(free_port()), "--web-port", str(free_port())]
         ports += ["--grpc-port", str(free_port())]
         command = [sys.executable, "-m", "garnet_viz.cli", "app", *ports]
@@ -309,7 +311,7 @@ def bench_app_first_run() -> list[dict]:
                     marks["app_first_full_views_s"] = time.perf_counter() - start
                     break
         finally:
-            app.send_signal(__import__("signal").SIGINT)
+            app.send_signal(signal.SIGINT)
             try:
                 app.wait(30)
             except subprocess.TimeoutExpired:
