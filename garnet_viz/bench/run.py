@@ -71,7 +71,6 @@ def _component_figures(quick: bool) -> tuple[list[dict], dict]:
     figures += bench_analysis(repeats)
     figures.append(bench_log_fold(repeats))
     figures.append(bench_relabel(1 if quick else 3))
-    figures += [f for f in [bench_annotate_click_to_map(3 if quick else 9)] if f]
     for runtime in ("onnx", "torchscript"):
         figures.append(bench_live_latency(64, 1, 10 if quick else 200, runtime))
         figures.append(bench_live_latency(256, 2, 5 if quick else 100, runtime))
@@ -92,7 +91,7 @@ def _component_figures(quick: bool) -> tuple[list[dict], dict]:
 def _app_figures() -> list[dict]:
     """The app as a user starts it, each run a new process on the default database."""
     figures = [f for f in (bench_app_second_start(3), bench_peak_memory()) if f]
-    figures += [f for f in [bench_workbench_sequence(10)] if f]
+    figures += [f for f in (bench_workbench_sequence(10), bench_annotate_click_to_map(9)) if f]
     figures += bench_workbench_second_start(5) or []
     figures += bench_inspection_all_folds(3) or []
     figures += bench_app_serve_all_folds(3) or []
