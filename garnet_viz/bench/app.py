@@ -292,7 +292,7 @@ def bench_app_first_run() -> list[dict]:
     """``python app.py`` as on a fresh clone (install excluded): in a new folder, with no
     database and no networks, on a machine with no display. The seconds to the first
     capture's frames sent to the viewer, and to the workbench's address (both tasks'
-    views of fold 1 ready). About 8 minutes on 2 cores."""
+    views of fold 1 ready). 8-12 minutes on 2 cores."""
     from garnet_viz.viz.sinks import free_port
 
     with tempfile.TemporaryDirectory() as folder:

@@ -20,7 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="measure one part alone: app (its starts as a user runs it, minutes), browser "
         "(the workbench in headless Chromium, 60 sequences: about 15 minutes on 2 cores) or "
-        "first-run (python app.py in a new folder, no database: about 8 minutes)",
+        "first-run (python app.py in a new folder, no database: 8-12 minutes)",
     )
 
 
