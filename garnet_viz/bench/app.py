@@ -23,6 +23,19 @@ from garnet_viz.bench.measure import (
 from garnet_viz.pipeline.database import DEFAULT_ROOT
 
 
+def _interrupt(process: subprocess.Popen) -> bool:
+    """Ctrl-C a started app as a user stops it; True where it ended within 30 s, else it is
+    killed (a stuck Ctrl-C is a finding, not a lost run) and False."""
+    process.send_signal(signal.SIGINT)
+    try:
+        process.wait(30)
+        return True
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait()
+        return False
+
+
 def run_app(*args: str) -> None:
     """``python app.py ARGS`` as its own process (its imports counted, as a user waits for
     them), failing loudly where it fails."""
@@ -171,7 +184,6 @@ def bench_app_serve_all_folds(repeats: int, measure_s: float = 10.0) -> list[dic
     has been sent; then the CPU of the app and its viewer server together while idle, and
     how many runs did not end within 30 s of Ctrl-C (killed then, and counted).
     None without the default database's four folds of checkpoints."""
-    import signal
 
     from garnet_viz.viz.sinks import free_port
 
@@ -194,13 +206,7 @@ def bench_app_serve_all_folds(repeats: int, measure_s: float = 10.0) -> list[dic
                 time.sleep(3.0)  # settle
                 idle.append(process_cpu_percent(app.pid, measure_s, children=True))
             finally:
-                app.send_signal(signal.SIGINT)
-                try:
-                    app.wait(30)
-                except subprocess.TimeoutExpired:  # a stuck Ctrl-C is a finding, not a lost run
-                    app.kill()
-                    app.wait()
-                    stuck += 1
+                stuck += not _interrupt(app)
     return [
         figure(
             "app_serve_all_folds_to_views_s",
@@ -238,8 +244,6 @@ def bench_workbench_sequence(repeats: int) -> dict | None:
 def _seconds_to_line(command: list[str], starts: str) -> float:
     """Seconds from starting ``command`` (a new process with no display) to its first
     output line that starts with ``starts``; then it is stopped with Ctrl-C."""
-    import os
-    import signal
 
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     start = time.perf_counter()
@@ -250,12 +254,7 @@ def _seconds_to_line(command: list[str], starts: str) -> float:
                 return time.perf_counter() - start
         raise RuntimeError(f"{' '.join(command)} ended without printing {starts!r}")
     finally:
-        process.send_signal(signal.SIGINT)
-        try:
-            process.wait(30)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait()
+        _interrupt(process)
 
 
 def bench_workbench_second_start(repeats: int) -> list[dict] | None:
@@ -311,10 +310,6 @@ def bench_app_first_run() -> list[dict]:
                     marks["app_first_full_views_s"] = time.perf_counter() - start
                     break
         finally:
-            app.send_signal(signal.SIGINT)
-            try:
-                app.wait(30)
-            except subprocess.TimeoutExpired:
-                app.kill()
+            _interrupt(app)
     inputs = {"database": "simulated default, made in the run", "folds": [1], "display": None}
     return [figure(name, "s", [value], **inputs) for name, value in marks.items()]
