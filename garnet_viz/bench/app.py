@@ -36,6 +36,12 @@ def _interrupt(process: subprocess.Popen) -> bool:
         return False
 
 
+def _no_display() -> dict[str, str]:
+    """This process's environment without a display, as on a server: the app then serves
+    the workbench instead of spawning the native viewer."""
+    return {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+
+
 def run_app(*args: str) -> None:
     """``python app.py ARGS`` as its own process (its imports counted, as a user waits for
     them), failing loudly where it fails."""
@@ -184,7 +190,6 @@ def bench_app_serve_all_folds(repeats: int, measure_s: float = 10.0) -> list[dic
     has been sent; then the CPU of the app and its viewer server together while idle, and
     how many runs did not end within 30 s of Ctrl-C (killed then, and counted).
     None without the default database's four folds of checkpoints."""
-
     from garnet_viz.viz.sinks import free_port
 
     if len(default_database_checkpoints()) < 8 or not Path("/proc").is_dir():
@@ -244,10 +249,8 @@ def bench_workbench_sequence(repeats: int) -> dict | None:
 def _seconds_to_line(command: list[str], starts: str) -> float:
     """Seconds from starting ``command`` (a new process with no display) to its first
     output line that starts with ``starts``; then it is stopped with Ctrl-C."""
-
-    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     start = time.perf_counter()
-    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, env=env)
+    process = subprocess.Popen(command, stdout=subprocess.PIPE, text=True, env=_no_display())
     try:
         for line in process.stdout:
             if line.startswith(starts):
@@ -295,12 +298,13 @@ def bench_app_first_run() -> list[dict]:
     from garnet_viz.viz.sinks import free_port
 
     with tempfile.TemporaryDirectory() as folder:
-        env_free = {k: v for k, v in os.environ.items() if "DISPLAY" not in k}
         ports = ["--port", str(free_port()), "--web-port", str(free_port())]
         ports += ["--grpc-port", str(free_port())]
         command = [sys.executable, "-m", "garnet_viz.cli", "app", *ports]
         start = time.perf_counter()
-        app = subprocess.Popen(command, cwd=folder, stdout=subprocess.PIPE, text=True, env=env_free)
+        app = subprocess.Popen(
+            command, cwd=folder, stdout=subprocess.PIPE, text=True, env=_no_display()
+        )
         marks = {}
         try:
             for line in app.stdout:
