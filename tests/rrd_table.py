@@ -14,6 +14,17 @@ def read_rrd(path, recording: str | None = None):
     return reader.stream(store=store).collect().reader(index="frame").to_pandas()
 
 
+def play_state(path) -> str | None:
+    """How the file's blueprint has the viewer start: "paused", "playing", "following",
+    or None where it leaves that to the viewer."""
+    reader = rr.chunk.RrdReader(path)
+    table = reader.stream(store=reader.blueprints()[0]).collect().reader(index=None).to_pandas()
+    column = "/time_panel:TimePanelBlueprint:play_state"
+    if column not in table or table[column].dropna().empty:
+        return None
+    return rr.blueprint.components.PlayState(int(table[column].dropna().iloc[-1][0])).name.lower()
+
+
 def recording_names(path) -> list[str]:
     """The names of the recordings a file holds."""
     return [s.recording_id for s in rr.chunk.RrdReader(path).recordings()]

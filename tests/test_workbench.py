@@ -5,7 +5,7 @@ import urllib.error
 import urllib.request
 
 import pytest
-from rrd_table import read_rrd, recording_names
+from rrd_table import play_state, read_rrd, recording_names
 
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.workbench import Workbench
@@ -39,6 +39,10 @@ def test_a_sequence_recording_is_made_on_demand_with_its_frames_and_maps(workben
     assert any(c.startswith("/camera/depth") for c in columns)
     for task in ("shape", "weight"):
         assert any(c.startswith(f"/{task}/map/regions/") for c in columns), task
+    assert play_state(path) == "following"  # opens at its last frame: the whole trail
+    folds = tmp_path / "folds.rrd"
+    folds.write_bytes(workbench.folds_rrd())
+    assert play_state(folds) is None  # the folds play their vote curves as before
     with pytest.raises(KeyError, match="no sequence"):
         workbench.sequence_rrd("nosuch_video_01")
 

@@ -23,12 +23,15 @@ from garnet_viz.viz.view import APP_ID, OVERVIEW_APP_ID, View, recording
 FOLDS_RECORDING = "folds"
 
 
-def recording_bytes(name: str, views: list[View], application: str = APP_ID) -> bytes:
+def recording_bytes(
+    name: str, views: list[View], application: str = APP_ID, play_state: str | None = None
+) -> bytes:
     """Views logged into one recording (tabs when several), as the bytes of an .rrd file
-    that a viewer opens from a URL."""
+    that a viewer opens from a URL; ``play_state`` as ``blueprint`` takes it."""
     rec = recording(name, application)
     storage = rec.memory_recording()
-    rec.send_blueprint(blueprint(*(v.layout for v in views)), make_active=True, make_default=True)
+    layout = blueprint(*(v.layout for v in views), play_state=play_state)
+    rec.send_blueprint(layout, make_active=True, make_default=True)
     for view in views:
         view.log(rec)
     rec.flush()
@@ -73,7 +76,13 @@ class Workbench:
 
     def sequence_rrd(self, sequence: str) -> bytes:
         """The recording of one test sequence (frames, both maps with their regions, the
-        points so far, the decision point and its trail, vote curves, info)."""
+        points so far, the decision point and its trail, vote curves, info).
+
+        It opens at its last frame, not playing: going from video to video, a user sees
+        each one's whole trail and decision at once, and scrubs or plays from there. A
+        playing sequence also kept a GPU-less browser busy drawing frames, so that the next
+        click waited (6.5 s in headless Chromium on 2 cores).
+        """
         db = self.session.db
         if sequence not in db.index.sequences.index:
             raise KeyError(f"no sequence {sequence!r} in {db.index.root}")
@@ -86,7 +95,7 @@ class Workbench:
             if not maps:
                 raise KeyError(f"{sequence} is a test video of no fold with networks")
             view = sequence_view_on(db, sequence, maps, self.session.rules)
-            return recording_bytes(sequence, [view])
+            return recording_bytes(sequence, [view], play_state="following")
 
     def folds_rrd(self) -> bytes:
         """The folds side by side, one tab per task, as the session holds the maps."""

@@ -131,12 +131,18 @@ def index_layout() -> rrb.TextDocumentView:
     return rrb.TextDocumentView(origin=entities.VIDEO_INDEX, name="test videos")
 
 
-def blueprint(*layouts) -> rrb.Blueprint:
-    """Layouts as tabs (or one layout), with the time panel on the 10 Hz frame timeline."""
+def blueprint(*layouts, play_state: str | None = None) -> rrb.Blueprint:
+    """Layouts as tabs (or one layout), with the time panel on the 10 Hz frame timeline.
+
+    ``play_state``: the viewer's default when None (a file plays from its first frame);
+    ``"following"`` opens a recording at its last frame, still, so a whole sequence is in
+    view at once and the viewer draws it once instead of every frame of a playback.
+    """
     root = layouts[0] if len(layouts) == 1 else rrb.Tabs(*layouts)
+    played = {} if play_state is None else {"play_state": play_state}
     return rrb.Blueprint(
         root,
-        rrb.TimePanel(timeline=TIMELINE, fps=10.0, state="collapsed"),
+        rrb.TimePanel(timeline=TIMELINE, fps=10.0, state="collapsed", **played),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
     )
