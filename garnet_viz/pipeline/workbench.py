@@ -81,7 +81,7 @@ class Workbench:
         It opens at its last frame, not playing: going from video to video, a user sees
         each one's whole trail and decision at once, and scrubs or plays from there. A
         playing sequence also kept a GPU-less browser busy drawing frames, so that the next
-        click waited (6.5 s in headless Chromium on 2 cores).
+        click waited for seconds (docs/research/performance.md, 2026-12-19).
         """
         db = self.session.db
         if sequence not in db.index.sequences.index:
