@@ -19,7 +19,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=PARTS,
         default=None,
         help="measure one part alone: app (its starts as a user runs it, minutes), browser "
-        "(the workbench in headless Chromium, 60 sequences: about 15 minutes on 2 cores) or "
+        "(the workbench in headless Chromium, 60 sequences: about 6 minutes on 2 cores) or "
         "first-run (python app.py in a new folder, no database: 8-12 minutes)",
     )
 
