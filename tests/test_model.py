@@ -187,6 +187,9 @@ def test_config_overrides_parse_by_field_type_and_name_bad_ones():
         with_overrides(config, {"size": "96"})
     with pytest.raises(ValueError, match="input_size='big': expected int"):
         with_overrides(config, {"input_size": "big"})
+    assert with_overrides(config, {"input_size": "40"}).input_size == 40
+    with pytest.raises(ValueError, match="bad input_size 31"):  # below the backbone's 32
+        with_overrides(config, {"input_size": "31"})
     with pytest.raises(ValueError, match="bad scale 1.5"):
         with_overrides(config, {"scale": "1.5"})
     assert with_overrides(config, {"frozen_stem": "True"}).frozen_stem is True

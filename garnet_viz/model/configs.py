@@ -82,7 +82,7 @@ class TrainConfig:
     def __post_init__(self) -> None:
         """Refuse values no training can use, naming the field."""
         problems = {
-            "input_size": self.input_size >= 32 and self.input_size % 32 == 0,
+            "input_size": self.input_size >= 32,  # the backbone halves it five times
             "epochs": self.epochs >= 1,
             "steps_per_epoch": self.steps_per_epoch is None or self.steps_per_epoch >= 1,
             "batch": self.batch >= 1,
