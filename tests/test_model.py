@@ -198,6 +198,22 @@ def test_config_overrides_parse_by_field_type_and_name_bad_ones():
         with_overrides(config, {"frozen_stem": "no"})
 
 
+def test_a_network_trains_and_maps_every_frame_at_an_input_size_between_multiples_of_32(
+    tmp_path,
+):
+    root = make_fake_database(
+        tmp_path / "db", shapes=("jeans", "towels"), garments=3, videos=2, frames=6, rgb=False
+    )
+    db = open_database(root)
+    config = with_overrides(tiny_config(), {"input_size": "40"})
+    path = train(db.index, db.labels, TrainRequest("shape", db.fold(1), config, out=tmp_path))
+    model, meta = load_checkpoint(path)
+    assert meta["input_size"] == model.input_size == 40
+    table = embed_database(db.index, [path], db.labels.fingerprint)
+    assert len(table) == len(db.index.frames[db.index.frames.modality == "depth"])
+    assert np.isfinite(table[["x", "y"]].to_numpy()).all()
+
+
 def test_zoom_augmentation_resizes_the_garment_about_the_centre():
     from garnet_viz.model.training import training_inputs
 
