@@ -2,8 +2,6 @@
 that sequence in the viewer, a link opens a given one, and a relabel in the Annotate tab
 still stores a new version."""
 
-import time
-
 import pytest
 
 from garnet_viz.pipeline.annotation import AnnotationSession
@@ -55,7 +53,11 @@ def test_a_row_opens_its_sequence_and_the_annotate_tab_still_relabels(running_wo
         chosen = videos[-1]["sequence"]
         page.click(f"tr[data-sequence='{chosen}']")
         assert page.inner_text("#open-sequence") == chosen
-        time.sleep(2)
+        page.wait_for_function(  # the viewer has opened that sequence's recording
+            "name => (document.body.dataset.opened || '').split(' ').includes(name)",
+            arg=chosen,
+            timeout=90_000,
+        )
         opened = capture_when(page, tmp_path / "sequence.png", settled(), timeout_s=120)
         assert opened and class_colour_share(tmp_path / "sequence.png") > 0.002
         page.keyboard.press("k")  # the previous video

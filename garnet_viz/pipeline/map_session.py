@@ -146,14 +146,14 @@ def connect_map_session(session: MapSession, url: str):
     """The maps' recording sent to the viewer server at ``url``, kept open: a selection
     rings the garment's points on every fold."""
     from garnet_viz.viz.annotation import ANNOTATE_APP_ID, log_highlight
-    from garnet_viz.viz.blueprints import blueprint, bounds, folds_layout
+    from garnet_viz.viz.blueprints import STILL, blueprint, bounds, folds_layout
     from garnet_viz.viz.recordings import log_fold_grid
     from garnet_viz.viz.view import recording
 
     rec = recording("annotate", ANNOTATE_APP_ID)
     scales = [bounds(m.train[["x", "y"]].to_numpy()) for m in session.folds]
     layout = folds_layout([m.fold for m in session.folds], "shape", scales, "", "shape: folds")
-    rec.connect_grpc(url, default_blueprint=blueprint(layout))
+    rec.connect_grpc(url, default_blueprint=blueprint(layout, play_state=STILL))
     info = (
         f"**{session.maps.meta['kind']}** (real data): {session.maps.meta['note']}. "
         f"{session.rules.describe()}. Click a point to name its video."

@@ -17,7 +17,7 @@ from garnet_viz.data.tasks import task_names
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.evaluation import map_notes, usable_checkpoint_metas
 from garnet_viz.pipeline.views import folds_view, sequence_view_on, video_index
-from garnet_viz.viz.blueprints import blueprint
+from garnet_viz.viz.blueprints import STILL, blueprint
 from garnet_viz.viz.view import APP_ID, OVERVIEW_APP_ID, View, recording
 
 FOLDS_RECORDING = "folds"
@@ -95,7 +95,7 @@ class Workbench:
             if not maps:
                 raise KeyError(f"{sequence} is a test video of no fold with networks")
             view = sequence_view_on(db, sequence, maps, self.session.rules)
-            return recording_bytes(sequence, [view], play_state="following")
+            return recording_bytes(sequence, [view], play_state=STILL)
 
     def folds_rrd(self) -> bytes:
         """The folds side by side, one tab per task, as the session holds the maps."""

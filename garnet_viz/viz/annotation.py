@@ -11,7 +11,7 @@ import rerun.blueprint as rrb
 
 from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.viz import entities
-from garnet_viz.viz.blueprints import blueprint, bounds, folds_layout
+from garnet_viz.viz.blueprints import STILL, blueprint, bounds, folds_layout
 
 ANNOTATE_APP_ID = "garnet_viz_annotate"
 HIGHLIGHT_COLOUR = (255, 255, 255)
@@ -27,11 +27,13 @@ def annotation_blueprint(
 ) -> rrb.Blueprint:
     """The editable task's folds first, the read-only task's in a second tab; the test
     videos' decision points on the maps only with ``test_decisions`` (off, the training
-    points a researcher relabels are not hidden under their trails)."""
+    points a researcher relabels are not hidden under their trails). It opens at the
+    last frame, still: the maps are in view whole and the viewer draws them once, not
+    every frame of a playback, so a click on a point is answered at once."""
     layouts = [_layout(editable, "", "edit here", test_decisions)]
     if read_only:
         layouts.append(_layout(read_only, read_only_root, "read-only", test_decisions))
-    return blueprint(*layouts)
+    return blueprint(*layouts, play_state=STILL)
 
 
 def _layout(maps: Sequence[FoldMap], root: str, what: str, test_decisions: bool):

@@ -16,6 +16,9 @@ UP_TO_CURSOR = rrb.VisibleTimeRange(
 )
 
 
+STILL = "following"  # a recording opens at its last frame and stays there (see blueprint)
+
+
 def bounds(points: np.ndarray, pad: float = 0.1) -> rrb.VisualBounds2D:
     """A shared 2-D scale around these points."""
     low, high = points.min(0), points.max(0)

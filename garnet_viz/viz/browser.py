@@ -8,6 +8,7 @@ Chromium renders Rerun's web viewer with WebGL2 on SwiftShader; a one-shot
 from __future__ import annotations
 
 import base64
+import json
 import shutil
 import time
 from collections.abc import Callable
@@ -114,6 +115,41 @@ def settled() -> Callable[[Path], bool]:
         return float(np.any(image != before, axis=2).mean()) < 0.002
 
     return ready
+
+
+def changed_from(reference: Path, share: float = 0.002) -> Callable[[Path], bool]:
+    """A test of captures: true once at least ``share`` of the pixels differ from the
+    picture in ``reference`` (the viewer has begun to draw a change)."""
+    before = cv2.imread(str(reference))
+
+    def ready(png: Path) -> bool:
+        image = cv2.imread(str(png))
+        return image.shape != before.shape or float(np.any(image != before, axis=2).mean()) >= share
+
+    return ready
+
+
+def all_of(*tests: Callable[[Path], bool]) -> Callable[[Path], bool]:
+    """A test of captures that holds when every one of ``tests`` holds (each sees every
+    capture, so a ``settled()`` among them keeps its history)."""
+    return lambda png: all([test(png) for test in tests])
+
+
+def click_for_selection(page, x: float, y: float, timeout_s: float = 30.0) -> dict | None:
+    """Click the page at (x, y) and return the viewer's ``selection_change`` event that the
+    page forwards to its server (``POST /api/event``), parsed; None when none comes within
+    ``timeout_s`` (a click that changes no selection sends none)."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    def forwarded(request) -> bool:
+        return request.method == "POST" and urlsplit(request.url).path == "/api/event"
+
+    try:
+        with page.expect_request(forwarded, timeout=timeout_s * 1000) as request:
+            page.mouse.click(x, y)
+    except PlaywrightTimeout:
+        return None
+    return json.loads(request.value.post_data_json["event"])
 
 
 def capture_when(page, out: Path, ready: Callable[[Path], bool], timeout_s: float) -> bool:
