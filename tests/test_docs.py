@@ -61,3 +61,60 @@ def test_the_repository_speaks_of_dates_and_commits_not_development_sessions():
         if words.search(line)
     ]
     assert not found
+
+
+def test_every_option_of_every_command_has_a_help_text():
+    import argparse
+
+    from garnet_viz.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    missing = [
+        f"{name} {'/'.join(action.option_strings) or action.dest}"
+        for name, parser in sub.choices.items()
+        for action in parser._actions
+        if not isinstance(action, argparse._HelpAction) and not (action.help or "").strip()
+    ]
+    assert not missing, f"options without a help text: {missing}"
+
+
+def test_the_command_reference_shows_defaults_as_a_user_types_them():
+    page = command_reference()
+    assert "| `--size SIZE` | `160x120` |" in page
+    assert "| `--fold FOLD` | `1` |" in page
+    assert "(160, 120)" not in page and "`[1]`" not in page
+
+
+def github_anchors(page: Path) -> set[str]:
+    """The anchors GitHub gives a Markdown page's headings (lower case, punctuation but
+    hyphens dropped, spaces as hyphens; a repeated heading gets -1, -2, ...)."""
+    anchors: set[str] = set()
+    text = re.sub(r"```.*?```", "", page.read_text(), flags=re.DOTALL)
+    for heading in re.findall(r"^#{1,6}\s+(.+?)\s*#*$", text, flags=re.MULTILINE):
+        slug = re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+        anchor, n = slug, 0
+        while anchor in anchors:
+            n += 1
+            anchor = f"{slug}-{n}"
+        anchors.add(anchor)
+    return anchors
+
+
+@pytest.mark.parametrize("page", PAGES, ids=lambda p: str(p.relative_to(TOP)))
+def test_every_link_anchor_names_a_heading_of_its_page(page):
+    links = re.findall(r"\]\(([^)#\s]*)#([^)\s]+)\)", page.read_text())
+    broken = [
+        f"{target}#{anchor}"
+        for target, anchor in links
+        if "://" not in target
+        and (page.parent / target if target else page).suffix == ".md"
+        and (page.parent / target if target else page).exists()
+        and anchor not in github_anchors(page.parent / target if target else page)
+    ]
+    assert not broken, f"{page.relative_to(TOP)} links to missing headings: {broken}"
+
+
+def test_a_heading_anchor_is_the_one_github_makes(tmp_path):
+    page = tmp_path / "page.md"
+    page.write_text("# Top\n## 6. The authors' published maps\n## Top\n```\n# not a heading\n```\n")
+    assert github_anchors(page) == {"top", "6-the-authors-published-maps", "top-1"}

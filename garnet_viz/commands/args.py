@@ -30,7 +30,13 @@ def add_checkpoints(parser: argparse.ArgumentParser) -> None:
 def add_task(parser: argparse.ArgumentParser, default: str, every: bool = True) -> None:
     """``--task``: a registered task, or (``every``) all of them."""
     choices = (*task_names(), EVERY_TASK, "all") if every else task_names()
-    parser.add_argument("--task", choices=choices, default=default)
+    what = "what the networks predict: the garment's shape or its weight bin"
+    parser.add_argument(
+        "--task",
+        choices=choices,
+        default=default,
+        help=f"{what}; {EVERY_TASK} or all: every task" if every else what,
+    )
 
 
 def tasks_from_arg(text: str) -> list[str]:
@@ -40,7 +46,12 @@ def tasks_from_arg(text: str) -> list[str]:
 
 def add_modality(parser: argparse.ArgumentParser) -> None:
     """``--modality depth|rgb``."""
-    parser.add_argument("--modality", choices=MODALITIES, default="depth")
+    parser.add_argument(
+        "--modality",
+        choices=MODALITIES,
+        default="depth",
+        help="the frames the networks read: depth (the method's) or the grey frames of rgb/",
+    )
 
 
 def folds_arg(text: str) -> list[int] | None:

@@ -32,9 +32,15 @@ def _flags(action: argparse.Action) -> str:
 
 
 def _default(action: argparse.Action) -> str:
+    """The default as a user types it: ``160x120`` for a size, ``1,2`` for a list of folds."""
     if not action.option_strings or action.nargs == 0 or action.default in (None, []):
         return ""
-    return f"`{action.default}`"
+    value = action.default
+    if isinstance(value, tuple):
+        return f"`{'x'.join(map(str, value))}`"
+    if isinstance(value, list):
+        return f"`{','.join(map(str, value))}`"
+    return f"`{value}`"
 
 
 def _help(action: argparse.Action) -> str:

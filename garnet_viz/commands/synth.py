@@ -19,8 +19,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--size", type=size_arg, default=(160, 120), help="WIDTHxHEIGHT")
     parser.add_argument("--seed", type=int, default=0, help="the garments and captures drawn")
     parser.add_argument("--workers", type=int, default=None, help="processes (all cores)")
-    parser.add_argument("--bins", choices=("grams", "paper"), default="grams")
-    parser.add_argument("--depth-bits", type=int, choices=(8, 16), default=8)
+    parser.add_argument(
+        "--bins",
+        choices=("grams", "paper"),
+        default="grams",
+        help="garments.csv's weight bins: from each garment's grams at the default thresholds, "
+        "or the authors' bin per shape",
+    )
+    parser.add_argument(
+        "--depth-bits",
+        type=int,
+        choices=(8, 16),
+        default=8,
+        help="depth PNGs as 8-bit grey (the authors' files) or 16-bit millimetres",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

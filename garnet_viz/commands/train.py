@@ -27,7 +27,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_root(parser)
     add_task(parser, "shape")
     parser.add_argument("--fold", type=folds_arg, default=[1], help="K, K,L or all")
-    parser.add_argument("--config", choices=sorted(CONFIGS), default="cpu")
+    parser.add_argument(
+        "--config",
+        choices=sorted(CONFIGS),
+        default="cpu",
+        help="the training recipe: cpu (minutes on 2 cores) or paper (the authors' recipe)",
+    )
     add_modality(parser)
     parser.add_argument("--epochs", type=int, default=None, help="override the config's")
     parser.add_argument("--device", default="cpu", help="cpu or cuda")
@@ -55,7 +60,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--freeze",
         action="store_true",
-        help="freeze the backbone except conv1 (with --backbone-weights)",
+        help="freeze the backbone as loaded by --backbone-weights: all of it but conv1, "
+        "and conv1 too where the config's frozen_stem is set (cpu)",
     )
     add_output_args(parser)  # with one: each epoch's map, loss and validation, on "epoch"
 
