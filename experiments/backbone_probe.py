@@ -10,9 +10,10 @@ fits (batch-all triplets on the bins, a softmax of three outputs as the map, mar
 carry to new garments better than a weight network trained on the features?
 
 A probe before a build: if a linear reader of the features the weight head sees scores no
-better than the weight network, a new head is unlikely to lift the weight bar; if the silhouette
-lifts it, the features lack size. Each reader's class probabilities are its map (3-D), so
-its figure is the same ``triplet_accuracy`` the training and the issue's bar report. All
+better than the weight network, a new head is unlikely to meet the weight target (0.60 in
+every fold); if the silhouette lifts the figure, the features lack size. Each reader's class
+probabilities are its map (3-D), so its figure is the same ``triplet_accuracy`` that the
+training reports and the weight target is set on. All
 frames, and the hanging frames 16-35 alone. Reads the ``cpu`` checkpoints of
 ``garnet-viz train ROOT --task both`` (a folder with the shape networks alone will do: the
 weight network's row is then left out); docs/research/training.md (2026-12-16, 904d0a4,

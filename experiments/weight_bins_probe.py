@@ -3,8 +3,9 @@ training: which folds train a bin on one shape or none (the notes `relabel` prin
 the held-out weight accuracy of a classifier that knows each garment's shape, or its shape
 and outline area, and nothing else, trained on each fold's training garments; and, per
 fold, the held-out triplet accuracy that classifier's class probabilities would score as
-a map on which every frame of a garment sits at its garment's point (the issue's weight
-bar, measured without a network: how far the look of the garments goes in each fold).
+a map on which every frame of a garment sits at its garment's point (the figure of the
+weight target, 0.60 in every fold, measured without a network: how far the look of the
+garments goes in each fold).
 
 A garment's grams are its area x layers x fabric density; the density is not in a single
 depth frame, so these classifiers say how far the look of a garment (shape, size) goes

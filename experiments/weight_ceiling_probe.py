@@ -1,7 +1,8 @@
-"""How high the weight bar can go for a map built frame by frame: the held-out weight triplet
-accuracy of readers that are *told* each frame's true shape, beside readers that must see it.
+"""How high a map built frame by frame can score against the weight target: the held-out
+weight triplet accuracy of readers that are *told* each frame's true shape, beside readers
+that must see it.
 
-The weight bar (held-out weight triplet accuracy of at least 0.60 in every fold) is scored
+The weight target (held-out weight triplet accuracy of at least 0.60 in every fold) is scored
 frame by frame, and a garment's bin follows from its outline area x layers x fabric
 density, the density not shown by a depth frame. So a map can do no better than what a
 frame tells of the garment's shape and size. Each reader below is a classifier fitted on the

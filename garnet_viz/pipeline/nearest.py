@@ -1,0 +1,74 @@
+"""The training frames nearest a place on one fold's map of a task, in the session's current
+labels: what the workbench's panel shows beside a clicked point or the time cursor."""
+
+from __future__ import annotations
+
+import threading
+from pathlib import Path
+
+from garnet_viz.analysis.evaluation import FoldMap
+from garnet_viz.analysis.nearest import MapNeighbours, check_query
+from garnet_viz.pipeline.annotation import AnnotationSession
+
+
+class NearestFrames:
+    """A session's maps, each with a KD-tree of its training points built on its first
+    question; the frames' classes are read from the maps as they are now, so a relabel
+    changes the answer's classes without a rebuild (the points do not move)."""
+
+    def __init__(self, session: AnnotationSession) -> None:
+        self.session = session
+        self._trees: dict[tuple[str, int], MapNeighbours] = {}
+        self._files: dict[tuple[str, int], Path] | None = None
+        self._lock = threading.Lock()
+
+    def fold_map(self, task: str, fold: int) -> FoldMap:
+        """The session's map of ``task`` on ``fold``, or ValueError naming what exists."""
+        maps = {"shape": self.session.shape, "weight": self.session.weight}.get(task)
+        if maps is None:
+            raise ValueError(f"task={task!r}: expected one of shape, weight")
+        for m in maps.maps:
+            if m.fold == fold:
+                return m
+        folds = ", ".join(str(m.fold) for m in maps.maps) or "none"
+        raise ValueError(f"fold={fold!r}: the {task} maps have folds {folds}")
+
+    def nearest(self, task: str, fold: int, x: float, y: float, k: int) -> list[dict]:
+        """The ``k`` training frames nearest (x, y), nearest first: sequence, frame, garment,
+        class, position and distance, and ``file``, the frame's depth PNG."""
+        check_query(x, y, k)
+        m = self.fold_map(task, fold)
+        distances, rows = self._tree(m).nearest(x, y, k)
+        train = m.train.iloc[rows]
+        files = self.frame_files()
+        return [
+            {
+                "sequence": str(row.sequence),
+                "frame": int(row.frame),
+                "garment": str(row.garment_id),
+                "class": m.classes[int(row.label)],
+                "x": float(row.x),
+                "y": float(row.y),
+                "distance": float(d),
+                "file": files[(str(row.sequence), int(row.frame))],
+            }
+            for row, d in zip(train.itertuples(), distances, strict=True)
+        ]
+
+    def frame_files(self) -> dict[tuple[str, int], Path]:
+        """(sequence, frame) -> the database's depth PNG of that frame."""
+        with self._lock:
+            if self._files is None:
+                frames = self.session.db.index.frames
+                depth = frames[frames.modality == "depth"]
+                keys = zip(depth.sequence.astype(str), depth.frame.astype(int), strict=True)
+                self._files = dict(zip(keys, map(Path, depth.path), strict=True))
+            return self._files
+
+    def _tree(self, m: FoldMap) -> MapNeighbours:
+        key = (m.task, m.fold)
+        with self._lock:
+            tree = self._trees.get(key)
+            if tree is None or len(tree) != len(m.train):
+                tree = self._trees[key] = MapNeighbours(m.train[["x", "y"]].to_numpy())
+            return tree
