@@ -1,13 +1,17 @@
 """Files in the form of the authors' artefacts, made here: a whole pickled
 ``TripletNet(ResNet18_Embedding())`` saved from ``__main__`` beside a stand-in
-``torchvision.models.resnet`` (the structure of the authors' code, random weights), and CSVs
-in the layout of their published embeddings. Nothing of theirs is copied or committed."""
+``torchvision.models.resnet`` (the structure of the authors' code, random weights), state
+dicts of their names and shapes made in this process, and CSVs in the layout of their
+published embeddings. Nothing of theirs is copied or committed."""
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 from pathlib import Path
+
+import torch
 
 AUTHORS_SCRIPT = """
 import sys, types
@@ -113,6 +117,39 @@ def write_authors_model(path: Path, kind: str = "whole", seed: int = 0, classes:
     )
     assert done.returncode == 0, done.stderr
     return path
+
+
+def authors_name(name: str) -> str:
+    """The authors' name of a GarNet tensor (``backbone.layer1.0.conv1.weight`` ->
+    ``embedding_net.features.4.0.conv1.weight``, ``head.1.weight`` ->
+    ``embedding_net.fc.0.weight``)."""
+    part, rest = name.split(".", 1)
+    index, rest = rest.split(".", 1)
+    if part == "head":
+        return f"embedding_net.fc.{int(index) - 1}.{rest}"
+    feature = {"conv1": 0, "bn1": 1}.get(index)
+    return f"embedding_net.features.{feature if feature is not None else int(index[-1]) + 3}.{rest}"
+
+
+def authors_state(side: int = 8, seed: int = 0) -> dict[str, torch.Tensor]:
+    """A state dict with the authors' names and shapes, its head for frames of 32 x
+    ``side`` pixels: every tensor a view of one random storage (values 0.01-0.03), so the
+    file holds a whole network in 10 MB; ``num_batches_tracked`` is 0."""
+    from garnet_viz.model.network import GarNet
+
+    with torch.device("meta"):
+        shapes = {k: v.shape for k, v in GarNet(32 * side).state_dict().items()}
+    generator = torch.Generator().manual_seed(seed)
+    pool = torch.rand(max(math.prod(s) for s in shapes.values()), generator=generator)
+    pool = pool * 0.02 + 0.01
+    return {
+        authors_name(name): (
+            torch.tensor(0)
+            if name.endswith("num_batches_tracked")
+            else pool[: math.prod(s)].view(s)
+        )
+        for name, s in shapes.items()
+    }
 
 
 PUBLISHED_HEADER = "no,x,y,shape_labels,video_labels"

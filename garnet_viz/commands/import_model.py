@@ -34,10 +34,12 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.fold <= 4:
         raise ValueError(f"fold {args.fold}: the authors' folds are 1-4")
     path = import_authors_model(args.file, args.task, args.fold, args.modality, args.out)
-    source = read_checkpoint_meta(path)["imported_from"]
+    meta = read_checkpoint_meta(path)
+    source, size = meta["imported_from"], meta["input_size"]
     print(
-        f"wrote {path}: {args.task} fold {args.fold} ({args.modality}, paper config, 256x256, "
-        f"the authors' normalisation) from {source['format']} {args.file} "
+        f"wrote {path}: {args.task} fold {args.fold} ({args.modality}, paper config, "
+        f"{size}x{size} frames, as its head was made for; the authors' normalisation) "
+        f"from {source['format']} {args.file} "
         f"(sha256 {source['sha256'][:16]}...)"
     )
     print(
