@@ -25,6 +25,12 @@ PUBLISHED_COLUMNS = ("no", "x", "y", "shape_labels", "video_labels")
 # continuous_perception.py line 11, as main.py line 245 (shapes = [...]) has them too.
 AUTHORS_SHAPES = {1: "jeans", 2: "shirts", 3: "sweaters", 4: "towels", 5: "t-shirts"}
 GARMENTS_PER_SHAPE = 4  # in the authors' database; a fold trains on the other three
+FOLDS = range(1, GARMENTS_PER_SHAPE + 1)  # fold K tests garment K
+MAX_VIDEO = 2**31 - 1  # a video number names a sequence: a whole number that fits 32 bits
+
+
+class PublishedMapError(ValueError):
+    """A published file that cannot become a map; the message names the file and line."""
 
 
 @dataclass
@@ -45,33 +51,56 @@ def fold_of_file(path: Path) -> int | None:
 
 def read_published_map(path: str | Path, fold: int | None = None) -> PublishedMap:
     """Read one published file; ``fold`` defaults to the number in its name. A file without
-    the published columns is refused naming the missing ones; rows that are not points (a
-    value missing or not a number, a shape number outside 1-5) are skipped and listed."""
+    the published columns, of a fold outside 1-4, with no point, or with a point whose
+    video number is not a whole number from 1 is refused naming the file (and the line);
+    rows that are not points (a value missing or not a number, a shape number outside
+    1-5) are skipped and listed."""
     path = Path(path)
     fold = fold if fold is not None else fold_of_file(path)
     if fold is None:
-        raise ValueError(f"{path}: no fold number in the name (embeddings_no_0K.csv): give one")
+        raise PublishedMapError(
+            f"{path}: no fold number in the name (embeddings_no_0K.csv): give one"
+        )
+    if fold not in FOLDS:
+        raise PublishedMapError(f"{path}: fold {fold}: the authors' maps are of folds 1-4")
     try:
         table = pd.read_csv(path, dtype=str, keep_default_na=False)
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as err:
-        raise ValueError(f"{path}: not a CSV file ({err})") from None
+        raise PublishedMapError(f"{path}: not a CSV file ({err})") from None
     missing = [c for c in PUBLISHED_COLUMNS if c not in table.columns]
     if missing:
-        raise ValueError(
+        raise PublishedMapError(
             f"{path}: missing column(s) {', '.join(missing)}: not a published GarNet map "
             f"(expected {','.join(PUBLISHED_COLUMNS)})"
         )
     values = table[list(PUBLISHED_COLUMNS)].apply(pd.to_numeric, errors="coerce")
     good = np.isfinite(values.to_numpy(float)).all(axis=1)
-    good &= values.shape_labels.isin(AUTHORS_SHAPES) & (values.video_labels >= 1)
+    good &= values.shape_labels.isin(AUTHORS_SHAPES).to_numpy()
+    if not good.any():
+        raise PublishedMapError(
+            f"{path}: no row of its {len(table)} is a point (five numbers, a shape 1-5)"
+        )
+    _check_videos(path, table.video_labels.to_numpy(), values.video_labels.to_numpy(), good)
     skipped = [int(i) + 2 for i in np.flatnonzero(~good)]  # the header is line 1
     return PublishedMap(fold, _points_table(values[good], fold), skipped)
+
+
+def _check_videos(path: Path, text: np.ndarray, numbers: np.ndarray, points: np.ndarray) -> None:
+    """Refuse the first point row whose video number is not a whole number from 1 to
+    ``MAX_VIDEO``: it would be cut (1.5 -> 1) or wrap round (1e20) in the sequence's name."""
+    bad = points & ~((numbers >= 1) & (numbers <= MAX_VIDEO) & (numbers == np.floor(numbers)))
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise PublishedMapError(
+            f"{path}: line {i + 2}: video number {text[i]!r} is not a whole number "
+            f"from 1 to {MAX_VIDEO}"
+        )
 
 
 def _points_table(rows: pd.DataFrame, fold: int) -> pd.DataFrame:
     """The embeddings table of a fold's point rows, in file order."""
     shapes = rows.shape_labels.astype(int).map(AUTHORS_SHAPES).to_numpy()
-    videos = rows.video_labels.astype(int).to_numpy()
+    videos = rows.video_labels.to_numpy().astype(np.int64)
     run_start = np.r_[True, (shapes[1:] != shapes[:-1]) | (videos[1:] != videos[:-1])]
     garment = np.zeros(len(rows), int)
     frame = np.zeros(len(rows), int)

@@ -5,7 +5,12 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
+import os
+import shutil
+import tempfile
 from collections.abc import Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,13 +25,14 @@ from garnet_viz.analysis.evaluation import (
 )
 from garnet_viz.analysis.leave_one_video_out import decide_left_out_videos, lovo_accuracy
 from garnet_viz.analysis.rules import DecisionRules
-from garnet_viz.data.atomic import write_bytes_atomic, write_text_atomic
+from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.data.layout import SHAPES, split_garment_id
-from garnet_viz.data.published_maps import read_published_map
+from garnet_viz.data.published_maps import PublishedMapError, read_published_map
 
 MAP_FILE = "map.json"
 POINTS_FILE = "points.parquet"
 REPORT_FILE = "map_report.csv"
+DATABASE_FILES = (MAP_FILE, POINTS_FILE, REPORT_FILE)
 REPORT_COLUMNS = (
     "fold",
     "videos",
@@ -36,6 +42,10 @@ REPORT_COLUMNS = (
     "lovo_dp_paper",
     "lovo_dp_exact",
 )
+REPORT_MODES = ("paper", "exact")
+# Below this many points a map's report is made in this process: starting workers would
+# take longer than its folds do.
+PARALLEL_POINTS = 20_000
 SEEN_GARMENTS = (
     "the authors' published points of each fold's training garments: every video is "
     "decided by the regions of all the others (seen garments, not the paper's test protocol)"
@@ -83,13 +93,18 @@ def open_map_database(root: str | Path) -> MapDatabase:
 
 
 def import_published_maps(files: Sequence[str | Path], out: str | Path) -> pd.DataFrame:
-    """Read the published files into a database of maps at ``out`` and write its
-    ``map_report.csv``; returns the report (one row per fold)."""
+    """Read the published files into a database of maps at ``out`` with its
+    ``map_report.csv``; returns the report (one row per fold). Every file is read and every
+    fold's report made before anything is written; the database is then written beside
+    ``out`` and moved into place, so a refused import leaves what was there untouched."""
     out = Path(out)
+    _check_target(out)
     read = [read_published_map(path) for path in files]
     folds = [m.fold for m in read]
     if len(set(folds)) != len(folds):
-        raise ValueError(f"two files of one fold among {', '.join(map(str, files))}: {folds}")
+        raise PublishedMapError(
+            f"two files of one fold among {', '.join(map(str, files))}: {folds}"
+        )
     sources = [
         {
             "file": str(path),
@@ -101,15 +116,71 @@ def import_published_maps(files: Sequence[str | Path], out: str | Path) -> pd.Da
         for path, m in zip(files, read, strict=True)
     ]
     points = pd.concat([m.points for m in read], ignore_index=True)
-    out.mkdir(parents=True, exist_ok=True)
-    buffer = points.to_parquet(index=False)
-    write_bytes_atomic(out / POINTS_FILE, buffer)
     meta = {"kind": "published GarNet maps", "simulated": False, "note": SEEN_GARMENTS}
     meta["files"] = sources
-    write_text_atomic(out / MAP_FILE, json.dumps(meta, indent=2))
     report = map_report(MapDatabase(out, points, meta))
-    write_text_atomic(out / REPORT_FILE, report.to_csv(index=False))
+    _write_database(
+        out,
+        {
+            POINTS_FILE: points.to_parquet(index=False),
+            MAP_FILE: json.dumps(meta, indent=2).encode(),
+            REPORT_FILE: report.to_csv(index=False).encode(),
+        },
+    )
     return report
+
+
+def _check_target(out: Path) -> None:
+    """Refuse to replace a folder that is not a database of maps, or one holding files an
+    import did not write: replacing it would lose them."""
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise PublishedMapError(f"{out}: not a folder: choose another --out")
+    found = sorted(p.name for p in out.iterdir())
+    if found and not is_map_database(out):
+        raise PublishedMapError(
+            f"{out}: not a database of maps (no {MAP_FILE}): choose another --out"
+        )
+    others = [name for name in found if name not in DATABASE_FILES]
+    if others:
+        raise PublishedMapError(
+            f"{out}: holds {', '.join(others)} besides the maps: move them or choose another --out"
+        )
+
+
+def _write_database(out: Path, files: dict[str, bytes]) -> None:
+    """Write ``files`` into a new folder beside ``out``, then move it into place; the old
+    folder, renamed aside first, is removed once the new one is in place (and put back if
+    the move fails)."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    new = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.new."))
+    old = None
+    try:
+        new.chmod(0o777 & ~_umask())
+        for name, data in files.items():
+            write_bytes_atomic(new / name, data)
+        if out.exists():
+            old = Path(tempfile.mkdtemp(dir=out.parent, prefix=f".{out.name}.old."))
+            os.replace(out, old)  # an empty folder is replaced by the rename
+        try:
+            os.replace(new, out)
+        except BaseException:
+            if old is not None:
+                os.replace(old, out)
+                old = None
+            raise
+    except BaseException:
+        shutil.rmtree(new, ignore_errors=True)
+        raise
+    if old is not None:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def left_out_decisions(
@@ -125,11 +196,23 @@ def left_out_decisions(
     return found
 
 
-def map_report(maps: MapDatabase, rules: DecisionRules = DecisionRules()) -> pd.DataFrame:
+def map_report(
+    maps: MapDatabase, rules: DecisionRules = DecisionRules(), workers: int | None = None
+) -> pd.DataFrame:
     """One row per fold: videos, points, the file's skipped rows, how two-dimensional the
     map is (the smaller over the larger principal axis), and the leave-one-video-out
-    decision-point accuracy (%) under each mode (the other rules as given)."""
+    decision-point accuracy (%) under each mode (the other rules as given). The folds and
+    modes are decided in ``workers`` processes (default: one per core, for maps of
+    ``PARALLEL_POINTS`` points or more), with the same results as one."""
     skipped = {s["fold"]: len(s["skipped_rows"]) for s in maps.meta["files"]}
+    files = {s["fold"]: s["file"] for s in maps.meta["files"]}
+    tasks = [(fold, mode) for fold in maps.folds for mode in REPORT_MODES]
+    jobs = [(_fold_only(maps, fold), fold, _in_mode(rules, mode)) for fold, mode in tasks]
+    accuracy = {}
+    for (fold, mode), found in zip(tasks, _run(_lovo_accuracy, jobs, workers), strict=True):
+        if isinstance(found, ValueError):  # a class too small or too flat for a region
+            raise PublishedMapError(f"{files.get(fold, maps.root)}: fold {fold}: {found}")
+        accuracy[fold, mode] = found
     rows = []
     for fold in maps.folds:
         part = maps.points[maps.points.fold == fold]
@@ -140,12 +223,44 @@ def map_report(maps: MapDatabase, rules: DecisionRules = DecisionRules()) -> pd.
             "skipped_rows": skipped.get(fold, 0),
             "axis_ratio": round(map_axis_ratio(part[["x", "y"]].to_numpy()), 3),
         }
-        for mode in ("paper", "exact"):
-            moded = DecisionRules(**{**rules.as_dict(), "mode": mode, "grid": "fitted"})
-            (_, per_video, _) = left_out_decisions(maps, moded, [fold])[fold]
-            row[f"lovo_dp_{mode}"] = round(lovo_accuracy(per_video), 1)
-        rows.append(row)
+        rows.append(row | {f"lovo_dp_{mode}": accuracy[fold, mode] for mode in REPORT_MODES})
     return pd.DataFrame(rows, columns=REPORT_COLUMNS)
+
+
+def _fold_only(maps: MapDatabase, fold: int) -> MapDatabase:
+    """The maps with one fold's points: what a worker needs to decide that fold."""
+    return MapDatabase(maps.root, maps.points[maps.points.fold == fold], maps.meta)
+
+
+def _in_mode(rules: DecisionRules, mode: str) -> DecisionRules:
+    """The rules in ``mode`` on the fitted grid (the report's, whatever grid was asked)."""
+    return DecisionRules(**{**rules.as_dict(), "mode": mode, "grid": "fitted"})
+
+
+def _lovo_accuracy(maps: MapDatabase, fold: int, rules: DecisionRules) -> float | ValueError:
+    """One fold's leave-one-video-out accuracy under ``rules``, or the error that stopped
+    it (returned, so that every fold's error reaches the report in fold order)."""
+    try:
+        (_, per_video, _) = left_out_decisions(maps, rules, [fold])[fold]
+    except ValueError as err:
+        return ValueError(str(err))
+    return round(lovo_accuracy(per_video), 1)
+
+
+def _run(work, jobs: list[tuple], workers: int | None) -> list:
+    """``work(*job)`` of every job, in order: in a pool of forked processes where there
+    are cores and enough points to pay for starting them, else here."""
+    if workers is None:
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+        points = sum(len(job[0].points) for job in jobs) // len(REPORT_MODES)
+        workers = cores if points >= PARALLEL_POINTS else 1
+    workers = min(workers, len(jobs))
+    if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+        return [work(*job) for job in jobs]
+    # Forked workers start at once and never run the caller's script again (as spawned
+    # ones would, one without a ``__main__`` guard included).
+    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+        return list(pool.map(work, *zip(*jobs, strict=True)))
 
 
 def evaluate_published(
