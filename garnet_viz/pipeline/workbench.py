@@ -2,15 +2,27 @@
 sequence's recording made on demand from the cached points, and the folds' recording.
 
 The page asks for one sequence at a time and the viewer closes the one before, so the
-browser holds one sequence however many a user visits; nothing is logged ahead.
+browser holds one sequence however many a user visits; nothing is logged ahead. The last
+few sequences' recordings are kept (``RecentRecordings``): going back to a video is
+answered at once, until the labels change.
+
+A served workbench makes hundreds of recordings in one process, so each is made without
+leaving anything behind: rerun 0.41 keeps every recording stream (two threads each, and
+its buffers) until it is released explicitly, and its ``send_blueprint`` keeps the
+blueprint's own stream open besides (``_send_blueprint``, ``_release_closed_streams``).
 """
 
 from __future__ import annotations
 
 import functools
 import threading
+from collections import OrderedDict
+from collections.abc import Callable
 
 import pandas as pd
+import rerun as rr
+import rerun.blueprint as rrb
+from rerun import bindings
 
 from garnet_viz.analysis.evaluation import evaluate_maps
 from garnet_viz.data.tasks import task_names
@@ -23,21 +35,101 @@ from garnet_viz.viz.view import APP_ID, OVERVIEW_APP_ID, View, recording
 FOLDS_RECORDING = "folds"
 
 
+RECENT_RECORDINGS = 8  # the sequences opened last whose recordings are kept
+
+
 def recording_bytes(
     name: str, views: list[View], application: str = APP_ID, play_state: str | None = None
 ) -> bytes:
     """Views logged into one recording (tabs when several), as the bytes of an .rrd file
-    that a viewer opens from a URL; ``play_state`` as ``blueprint`` takes it."""
+    that a viewer opens from a URL; ``play_state`` as ``blueprint`` takes it. Its streams
+    are closed and released before this returns (after an error in a view's logging,
+    which holds them a while, with the next recording made)."""
+    try:
+        return _logged_bytes(name, views, application, play_state)
+    finally:
+        _release_closed_streams()  # the streams of _logged_bytes are unreferenced by now
+
+
+def _logged_bytes(name: str, views: list[View], application: str, play_state: str | None):
     rec = recording(name, application)
-    storage = rec.memory_recording()
-    layout = blueprint(*(v.layout for v in views), play_state=play_state)
-    rec.send_blueprint(layout, make_active=True, make_default=True)
-    for view in views:
-        view.log(rec)
-    rec.flush()
-    data = storage.drain_as_bytes()
-    rec.disconnect()
-    return data
+    try:
+        storage = rec.memory_recording()
+        layout = blueprint(*(v.layout for v in views), play_state=play_state)
+        _send_blueprint(rec, layout)
+        for view in views:
+            view.log(rec)
+        rec.flush()
+        return storage.drain_as_bytes()
+    finally:
+        rec.disconnect()  # the memory sink refers back to its stream: this ends the cycle
+
+
+def _send_blueprint(rec: rr.RecordingStream, layout: rrb.Blueprint) -> None:
+    """``rec.send_blueprint(layout, make_active=True, make_default=True)``, the same
+    messages, with the blueprint's stream closed after: rerun 0.41 builds it the same way
+    (``rerun.blueprint.api.create_in_memory_blueprint``) but leaves it open, its memory
+    sink and the stream referring to each other, so that nothing ever releases it."""
+    stream = rr.RecordingStream._from_native(
+        bindings.new_blueprint(
+            application_id=rec.get_application_id(),
+            make_default=False,
+            make_thread_default=False,
+            default_enabled=True,
+        )
+    )
+    try:
+        stream.set_time("blueprint", sequence=0)
+        layout._log_to_stream(stream)
+        storage = stream.memory_recording().storage
+        bindings.send_blueprint(storage, True, True, recording=rec.to_native())
+    finally:
+        stream.disconnect()
+
+
+def _release_closed_streams() -> None:
+    """End the threads and free the buffers of every recording stream nothing refers to
+    any more, as ``rr.init`` does before it starts a recording (rerun 0.41 keeps a dropped
+    stream otherwise, for the life of the process). That call also flushes the streams
+    still open and clears the global recording: the global one is put back; where an open
+    stream cannot flush (its viewer gone), the closed ones wait for the next call."""
+    kept = rr.get_global_data_recording()
+    try:
+        bindings.flush_and_cleanup_orphaned_recordings()
+    except RuntimeError:
+        pass  # rerun reports that stream's failure itself; the bytes are made
+    finally:
+        if kept is not None:
+            rr.set_global_data_recording(kept)
+
+
+class RecentRecordings:
+    """The last ``size`` recordings made (bytes by name, least recently opened first),
+    for the labels they were made under: opening one again returns it as it was made;
+    under other labels, every one is made again."""
+
+    def __init__(self, size: int = RECENT_RECORDINGS) -> None:
+        self.size = size
+        self.builds = 0  # recordings made (the opens that none kept answered)
+        self._kept: OrderedDict[str, bytes] = OrderedDict()
+        self._version: int | None = None
+        self._maps: object = None
+
+    def get(self, name: str, version: int, maps: object, make: Callable[[], bytes]) -> bytes:
+        """``name``'s recording under label ``version`` and the ``maps`` made from it
+        (the same object, not equal ones), kept or made now by ``make``."""
+        if version != self._version or maps is not self._maps:
+            self._kept.clear()
+            self._version, self._maps = version, maps
+        if name in self._kept:
+            self._kept.move_to_end(name)
+            return self._kept[name]
+        data = make()
+        self.builds += 1
+        self._kept[name] = data
+        while len(self._kept) > self.size:
+            self._kept.popitem(last=False)
+        return data
 
 
 class Workbench:
@@ -46,6 +138,7 @@ class Workbench:
     def __init__(self, session: AnnotationSession, checkpoints) -> None:
         self.session = session
         self.notes = map_notes(usable_checkpoint_metas(session.db, checkpoints))
+        self.recent = RecentRecordings()
         self._lock = threading.Lock()
 
     @functools.cached_property
@@ -82,20 +175,26 @@ class Workbench:
         each one's whole trail and decision at once, and scrubs or plays from there. A
         playing sequence also kept a GPU-less browser busy drawing frames, so that the next
         click waited for seconds (docs/research/performance.md, 2026-12-19).
+
+        The last few are kept: opened again under the same labels, one is returned as it
+        was made. A label edit, undo or reload gives the session a new version and new
+        weight maps, and the recordings are made again from those.
         """
-        db = self.session.db
+        session = self.session
+        db = session.db
         if sequence not in db.index.sequences.index:
             raise KeyError(f"no sequence {sequence!r} in {db.index.root}")
         with self._lock:
-            maps = {
-                m.task: m
-                for m in self.session.shape.maps + self.session.weight.maps
-                if m.tests(sequence)
-            }
+            weight = session.weight  # read once: an edit replaces it whole
+            maps = {m.task: m for m in session.shape.maps + weight.maps if m.tests(sequence)}
             if not maps:
                 raise KeyError(f"{sequence} is a test video of no fold with networks")
-            view = sequence_view_on(db, sequence, maps, self.session.rules)
-            return recording_bytes(sequence, [view], play_state=STILL)
+
+            def make() -> bytes:
+                view = sequence_view_on(db, sequence, maps, session.rules)
+                return recording_bytes(sequence, [view], play_state=STILL)
+
+            return self.recent.get(sequence, session.version.number, weight, make)
 
     def folds_rrd(self) -> bytes:
         """The folds side by side, one tab per task, as the session holds the maps."""
