@@ -28,7 +28,10 @@ def add_page_args(parser: argparse.ArgumentParser, viewer_options: bool = True) 
     parser.add_argument("--port", type=int, default=9092, help="the annotation page's port")
     if viewer_options:
         parser.add_argument(
-            "--bind", default="127.0.0.1", help="address to bind (default: this machine only)"
+            "--bind",
+            default="127.0.0.1",
+            help="address to bind (default: this machine only; bound to another, the page "
+            "opens from its printed link alone, which carries its token)",
         )
         parser.add_argument(
             "--grpc-port", type=int, default=0, help="the viewer server's port (default: free)"
@@ -60,7 +63,7 @@ def serve_session(session, bind: str, port: int, grpc_port: int = 0, workbench=N
     with session_servers(session, bind, port, grpc_port, workbench) as page:
         what = "the workbench of" if workbench is not None else "annotating"
         print(
-            f"{what} {session.root} ({session.summary()}) at {page.url} (bound to {bind}); "
+            f"{what} {session.root} ({session.summary()}) at {page.link} (bound to {bind}); "
             "Ctrl-C to stop"
         )
         with contextlib.suppress(KeyboardInterrupt):  # Ctrl-C: close everything, quietly

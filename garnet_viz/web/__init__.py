@@ -1,1 +1,2 @@
-"""The annotation page: a loopback HTTP server beside the embedded Rerun viewer."""
+"""The annotation page: an HTTP server (on loopback unless asked) beside the embedded Rerun
+viewer, and the API it offers the page."""

@@ -7,34 +7,49 @@ installs with pip, works offline and runs in headless Chromium. The page gives t
 bundle the few calls it expects from a notebook widget and forwards the viewer's events
 here; no Jupyter or marimo kernel runs.
 
-Security: bound to loopback unless asked; every API request carries the session's token
+Security: bound to loopback unless asked. Every API request carries the session's token
 (a page of another origin can neither read it nor send the header without a CORS
-preflight, which this server never grants), must name this server as its Host (DNS
-rebinding) and, when it has an Origin, this server's origin.
+preflight, which this server never grants) and, when it has an Origin, the origin of the
+Host it was made to. Bound to loopback, the page carries the token (only this machine's
+users reach it) and a request must name this server as its Host (DNS rebinding). Bound to
+any other address, the page is served only to a request that brings the token
+(``/?token=...``, the link printed at the start, as Jupyter does), so the token reaches
+no one who has not got the link; the page then reads it from its own address. A request
+the server cannot read gets a 4xx answer saying why, and at most ``MAX_HANDLERS``
+requests are served at once (each may take ``_Handler.timeout`` seconds to arrive); one
+beyond that gets 503.
 """
 
 from __future__ import annotations
 
 import contextlib
 import importlib.util
+import ipaddress
 import json
+import re
 import secrets
 import shutil
+import socket
+import sys
 import threading
+import traceback
 from collections.abc import Iterator
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from urllib.parse import unquote, urlsplit
+from urllib.parse import parse_qs, unquote, urlsplit
 
 from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
 from garnet_viz.pipeline.map_session import MapSession, connect_map_session
 from garnet_viz.pipeline.workbench import FOLDS_RECORDING, Workbench
 from garnet_viz.viz.sinks import free_port, grpc_url, reachable_host, start_grpc_server
+from garnet_viz.web.api import RequestError, act, bad
 
 PAGE = Path(__file__).with_name("page.html")
 MAX_BODY = 1 << 20
 TOKEN_HEADER = "X-Garnet-Token"
+MAX_HANDLERS = 32  # requests served at once; the page itself opens a few at a time
+HOST_NAME = re.compile(r"[A-Za-z0-9.\-]+(:[0-9]+)?|\[[0-9A-Fa-f:.]+\](:[0-9]+)?")
 
 
 def viewer_assets() -> Path:
@@ -52,8 +67,25 @@ def viewer_assets() -> Path:
     return folder
 
 
+def is_loopback(bind: str) -> bool:
+    """Whether only this machine reaches a server bound to ``bind``."""
+    if bind == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(bind).is_loopback
+    except ValueError:  # a host name: reachable from wherever it resolves
+        return False
+
+
+def same_token(given: str | None, token: str) -> bool:
+    """Whether ``given`` is ``token``, compared in constant time; text that is not ASCII
+    (a header's odd bytes, a path's escapes) is simply not the token."""
+    return given is not None and given.isascii() and secrets.compare_digest(given, token)
+
+
 class AnnotationServer(ThreadingHTTPServer):
-    """Serves one session's page and API until ``shutdown()``."""
+    """Serves one session's page and API until ``shutdown()``, at most ``max_handlers``
+    requests at a time."""
 
     daemon_threads = True
 
@@ -64,6 +96,8 @@ class AnnotationServer(ThreadingHTTPServer):
         bind: str = "127.0.0.1",
         port: int = 0,
         workbench: Workbench | None = None,
+        *,
+        max_handlers: int = MAX_HANDLERS,
     ) -> None:
         super().__init__((bind, port), _Handler)
         self.session = session
@@ -71,15 +105,26 @@ class AnnotationServer(ThreadingHTTPServer):
         self.grpc_url = grpc_url
         self.token = secrets.token_urlsafe(24)
         self.assets = viewer_assets()
+        self.handlers = threading.BoundedSemaphore(max_handlers)
         port_ = self.server_address[1]
         self.origin = f"http://{reachable_host(bind)}:{port_}"
-        self.hosts = {f"127.0.0.1:{port_}", f"localhost:{port_}", f"{bind}:{port_}"}
+        # Bound to loopback, the Hosts this machine names the server by (DNS rebinding);
+        # beyond it, the token guards the page too, and any name of the machine serves.
+        self.loopback = is_loopback(bind)
+        loopback_hosts = {f"127.0.0.1:{port_}", f"localhost:{port_}", f"{bind}:{port_}"}
+        self.hosts = frozenset(loopback_hosts) if self.loopback else None
         self._thread: threading.Thread | None = None
 
     @property
     def url(self) -> str:
-        """The page's address."""
+        """The page's address, without the token (requests build on it)."""
         return self.origin + "/"
+
+    @property
+    def link(self) -> str:
+        """The address to open: bound beyond loopback, it carries the token the page needs
+        (and that the page then does not hold itself)."""
+        return self.url if self.loopback else f"{self.url}?token={self.token}"
 
     def start(self) -> None:
         """Serve in a background thread (tests, the bench, the screenshots)."""
@@ -94,42 +139,39 @@ class AnnotationServer(ThreadingHTTPServer):
             self._thread = None
         self.server_close()
 
+    def process_request(self, request, client_address) -> None:
+        """Serve the request in a thread of its own while fewer than ``max_handlers`` are
+        busy; beyond that, answer 503 at once and close (a client that opens connections
+        and sends nothing holds a thread for the handler's timeout, no longer)."""
+        if not self.handlers.acquire(blocking=False):
+            _turn_away(request)
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:  # no thread started: its place is free again
+            self.handlers.release()
+            raise
+
+    def process_request_thread(self, request, client_address) -> None:
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self.handlers.release()
+
     def page(self) -> bytes:
-        """The page, with this session's token and gRPC address filled in."""
+        """The page, with its gRPC address and mode filled in, and its token when only
+        this machine reaches the server (else the page reads it from its address)."""
         text = PAGE.read_text()
-        text = text.replace("__TOKEN__", json.dumps(self.token))
+        text = text.replace("__TOKEN__", json.dumps(self.token if self.loopback else None))
         mode = "maps" if isinstance(self.session, MapSession) else "annotate"
         text = text.replace("__MODE__", json.dumps("workbench" if self.workbench else mode))
         return text.replace("__GRPC_URL__", json.dumps(self.grpc_url)).encode()
 
-    def act(self, action: str, body: dict) -> dict:
-        """One API call: the session method it names, with the page's arguments."""
-        session = self.session
-        base = body.get("base")
-        if action == "state":
-            return session.state()
-        if action == "videos" and self.workbench is not None:
-            return self.videos()
-        if action == "event":
-            return session.select_from_event(body.get("event", "{}"))
-        if action == "select":
-            return session.select(body.get("garment"))
-        if action == "select_video" and isinstance(session, MapSession):
-            fold = body.get("fold")
-            return session.select_video(
-                str(body.get("sequence")), None if fold is None else int(fold)
-            )
-        if action == "set_bin":
-            return session.set_bin(str(body.get("garment")), str(body.get("bin")), base)
-        if action == "thresholds":
-            return session.set_thresholds(_thresholds(body.get("thresholds")), base)
-        if action == "test_decisions":
-            return session.show_test_decisions(bool(body.get("show")))
-        if action == "undo":
-            return session.undo(base)
-        if action == "revert":
-            return session.revert(int(body.get("version")), base)
-        raise KeyError(action)
+    def act(self, action: str, body) -> dict:
+        """One API call: the session method it names, with the page's arguments checked
+        (``web.api``); ``RequestError`` says why a call was refused."""
+        return act(self, action, body)
 
     def videos(self) -> dict:
         """The Videos tab: every test video, the folds and the classes to filter by."""
@@ -174,21 +216,33 @@ def session_servers(
         viewer_server.wait(10)
 
 
-def _thresholds(values) -> list[float]:
-    if not isinstance(values, list) or not values:
-        raise ValueError(f"thresholds {values!r}: expected a list of grams such as [150, 300]")
-    try:
-        return [float(v) for v in values]
-    except (TypeError, ValueError):
-        raise ValueError(f"thresholds {values!r}: every threshold must be a number") from None
+def _turn_away(request: socket.socket) -> None:
+    """Answer 503 on a connection no thread will serve, without waiting on the client."""
+    body = json.dumps({"error": "busy: too many requests at once; try again"}).encode()
+    head = (
+        "HTTP/1.0 503 Service Unavailable\r\nContent-Type: application/json\r\n"
+        f"Content-Length: {len(body)}\r\nRetry-After: 1\r\nConnection: close\r\n\r\n"
+    )
+    with contextlib.suppress(OSError):
+        request.setblocking(False)
+        request.send(head.encode() + body)
+        with contextlib.suppress(BlockingIOError):
+            for _ in range(16):  # what already came: left unread, closing would reset
+                if not request.recv(65536):
+                    break
 
 
 class _Handler(BaseHTTPRequestHandler):
     server: AnnotationServer
     timeout = 10.0  # seconds a request (its headers or its body) may take to arrive
+    _answered = False  # whether a status line went out (then no other answer may follow)
 
     def log_message(self, format: str, *args) -> None:  # noqa: A002 (the base's name)
         return
+
+    def send_response(self, code: int, message: str | None = None) -> None:
+        self._answered = True
+        super().send_response(code, message)
 
     def _send(self, status: int, body: bytes, content_type: str) -> None:
         self.send_response(status)
@@ -201,82 +255,126 @@ class _Handler(BaseHTTPRequestHandler):
     def _json(self, status: int, data: dict) -> None:
         self._send(status, json.dumps(data, allow_nan=False).encode(), "application/json")
 
-    def _refused(self) -> str | None:
-        """Why this request may not touch the session, or None."""
-        if self.headers.get("Host") not in self.server.hosts:
-            return f"unexpected Host {self.headers.get('Host')!r}"
-        origin = self.headers.get("Origin")
-        if origin is not None and origin != self.server.origin:
-            return f"cross-origin request from {origin!r}"
-        if not secrets.compare_digest(self.headers.get(TOKEN_HEADER, ""), self.server.token):
-            return "missing or wrong session token"
-        return None
-
     def do_GET(self) -> None:
-        path = urlsplit(self.path).path  # the page takes a query (?sequence=NAME)
-        if self.headers.get("Host") not in self.server.hosts:
-            self._send(HTTPStatus.FORBIDDEN, b"unexpected Host", "text/plain")
-        elif path in ("/", "/index.html"):
+        self._answer(self._get)
+
+    def do_POST(self) -> None:
+        self._answer(self._post)
+
+    def _answer(self, route) -> None:
+        """Run ``route``; a request it cannot read gets its 4xx answer with the reason, a
+        client that left gets nothing, and a fault of the server 500 (its traceback goes
+        to the log, as a fault's should)."""
+        try:
+            route()
+        except RequestError as err:
+            self.close_connection = True
+            if not self._answered:
+                self._json(err.status, {"error": str(err)})
+        except (BrokenPipeError, ConnectionResetError, TimeoutError):
+            self.close_connection = True  # the client left or stalled while answered
+        except Exception:
+            self.close_connection = True
+            traceback.print_exc(file=sys.stderr)
+            if not self._answered:
+                self._json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": "internal error"})
+
+    def _header(self, name: str) -> str | None:
+        """The request's one ``name`` header, or None; sent twice, it is refused."""
+        values = self.headers.get_all(name) or []
+        if len(values) > 1:
+            raise bad(f"more than one {name} header")
+        return values[0] if values else None
+
+    def _host(self) -> str:
+        """The Host the request was made to, if this server answers to it."""
+        host = self._header("Host")
+        known = self.server.hosts
+        if host is None or not HOST_NAME.fullmatch(host) or (known and host not in known):
+            raise RequestError(HTTPStatus.FORBIDDEN, f"unexpected Host {host!r}")
+        return host
+
+    def _path(self) -> tuple[str, dict[str, list[str]]]:
+        """The request's path and query, both decoded; odd ones are refused."""
+        if not self.path.isascii():
+            raise bad("the path is not ASCII: escape it (%XX)")
+        try:
+            parts = urlsplit(self.path)
+            path = unquote(parts.path, errors="strict")
+            query = parse_qs(parts.query, errors="strict")
+        except ValueError as err:  # escapes of no UTF-8 text
+            raise bad(f"the path does not decode: {err}") from None
+        return path, query
+
+    def _check_origin(self, host: str) -> None:
+        """A request a browser marks with an Origin must come from this page: the origin
+        of the Host it was made to (127.0.0.1 and localhost each are one)."""
+        origin = self._header("Origin")
+        if origin is not None and origin != f"http://{host}":
+            raise RequestError(HTTPStatus.FORBIDDEN, f"cross-origin request from {origin!r}")
+
+    def _check_token(self, given: str | None) -> None:
+        if not same_token(given, self.server.token):
+            raise RequestError(HTTPStatus.FORBIDDEN, "missing or wrong session token")
+
+    def _get(self) -> None:
+        path, query = self._path()  # the page takes a query (?sequence=NAME, ?token=...)
+        host = self._host()
+        if path in ("/", "/index.html"):
+            if not self.server.loopback:  # the page is its link's: the token comes with it
+                self._check_token(next(iter(query.get("token", [])), None))
             self._send(HTTPStatus.OK, self.server.page(), "text/html; charset=utf-8")
         elif path in ("/widget.js", "/re_viewer_bg.wasm"):
             self._asset(path[1:])
         elif path in ("/api/state", "/api/videos"):
-            self._api(path.removeprefix("/api/"), {})
+            self._api(host, path.removeprefix("/api/"), {})
         elif path.startswith("/rrd/") and self.server.workbench is not None:
             self._rrd(path.removeprefix("/rrd/"))
         else:
-            self._send(HTTPStatus.NOT_FOUND, b"not found", "text/plain")
+            raise RequestError(HTTPStatus.NOT_FOUND, f"not found: {path}")
 
-    def do_POST(self) -> None:
-        if not self.path.startswith("/api/"):
-            self._send(HTTPStatus.NOT_FOUND, b"not found", "text/plain")
-            return
-        text = (self.headers.get("Content-Length") or "0").strip()
-        if not text.isdigit():  # a number, not negative: anything else is refused
-            self._json(HTTPStatus.BAD_REQUEST, {"error": f"bad Content-Length {text!r}"})
-            self.close_connection = True
-            return
+    def _post(self) -> None:
+        path, _ = self._path()
+        host = self._host()
+        if not path.startswith("/api/"):
+            raise RequestError(HTTPStatus.NOT_FOUND, f"not found: {path}")
+        self._api(host, path.removeprefix("/api/"), self._body())
+
+    def _body(self):
+        """The request's JSON body (an empty one reads as {})."""
+        if self._header("Transfer-Encoding") is not None:
+            raise RequestError(HTTPStatus.LENGTH_REQUIRED, "send the body with a Content-Length")
+        text = (self._header("Content-Length") or "0").strip()
+        if not (text.isascii() and text.isdigit()):  # a count, not negative: else refused
+            raise bad(f"bad Content-Length {text!r}")
         if int(text) > MAX_BODY:
-            self._json(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, {"error": "request too large"})
-            self.close_connection = True
-            return
+            raise RequestError(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, "request too large")
         try:
             raw = self.rfile.read(int(text))
         except TimeoutError:  # the body never came: answer, and free the thread
-            self._json(HTTPStatus.REQUEST_TIMEOUT, {"error": "the request's body did not arrive"})
-            self.close_connection = True
-            return
+            raise RequestError(
+                HTTPStatus.REQUEST_TIMEOUT, "the request's body did not arrive"
+            ) from None
         try:
-            body = json.loads(raw or b"{}")
-        except json.JSONDecodeError as err:
-            self._json(HTTPStatus.BAD_REQUEST, {"error": f"the request is not JSON: {err}"})
-            return
-        self._api(self.path.removeprefix("/api/"), body if isinstance(body, dict) else {})
+            return json.loads(raw or b"{}")
+        except (ValueError, RecursionError) as err:  # not UTF-8, not JSON, nested too deep
+            raise bad(f"the request is not JSON: {err}") from None
 
-    def _api(self, action: str, body: dict) -> None:
-        why = self._refused()
-        if why is not None:
-            self._json(HTTPStatus.FORBIDDEN, {"error": f"refused: {why}"})
-            return
-        try:
-            self._json(HTTPStatus.OK, self.server.act(action, body))
-        except KeyError:
-            self._json(HTTPStatus.NOT_FOUND, {"error": f"no action {action!r}"})
-        except (TypeError, ValueError) as err:
-            self._json(HTTPStatus.BAD_REQUEST, {"error": str(err)})
+    def _api(self, host: str, action: str, body) -> None:
+        self._check_origin(host)
+        self._check_token(self._header(TOKEN_HEADER))
+        self._json(HTTPStatus.OK, self.server.act(action, body))
 
     def _rrd(self, rest: str) -> None:
-        """``/rrd/TOKEN/NAME.rrd``: the viewer fetches it without our header, so the token
-        is in the path; a wrong one, or a name of no test video, gets 403 or 404."""
+        """``/rrd/TOKEN/NAME.rrd`` (the path already decoded): the viewer fetches it
+        without our header, so the token is in the path; a wrong one, or a name of no test
+        video, gets 403 or 404."""
         token, _, name = rest.partition("/")
-        if not secrets.compare_digest(unquote(token), self.server.token):
-            self._send(HTTPStatus.FORBIDDEN, b"missing or wrong session token", "text/plain")
-            return
+        self._check_token(token)
         try:
-            data = self.server.recording(unquote(name).removesuffix(".rrd"))
+            data = self.server.recording(name.removesuffix(".rrd"))
         except KeyError as err:
-            self._send(HTTPStatus.NOT_FOUND, str(err).encode(), "text/plain")
-            return
+            raise RequestError(HTTPStatus.NOT_FOUND, str(err).strip("'\"")) from None
         self._send(HTTPStatus.OK, data, "application/octet-stream")
 
     def _asset(self, name: str) -> None:

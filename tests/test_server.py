@@ -1,0 +1,341 @@
+"""The page's HTTP server: requests it cannot read get a 4xx answer with a reason and the
+server goes on; bound beyond loopback the token comes only with the printed link; the
+origin of either local name is accepted; requests served at once are bounded.
+
+Every connection goes to 127.0.0.1, even to a server bound to 0.0.0.0."""
+
+import json
+import shutil
+import socket
+import threading
+import time
+import urllib.error
+import urllib.request
+
+import pytest
+from authors_files import write_published_map
+
+from garnet_viz.cli import main
+from garnet_viz.pipeline.annotation import AnnotationSession
+from garnet_viz.pipeline.database import label_store
+from garnet_viz.pipeline.map_session import MapSession
+from garnet_viz.pipeline.workbench import Workbench
+from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
+
+GRPC = "rerun+http://127.0.0.1:1/proxy"
+
+
+@pytest.fixture(scope="module")
+def copied(trained, tmp_path_factory):
+    """A private copy of the trained database (its label store may change)."""
+    root, checkpoints = trained
+    folder = tmp_path_factory.mktemp("server")
+    shutil.copytree(root, folder / "db")
+    shutil.copytree(checkpoints, folder / "ck")
+    return folder / "db", folder / "ck"
+
+
+@pytest.fixture(scope="module")
+def session(copied):
+    return AnnotationSession(*copied)
+
+
+@pytest.fixture(scope="module")
+def page(session, copied):
+    """The workbench's server on loopback."""
+    server = AnnotationServer(session, GRPC, workbench=Workbench(session, copied[1]))
+    server.start()
+    yield server
+    server.close()
+
+
+@pytest.fixture
+def open_page(session):
+    """The Annotate tab's server bound to every address (connected to on 127.0.0.1 only)."""
+    server = AnnotationServer(session, GRPC, bind="0.0.0.0")
+    server.start()
+    yield server
+    server.close()
+
+
+def raw(server: AnnotationServer, data: bytes, timeout: float = 10.0) -> tuple[int, bytes]:
+    """Send a request's bytes as written to 127.0.0.1; the answer's status and body."""
+    with socket.create_connection(("127.0.0.1", server.server_address[1]), timeout) as sock:
+        sock.sendall(data)
+        chunks = []
+        while chunk := sock.recv(65536):
+            chunks.append(chunk)
+    head, _, body = b"".join(chunks).partition(b"\r\n\r\n")
+    return int(head.split(b" ")[1]), body
+
+
+def host(server: AnnotationServer, name: str = "127.0.0.1") -> str:
+    return f"{name}:{server.server_address[1]}"
+
+
+def post(server, action: str, body: bytes, headers: dict[str, bytes] | None = None) -> bytes:
+    """A POST request's bytes: the token, this Host, ``body`` with its length."""
+    lines = {b"Host": host(server).encode(), TOKEN_HEADER.encode(): server.token.encode()}
+    lines.update({k.encode(): v for k, v in (headers or {}).items()})
+    lines[b"Content-Length"] = str(len(body)).encode()
+    head = b"".join(k + b": " + v + b"\r\n" for k, v in lines.items())
+    return b"POST /api/" + action.encode() + b" HTTP/1.1\r\n" + head + b"\r\n" + body
+
+
+def get(server, path: str, headers: dict[str, str] | None = None) -> tuple[int, bytes]:
+    """A GET through urllib, to 127.0.0.1 whatever the server is bound to."""
+    url = f"http://127.0.0.1:{server.server_address[1]}{path}"
+    request = urllib.request.Request(url, headers=headers or {})
+    try:
+        with urllib.request.urlopen(request, timeout=30) as response:
+            return response.status, response.read()
+    except urllib.error.HTTPError as err:
+        return err.code, err.read()
+
+
+def answers(server) -> bool:
+    """Whether the server answers the page's first call."""
+    return get(server, "/api/state", {TOKEN_HEADER: server.token})[0] == 200
+
+
+def test_a_token_that_is_not_ascii_is_refused_with_403_and_the_server_goes_on(page):
+    for token in ("tök".encode(), b"\xff\xfe", "é".encode() * 32):
+        request = post(page, "state", b"{}", {TOKEN_HEADER: token})
+        status, body = raw(page, request)
+        assert status == 403 and b"wrong session token" in body
+        status, _ = raw(page, b"GET /rrd/" + token + b"/folds.rrd HTTP/1.1\r\n\r\n")
+        assert status in (400, 403)
+    assert answers(page)
+
+
+def _get(path: bytes, host_line: bytes = b"Host: HOST\r\n") -> bytes:
+    return b"GET " + path + b" HTTP/1.1\r\n" + host_line + b"\r\n"
+
+
+UNREADABLE = {  # a request the server cannot read -> its status, a piece of its reason
+    "a path that is not ASCII": (_get(b"/api/st\xe4te"), 400, b"not ASCII"),
+    "a path whose escapes are not UTF-8": (_get(b"/api/%ff%fe"), 400, b"does not decode"),
+    "a query whose escapes are not UTF-8": (_get(b"/?sequence=%ff"), 400, b"does not decode"),
+    "a Host that is not UTF-8": (_get(b"/", b"Host: \xff\xfe\r\n"), 403, b"unexpected Host"),
+    "no Host": (_get(b"/api/state", b""), 403, b"unexpected Host"),
+    "two Hosts": (_get(b"/", b"Host: HOST\r\nHost: HOST\r\n"), 400, b"more than one Host"),
+    "an rrd name that does not decode": (_get(b"/rrd/TOKEN/%c3.rrd"), 400, b"does not decode"),
+    "an rrd name of no test video": (_get(b"/rrd/TOKEN/nosuch_9.rrd"), 404, b"no sequence"),
+    "an rrd name that is a path": (_get(b"/rrd/TOKEN/..%2F..%2Fx.rrd"), 404, b"no sequence"),
+}
+
+
+@pytest.mark.parametrize("case", UNREADABLE)
+def test_a_request_that_cannot_be_read_gets_a_4xx_with_its_reason(page, case):
+    request, expected, reason = UNREADABLE[case]
+    request = request.replace(b"HOST", host(page).encode()).replace(b"TOKEN", page.token.encode())
+    status, body = raw(page, request)
+    assert status == expected and reason in body
+    assert answers(page)
+
+
+BAD_BODIES = {  # action, body -> a piece of the reason
+    "not UTF-8": ("state", b'{"a": "\xff\xfe"}', b"not JSON"),
+    "not JSON": ("state", b"{garment: 1}", b"not JSON"),
+    "nested too deep": ("state", b"[" * 100_000, b"not JSON"),
+    "not an object": ("undo", b"[1, 2]", b"must be a JSON object"),
+    "a version that is a list": ("revert", b'{"version": [1]}', b"version [1]"),
+    "a version past any number": ("revert", b'{"version": 1e400}', b"expected a whole number"),
+    "a version that is not whole": ("revert", b'{"version": 1.5}', b"expected a whole number"),
+    "a version that is true": ("revert", b'{"version": true}', b"expected a whole number"),
+    "a base that is text": ("undo", b'{"base": "2"}', b"base '2'"),
+    "a base that is infinite": ("undo", b'{"base": Infinity}', b"expected a whole number"),
+    "a garment that is a number": ("set_bin", b'{"garment": 5, "bin": "heavy"}', b"garment 5"),
+    "a bin that is a list": ("set_bin", b'{"garment": "towels_1", "bin": []}', b"bin []"),
+    "a garment that is a list": ("select", b'{"garment": ["towels_1"]}', b"garment ["),
+    "a threshold that is NaN": ("thresholds", b'{"thresholds": [NaN, 300]}', b"must be a number"),
+    "a threshold that is true": ("thresholds", b'{"thresholds": [true, 300]}', b"be a number"),
+    "thresholds that are a number": ("thresholds", b'{"thresholds": 150}', b"expected a list"),
+    "a show that is text": ("test_decisions", b'{"show": "yes"}', b"expected true or false"),
+    "an event that is a list": ("event", b'{"event": "[]"}', b"expected a viewer event"),
+    "an event that is not JSON": ("event", b'{"event": "{"}', b"not JSON"),
+    "an event whose items are text": (
+        "event",
+        b'{"event": {"type": "selection_change", "items": "abc"}}',
+        b"items a list",
+    ),
+    "an event item that is a number": (
+        "event",
+        b'{"event": {"type": "selection_change", "items": [5]}}',
+        b"item 5",
+    ),
+    "an event instance that is text": (
+        "event",
+        b'{"event": {"type": "selection_change", "items": [{"instance_id": "1"}]}}',
+        b"whole-number instance",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", BAD_BODIES)
+def test_a_body_of_the_wrong_shape_gets_400_with_its_reason_and_writes_nothing(page, case):
+    action, body, reason = BAD_BODIES[case]
+    before = label_store(page.session.root).numbers()
+    status, answer = raw(page, post(page, action, body))
+    assert status == 400 and reason in answer, answer
+    assert label_store(page.session.root).numbers() == before
+    assert answers(page)
+
+
+def test_a_chunked_body_is_refused_with_411(page):
+    request = post(page, "undo", b"").replace(
+        b"Content-Length: 0\r\n", b"Transfer-Encoding: chunked\r\n"
+    )
+    status, body = raw(page, request + b"2\r\n{}\r\n0\r\n\r\n")
+    assert status == 411 and b"Content-Length" in body
+    assert answers(page)
+
+
+def test_a_fault_of_the_server_answers_500_and_the_server_goes_on(page, monkeypatch, capsys):
+    def broken():
+        raise RuntimeError("a fault")
+
+    monkeypatch.setattr(page.session, "state", broken)
+    status, body = get(page, "/api/state", {TOKEN_HEADER: page.token})
+    assert status == 500 and b"internal error" in body
+    assert "RuntimeError: a fault" in capsys.readouterr().err  # the fault keeps its traceback
+    monkeypatch.undo()
+    assert answers(page)
+
+
+def test_a_fold_that_is_not_a_number_gets_400_on_the_maps_page(tmp_path):
+    files = [write_published_map(tmp_path / f"embeddings_no_0{k}.csv", k) for k in (1, 2)]
+    assert main(["import-map", *map(str, files), "--out", str(tmp_path / "maps")]) == 0
+    server = AnnotationServer(MapSession(tmp_path / "maps"), GRPC)
+    server.start()
+    try:
+        for fold in (b'"two"', b"[2]", b"2.5", b"NaN"):
+            body = b'{"sequence": "x", "fold": ' + fold + b"}"
+            status, answer = raw(server, post(server, "select_video", body))
+            assert status == 400 and b"fold" in answer and b"whole number" in answer
+        assert answers(server)
+    finally:
+        server.close()
+
+
+def test_bound_beyond_loopback_the_page_needs_its_links_token_and_does_not_hold_it(open_page):
+    token = open_page.token
+    assert open_page.link == f"http://127.0.0.1:{open_page.server_address[1]}/?token={token}"
+    status, body = get(open_page, "/")
+    assert status == 403 and token.encode() not in body
+    assert get(open_page, "/?token=guess")[0] == 403
+    status, html = get(open_page, f"/?token={token}")
+    assert status == 200 and token.encode() not in html
+    assert b"const TOKEN = null ??" in html  # it reads the token from its address
+    status, _ = get(open_page, f"/?sequence=x&token={token}")  # a link to one video
+    assert status == 200
+
+
+def test_bound_beyond_loopback_the_api_without_the_token_gets_403(open_page):
+    assert get(open_page, "/api/state")[0] == 403
+    assert get(open_page, f"/api/state?token={open_page.token}")[0] == 403  # the header's
+    status, body = raw(open_page, post(open_page, "undo", b"{}", {TOKEN_HEADER: b""}))
+    assert status == 403 and b"wrong session token" in body
+    assert answers(open_page)
+
+
+def test_bound_beyond_loopback_any_name_of_the_machine_serves_with_its_own_origin(open_page):
+    name = host(open_page, "garnet-box.lan")  # as a browser on the network names it
+    headers = {"Host": name, "Origin": f"http://{name}", TOKEN_HEADER: open_page.token}
+    assert get(open_page, "/api/state", headers)[0] == 200
+    headers["Origin"] = f"http://{host(open_page)}"  # another origin than its Host's
+    assert get(open_page, "/api/state", headers)[0] == 403
+
+
+def test_on_loopback_the_page_holds_its_token_and_other_hosts_are_refused(page):
+    status, html = get(page, "/")
+    assert status == 200 and json.dumps(page.token).encode() in html
+    assert page.link == page.url
+    headers = {"Host": host(page, "garnet-box.lan"), TOKEN_HEADER: page.token}
+    status, body = get(page, "/api/state", headers)
+    assert status == 403 and b"unexpected Host" in body
+
+
+def test_the_page_opened_as_localhost_may_edit(page):
+    store = label_store(page.session.root)
+    before = store.numbers()
+    local = host(page, "localhost")
+    headers = {
+        "Host": local,
+        "Origin": f"http://{local}",
+        TOKEN_HEADER: page.token,
+        "Content-Type": "application/json",
+    }
+    edit = {"garment": "towels_1", "bin": "heavy", "base": before[-1]}
+    url = f"http://127.0.0.1:{page.server_address[1]}/api/set_bin"
+    request = urllib.request.Request(url, json.dumps(edit).encode(), headers)
+    with urllib.request.urlopen(request, timeout=60) as response:
+        assert response.status == 200
+    assert store.numbers() == [*before, before[-1] + 1]
+    # the origin of the other local name than the request's Host is another page's
+    other = {"Host": local.encode(), "Origin": f"http://{host(page)}".encode()}
+    status, body = raw(page, post(page, "undo", b"{}", other))
+    assert status == 403 and b"cross-origin" in body
+    assert store.numbers() == [*before, before[-1] + 1]
+
+
+def test_idle_connections_hold_at_most_the_bound_of_threads_and_the_rest_get_503(session):
+    server = AnnotationServer(session, GRPC, max_handlers=4)
+    server.start()
+    before = threading.active_count()
+    port = server.server_address[1]
+    idle = []
+    try:
+        idle = [socket.create_connection(("127.0.0.1", port), 5) for _ in range(12)]
+        with socket.create_connection(("127.0.0.1", port), 5) as sock:
+            answer = sock.recv(65536)  # accepted after the 12: no thread is free for it
+        assert answer.startswith(b"HTTP/1.0 503") and b"busy" in answer
+        assert threading.active_count() - before <= 4
+    finally:
+        for sock in idle:
+            sock.close()
+    deadline = time.monotonic() + 10  # the held ones end as their clients leave
+    while time.monotonic() < deadline and not answers(server):
+        time.sleep(0.1)
+    try:
+        assert answers(server)
+        assert threading.active_count() - before <= 4
+    finally:
+        server.close()
+
+
+@pytest.mark.slow
+def test_in_a_browser_the_printed_link_and_the_localhost_address_both_edit(trained_copy):
+    pytest.importorskip("playwright")
+    from playwright.sync_api import sync_playwright
+
+    from garnet_viz.viz.browser import chromium_path, launch, local_page
+
+    if chromium_path() is None:
+        pytest.skip("Debian's chromium is not installed")
+    session = AnnotationSession(*trained_copy)
+    open_server = AnnotationServer(session, GRPC, bind="0.0.0.0")
+    local_server = AnnotationServer(session, GRPC)
+    for server in (open_server, local_server):
+        server.start()
+    try:
+        with sync_playwright() as playwright:
+            browser = launch(playwright)
+            page = local_page(browser, (1200, 800))
+            for address, garment, moved, version in (
+                (open_server.link, "towels_1", "heavy", 2),  # the token read from its address
+                (f"http://localhost:{local_server.server_address[1]}/", "jeans_2", "light", 3),
+            ):
+                page.goto(address)
+                page.wait_for_selector(f"body[data-version='{version - 1}']", timeout=60_000)
+                page.click(f"#garment-{garment}")  # the session may hold another selected
+                page.wait_for_selector(f"#selected-garment:text-is('{garment}')", timeout=30_000)
+                page.select_option("#bin-select", moved)
+                page.click("#move-bin")
+                page.wait_for_selector(f"body[data-version='{version}']", timeout=120_000)
+            browser.close()
+    finally:
+        for server in (open_server, local_server):
+            server.close()
+    weight = label_store(session.root).current().labels.weight
+    assert (weight["towels_1"], weight["jeans_2"]) == ("heavy", "light")
