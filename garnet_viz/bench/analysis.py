@@ -14,6 +14,7 @@ from garnet_viz.analysis.regions import confidence_regions
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.bench.measure import blobs, figure, seconds
 from garnet_viz.viz.recordings import log_fold_grid
+from garnet_viz.viz.sinks import Sink, close_sink, open_sink
 
 
 def bench_analysis(repeats: int) -> list[dict]:
@@ -63,9 +64,9 @@ def bench_log_fold(repeats: int) -> dict:
     def run() -> None:
         with tempfile.TemporaryDirectory() as folder:
             rec = rr.RecordingStream("garnet_viz_bench")
-            rec.save(Path(folder) / "fold.rrd")
+            open_sink(rec, Sink("save", Path(folder) / "fold.rrd"), None)
             log_fold_grid(rec, [fold], [decide_fold(fold, DecisionRules())], "bench")
-            rec.flush()
+            close_sink(rec)
 
     return figure(
         "log_fold_to_rrd_s",

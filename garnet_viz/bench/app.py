@@ -20,6 +20,7 @@ from garnet_viz.bench.measure import (
     process_cpu_percent,
     seconds,
 )
+from garnet_viz.data.atomic import copy_file_atomic
 from garnet_viz.pipeline.database import DEFAULT_ROOT
 
 
@@ -81,7 +82,12 @@ def bench_annotate_click_to_map(repeats: int) -> dict | None:
         return None
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder) / "db"
-        shutil.copytree(DEFAULT_ROOT, root, ignore=shutil.ignore_patterns("labels"))
+        shutil.copytree(
+            DEFAULT_ROOT,
+            root,
+            ignore=shutil.ignore_patterns("labels"),
+            copy_function=copy_file_atomic,
+        )
         session = AnnotationSession(root, checkpoints[0].parent)
         garment = sorted(session.version.labels.weight)[0]
         first = session.version.labels.weight[garment]
@@ -109,14 +115,12 @@ def bench_peak_memory() -> dict | None:
     """Peak resident memory of indexing and embedding the default database with its
     checkpoints, cold cache, in a child process; None where they do not exist yet or
     where /proc is missing (not Linux)."""
-    import shutil
-
     root, found = DEFAULT_ROOT, default_database_checkpoints()
     if not found or not Path("/proc").is_dir():
         return None
     with tempfile.TemporaryDirectory() as folder:
         for path in found:
-            shutil.copy(path, folder)
+            copy_file_atomic(path, folder)
         # The child reports its own VmHWM: the peak of its memory since its exec. (Its
         # rusage maxrss would also count the parent's size at the fork.)
         embed = ["embed", str(root), "--checkpoints", folder]

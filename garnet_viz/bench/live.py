@@ -13,6 +13,7 @@ import torch
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.bench.measure import blobs, default_database_checkpoints, figure, small_fold_map
 from garnet_viz.bench.network import shipped_network
+from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.model.configs import get_config
 from garnet_viz.model.inference import export_onnx, point_network
 from garnet_viz.model.network import GarNet
@@ -43,7 +44,8 @@ def bench_live_latency(
         with tempfile.TemporaryDirectory() as folder:
             png = Path(folder) / "frame.png"
             rng = np.random.default_rng(0)
-            cv2.imwrite(str(png), (rng.random((120, 160)) * 255).astype(np.uint8))
+            frame = (rng.random((120, 160)) * 255).astype(np.uint8)
+            write_bytes_atomic(png, cv2.imencode(".png", frame)[1].tobytes())
             for _ in range(5):
                 perceiver.step(png)
             latency = []

@@ -21,7 +21,15 @@ def bench_serve_idle(settle_s: float = 3.0, measure_s: float = 10.0) -> list[dic
     """CPU of the served web viewer with no browser connected, once it has settled: as
     served now (the viewer started with no file, the recording sent to it) and, for the
     record, a saved file given to the same binary (rerun 0.41 spins on it)."""
-    from garnet_viz.viz.sinks import Sink, free_port, serve_file, served_url, start_server
+    from garnet_viz.viz.sinks import (
+        Sink,
+        close_sink,
+        free_port,
+        open_sink,
+        serve_file,
+        served_url,
+        start_server,
+    )
 
     figures = []
     with tempfile.TemporaryDirectory() as folder:
@@ -39,9 +47,9 @@ def bench_serve_idle(settle_s: float = 3.0, measure_s: float = 10.0) -> list[dic
             server.wait()
         path = Path(folder) / "small.rrd"
         rec = rr.RecordingStream("garnet_viz_bench")
-        rec.save(path)
+        open_sink(rec, Sink("save", path), None)
         _small_recording(rec)
-        rec.disconnect()
+        close_sink(rec)
         server = serve_file(path, "127.0.0.1", free_port(), free_port())
         try:
             time.sleep(settle_s)

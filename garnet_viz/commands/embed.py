@@ -27,6 +27,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from garnet_viz.data.atomic import write_text_atomic
     from garnet_viz.pipeline.models import load_embeddings
 
     table = load_embeddings(args.root, args.checkpoints, precision=args.precision)
@@ -37,6 +38,6 @@ def run(args: argparse.Namespace) -> int:
         print("decisions against fp32 (exact 95% regions, decision points):")
         print(precision_agreement(args.root, args.checkpoints).to_string())
     if args.out:
-        table.to_csv(args.out, index=False)
+        write_text_atomic(args.out, table.to_csv(index=False))
         print(f"wrote {args.out}")
     return 0

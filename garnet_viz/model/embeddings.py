@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 import torch
 
+from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.index import DatabaseIndex
 from garnet_viz.model.checkpoints import (
@@ -164,7 +165,7 @@ def embed_database(
         )
         if cache is not None:
             cache.parent.mkdir(parents=True, exist_ok=True)
-            tables[-1].to_parquet(cache, index=False)
+            write_bytes_atomic(cache, tables[-1].to_parquet(index=False))
     return pd.concat(tables, ignore_index=True)
 
 
@@ -190,7 +191,7 @@ def cache_mapped_points(
     )
     cache = _cache_file(path, index.fingerprint, cache_dir, "fp32")
     cache.parent.mkdir(parents=True, exist_ok=True)
-    table.reset_index(drop=True).to_parquet(cache, index=False)
+    write_bytes_atomic(cache, table.reset_index(drop=True).to_parquet(index=False))
 
 
 def _cache_file(

@@ -277,9 +277,11 @@ def live_session(
     if sink is not None:
         rec = recording("live")
         open_views(rec, [live_view(perceiver)], sink)
-    result = run_live(perceiver, frames, rec, keep_observing=keep_observing, report=report)
-    if rec is not None:
-        close_sink(rec)
+    try:  # stopped (Ctrl-C) or not, a saved stream keeps the frames logged so far
+        result = run_live(perceiver, frames, rec, keep_observing=keep_observing, report=report)
+    finally:
+        if rec is not None:
+            close_sink(rec)
     return perceiver, result
 
 

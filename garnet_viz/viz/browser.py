@@ -18,6 +18,7 @@ from urllib.parse import urlsplit
 import cv2
 import numpy as np
 
+from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.viz.sinks import free_port, serve_file, viewer_url
 from garnet_viz.viz.style import PALETTE
 
@@ -196,5 +197,5 @@ def capture(page, out: Path) -> bytes:
     session = page.context.new_cdp_session(page)
     png = base64.b64decode(session.send("Page.captureScreenshot", {"format": "png"})["data"])
     session.detach()
-    Path(out).write_bytes(png)
+    write_bytes_atomic(out, png)
     return png

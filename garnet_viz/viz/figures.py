@@ -4,6 +4,7 @@ colours of the Rerun views."""
 
 from __future__ import annotations
 
+import io
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -16,6 +17,7 @@ import numpy as np  # noqa: E402
 from garnet_viz.analysis.decisions import UNKNOWN, VideoDecision  # noqa: E402
 from garnet_viz.analysis.evaluation import FoldMap  # noqa: E402
 from garnet_viz.analysis.rules import DecisionRules  # noqa: E402
+from garnet_viz.data.atomic import write_bytes_atomic  # noqa: E402
 from garnet_viz.viz.style import class_colour  # noqa: E402
 
 STYLE = {
@@ -116,6 +118,8 @@ def save_figure(figure, stem: Path) -> list[Path]:
     with plt.rc_context(STYLE):
         for path in paths:  # no date in the files: the same figure gives the same bytes
             metadata = {"Date": None} if path.suffix == ".svg" else {"Software": None}
-            figure.savefig(path, bbox_inches="tight", metadata=metadata)
+            buffer = io.BytesIO()
+            figure.savefig(buffer, format=path.suffix[1:], bbox_inches="tight", metadata=metadata)
+            write_bytes_atomic(path, buffer.getvalue())
     plt.close(figure)
     return paths

@@ -12,11 +12,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from garnet_viz.data.atomic import commit_temporary, discard_temporary, replacing, temporary_beside
+
 if TYPE_CHECKING:  # the command line parses its options without loading rerun
     import rerun as rr
     import rerun.blueprint as rrb
 
 SINK_MODES = ("save", "serve", "connect", "spawn")
+# The recordings being saved: id of the stream -> (stream, its temporary file, the file).
+# A saved recording is written under a temporary name and renamed when it is closed, so
+# an interrupted delivery leaves the file as it was.
+_SAVING: dict[int, tuple[rr.RecordingStream, Path, Path]] = {}
 DEFAULT_GRPC_URL = "rerun+http://127.0.0.1:9876/proxy"
 
 
@@ -196,8 +202,9 @@ def merge_rrd(parts: list[Path], out: Path) -> Path:
     """Several recordings' .rrd files as one file that holds them all (``rerun rrd merge``
     keeps each recording apart)."""
     out.parent.mkdir(parents=True, exist_ok=True)
-    command = [*rerun_command(), "rrd", "merge", *map(str, parts), "-o", str(out)]
-    subprocess.run(command, check=True, capture_output=True)
+    with replacing(out) as tmp:
+        command = [*rerun_command(), "rrd", "merge", *map(str, parts), "-o", str(tmp)]
+        subprocess.run(command, check=True, capture_output=True)
     return out
 
 
@@ -228,7 +235,9 @@ def open_sink(rec: rr.RecordingStream, sink: Sink, blueprint: rrb.Blueprint | No
     Serving sends to the server ``start_server`` started (the caller's job)."""
     if sink.mode == "save":
         sink.path.parent.mkdir(parents=True, exist_ok=True)
-        rec.save(sink.path, default_blueprint=blueprint)
+        tmp = temporary_beside(sink.path)
+        _SAVING[id(rec)] = (rec, tmp, sink.path)
+        rec.save(tmp, default_blueprint=blueprint)
         return sink.path
     if sink.mode in ("connect", "serve"):
         url = sink.url if sink.mode == "connect" else served_url(sink)
@@ -240,6 +249,19 @@ def open_sink(rec: rr.RecordingStream, sink: Sink, blueprint: rrb.Blueprint | No
 
 def close_sink(rec: rr.RecordingStream) -> None:
     """Flush, then close the file or the connection (a viewer keeps what it was sent; an
-    open connection per recording kept this process busy while serving)."""
+    open connection per recording kept this process busy while serving). A saved
+    recording is renamed over its file now, whole."""
     rec.flush()
     rec.disconnect()
+    saving = _SAVING.pop(id(rec), None)
+    if saving is not None:
+        commit_temporary(*saving[1:])
+
+
+def abandon_sink(rec: rr.RecordingStream) -> None:
+    """Close a recording whose logging failed: a file being saved is left as it was
+    before (its temporary file removed); a viewer keeps what it was sent."""
+    rec.disconnect()
+    saving = _SAVING.pop(id(rec), None)
+    if saving is not None:
+        discard_temporary(saving[1])

@@ -24,6 +24,7 @@ import rerun.blueprint as rrb
 from garnet_viz.viz.blueprints import blueprint
 from garnet_viz.viz.sinks import (
     Sink,
+    abandon_sink,
     close_sink,
     merge_rrd,
     open_sink,
@@ -88,7 +89,11 @@ def _send(
     recording_: Recording, sink: Sink, with_blueprint: bool = True, replace_layout: bool = False
 ) -> Path | None:
     rec = recording(recording_.name, recording_.application)
-    path = open_views(rec, recording_.views, sink, with_blueprint, replace_layout)
+    try:
+        path = open_views(rec, recording_.views, sink, with_blueprint, replace_layout)
+    except BaseException:
+        abandon_sink(rec)
+        raise
     close_sink(rec)
     return path
 

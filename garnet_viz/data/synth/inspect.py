@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.data.frames import load_frames
 from garnet_viz.data.index import DatabaseIndex
 
@@ -98,5 +99,7 @@ def weight_bin_measures(index: DatabaseIndex, bins: pd.Series) -> pd.DataFrame:
 
 def write_image(path: str | Path, image: np.ndarray) -> None:
     """Write a PNG, failing loudly."""
-    if not cv2.imwrite(str(path), image):
-        raise OSError(f"could not write {path}")
+    ok, png = cv2.imencode(".png", image)
+    if not ok:
+        raise OSError(f"could not encode {path} as PNG")
+    write_bytes_atomic(path, png.tobytes())
