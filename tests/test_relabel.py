@@ -1,5 +1,7 @@
 """Versioned weight labels: atomic history, revert, refusals, and exact recomputation."""
 
+from pathlib import Path
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -202,3 +204,81 @@ def test_relabel_suggests_and_logs_before_and_after(trained_copy, tmp_path, caps
         .tolist()
     )
     assert (before == 1).sum() > (after == 1).sum() and (after == 0).sum() > (before == 0).sum()
+
+
+def train_own_weight_networks(root, checkpoints, folds=(1,)):
+    """Replace the fixture's shared weight maps by weight networks of their own, trained
+    as ``train --set share_map=false`` trains them (tiny: two epochs of two steps)."""
+    import dataclasses
+
+    from trained_fixture import tiny_config
+
+    from garnet_viz.model.checkpoints import checkpoint_name
+    from garnet_viz.model.training import TrainRequest, train
+    from garnet_viz.pipeline.database import open_database
+
+    db = open_database(root)
+    config = dataclasses.replace(tiny_config(), share_map=False)
+    for k in folds:
+        shape = checkpoints / checkpoint_name("shape", k, "cpu", "depth")
+        request = TrainRequest("weight", db.fold(k), config, out=checkpoints, backbone_from=shape)
+        train(db.index, db.labels, request, progress=False)
+    return [checkpoints / checkpoint_name("weight", k, "cpu", "depth") for k in folds]
+
+
+def test_retrain_trains_each_weight_network_again_with_its_own_recipe(trained_copy):
+    from garnet_viz.model.checkpoints import checkpoint_name, read_checkpoint_meta
+    from garnet_viz.pipeline.database import open_database
+
+    root, checkpoints = trained_copy
+    # fold 1: a weight network of its own (share_map=false); fold 2: the shared map
+    paths = [*train_own_weight_networks(root, checkpoints, folds=(1,))]
+    paths.append(checkpoints / checkpoint_name("weight", 2, "cpu", "depth"))
+    before = [read_checkpoint_meta(p) for p in paths]
+    assert [m["train_config"]["share_map"] for m in before] == [False, True]
+    common = [str(root), "--checkpoints", str(checkpoints)]
+    assert main(["relabel", *common, "--set", "towels_1=medium", "--retrain"]) == 0
+    labels = open_database(root).labels.fingerprint
+    for path, old in zip(paths, before, strict=True):
+        new = read_checkpoint_meta(path)
+        assert new["label_fingerprint"] == labels != old["label_fingerprint"]
+        # the same recipe (tiny, 32x32, two epochs of two steps), not the cpu config's
+        assert new["train_config"] == old["train_config"]
+        # the backbone: the fold's shape network in this folder (the copy's, not the original's)
+        assert new["backbone_from"] == str(checkpoints / Path(old["backbone_from"]).name)
+        training_figures = {"label_fingerprint", "label_source", "train_seconds", "history"}
+        assert {k for k in new if new[k] != old.get(k)} <= training_figures | {"backbone_from"}
+    assert read_checkpoint_meta(paths[0])["epochs"] == 2  # trained again, not shared
+    assert len(read_checkpoint_meta(paths[0])["history"]) == 2
+    assert not list(checkpoints.glob("*.partial.pt"))
+
+
+def test_a_retrain_job_rebuilds_every_recorded_setting(trained):
+    from garnet_viz.model.checkpoints import checkpoint_name, read_checkpoint_meta
+    from garnet_viz.pipeline.database import open_database
+    from garnet_viz.pipeline.relabel import retrain_job
+
+    root, checkpoints = trained
+    path = checkpoints / checkpoint_name("weight", 1, "cpu", "depth")
+    meta = read_checkpoint_meta(path)
+    job = retrain_job(meta, checkpoints)
+    assert job.overrides == {
+        "epochs": "2",
+        "steps_per_epoch": "2",
+        "batch": "4",
+        "input_size": "32",
+    }
+    request = job.requests(open_database(root))[-1]
+    assert request.path == path and request.config.as_dict() == meta["train_config"]
+    assert request.backbone_from == checkpoints / checkpoint_name("shape", 1, "cpu", "depth")
+
+
+def test_a_retrain_refuses_a_setting_this_version_does_not_know(trained):
+    from garnet_viz.model.checkpoints import checkpoint_name, read_checkpoint_meta
+    from garnet_viz.pipeline.relabel import retrain_job
+
+    root, checkpoints = trained
+    meta = read_checkpoint_meta(checkpoints / checkpoint_name("weight", 1, "cpu", "depth"))
+    meta = {**meta, "train_config": {**meta["train_config"], "dropout": 0.5}}
+    with pytest.raises(ValueError, match=r"weight fold 1 was trained with settings .*\(dropout\)"):
+        retrain_job(meta, checkpoints)

@@ -58,8 +58,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--retrain",
         action="store_true",
-        help="also make the weight checkpoints again for the new labels (cpu config: the shape "
-        "maps saved again, seconds; share_map=false: weight networks retrained, minutes)",
+        help="also make the weight checkpoints again for the new labels, each with the recipe "
+        "it was trained with (a shared map: saved again, seconds; a weight network of its own, "
+        "share_map=false: trained again, minutes)",
     )
     add_output_args(parser)
 
@@ -126,6 +127,12 @@ def _print_report(report) -> None:
     print(f"{len(report.changed_videos)} video result(s) changed")
     if len(report.changed_videos):
         print(report.changed_videos.to_string(index=False))
+    from garnet_viz.pipeline.compare import comparison_summary, format_comparison, paired_videos
+
+    pairs = paired_videos(report.before, report.after)  # depth, decision points
+    if len(pairs):
+        print("the same videos, paired (depth, decision points):")
+        print(format_comparison(comparison_summary(pairs), "the labels before", "the labels after"))
 
 
 def _new_labels(store: LabelStore, current: Version, args: argparse.Namespace):
@@ -174,7 +181,7 @@ def run(args: argparse.Namespace) -> int:
     if chose_output(args):
         _show(args, old, new, rules)
     if args.retrain:
-        _retrain(args, sorted(int(k) for k in report.after.fold.unique()))
+        _retrain(args)
     return 0
 
 
@@ -190,17 +197,14 @@ def _show(args: argparse.Namespace, old: Version, new: Version, rules) -> None:
     deliver_recordings(recordings, sink_from_args(args))
 
 
-def _retrain(args: argparse.Namespace, folds: list[int]) -> None:
-    from garnet_viz.data.tasks import versioned_task
-    from garnet_viz.pipeline.models import TrainJob, train_many
+def _retrain(args: argparse.Namespace) -> None:
+    from garnet_viz.pipeline.relabel import retrain
 
     print(
-        f"making the weight maps of folds {folds} again for the new labels (cpu config: "
-        "each fold's shape map shared again, seconds per fold; weight networks of "
-        "share_map=false train for minutes) ..."
+        "making the weight checkpoints again for the new labels, each with its own recipe "
+        "(a shared map: seconds per fold; a weight network of its own: minutes) ..."
     )
-    job = TrainJob([versioned_task().name], folds, out=args.checkpoints)
-    for path in train_many(args.root, job):
+    for path in retrain(args.root, args.checkpoints):
         print(f"wrote {path}")
 
 

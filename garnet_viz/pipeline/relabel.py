@@ -7,6 +7,7 @@ contours, decisions and evaluation are recomputed for the new labels in about a 
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -24,8 +25,15 @@ from garnet_viz.data.label_store import (
 )
 from garnet_viz.data.labels import LabelSet, class_names, label_set_from_table, read_garments_table
 from garnet_viz.data.tasks import versioned_task
-from garnet_viz.pipeline.database import label_store, open_database
-from garnet_viz.pipeline.models import load_embeddings
+from garnet_viz.model.configs import TrainConfig, get_config
+from garnet_viz.model.configs import with_overrides as with_settings
+from garnet_viz.pipeline.database import Database, label_store, open_database
+from garnet_viz.pipeline.models import (
+    TrainJob,
+    load_embeddings,
+    train_many,
+    usable_checkpoint_metas,
+)
 
 
 @dataclass(frozen=True)
@@ -136,3 +144,104 @@ def recompute(
     db = open_database(root, new.labels)
     embeddings = load_embeddings(root, checkpoints, db, check_labels=False)
     return compare(embeddings, old.labels, new.labels, rules)
+
+
+def _as_text(value) -> str:
+    """A setting's value as ``--set`` takes it (``with_settings`` parses it back)."""
+    if value is None:
+        return "none"
+    if isinstance(value, bool):
+        return str(value).lower()
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def recorded_recipe(meta: dict) -> dict:
+    """Every setting a network was trained with, as its checkpoint records them; a setting
+    the checkpoint predates at its default, which is what training did before it existed.
+    A setting this version does not know is refused, naming it: it could not be honoured."""
+    fields = dataclasses.fields(TrainConfig)
+    known = {f.name for f in fields}
+    recorded = meta.get("train_config", {})
+    unknown = sorted(set(recorded) - known)
+    if unknown:
+        raise ValueError(
+            f"{meta['task']} fold {meta['fold']} was trained with settings this version does "
+            f"not know ({', '.join(unknown)}): retrain it with the version that wrote it"
+        )
+    defaults = {f.name: f.default for f in fields if f.default is not dataclasses.MISSING}
+    return {**defaults, **recorded}
+
+
+def retrain_job(meta: dict, folder: Path) -> TrainJob:
+    """The job that trains a network again as it was trained, for the current labels: its
+    named config with every setting it was trained with (``--set`` overrides included),
+    its modality, validation and backbone, into the folder it is in. ValueError where the
+    recipe cannot be rebuilt exactly."""
+    recipe = recorded_recipe(meta)
+    base = get_config(meta["config"])
+    overrides = {k: _as_text(v) for k, v in recipe.items() if k != "name" and v != getattr(base, k)}
+    rebuilt = with_settings(base, overrides).as_dict()
+    if rebuilt != recipe:
+        changed = sorted(k for k in recipe if rebuilt.get(k) != recipe[k])
+        raise ValueError(
+            f"{meta['task']} fold {meta['fold']}: its recipe cannot be rebuilt "
+            f"({', '.join(changed)})"
+        )
+    weights = meta.get("backbone_weights") or ""
+    return TrainJob(
+        [meta["task"]],
+        [meta["fold"]],
+        config=meta["config"],
+        modality=meta["modality"],
+        epochs=None,
+        out=Path(folder),
+        backbone_weights=Path(weights) if weights else None,
+        freeze=bool(meta.get("frozen")) and not meta.get("backbone_from"),
+        validation=meta.get("validation", "videos"),
+        overrides=overrides,
+    )
+
+
+@dataclass(frozen=True)
+class Retraining:
+    """The versioned task's networks of a checkpoint folder to train again for new labels."""
+
+    jobs: list[tuple[Path, TrainJob]]  # (checkpoint, the job that trains it again)
+    imported: list[Path]  # imported networks: trained on no labels of this database
+
+
+def retraining(db: Database, folder: str | Path) -> Retraining:
+    """Each network of the versioned task in ``folder`` (on this database) whose labels
+    are not ``db``'s, with the job that trains it again with its own recipe; checked
+    before anything trains (a job that would write another file is refused)."""
+    task = versioned_task().name
+    jobs, imported = [], []
+    for path, meta in usable_checkpoint_metas(db, folder):
+        if meta["task"] != task:
+            continue
+        if meta.get("label_fingerprint") is None:
+            imported.append(path)
+            continue
+        if meta["label_fingerprint"] == db.labels.fingerprint:
+            continue
+        job = retrain_job(meta, path.parent)
+        target = job.requests(db)[-1].path
+        if target != path:
+            raise ValueError(f"{path}: training it again would write {target.name} instead")
+        jobs.append((path, job))
+    return Retraining(jobs, imported)
+
+
+def retrain(root: str | Path, folder: str | Path, report=print) -> list[Path]:
+    """Train the versioned task's networks of ``folder`` again for the current labels,
+    each with the recipe it was trained with (a shared map saved again in seconds, a
+    weight network of its own trained for minutes); returns the checkpoints written."""
+    plan = retraining(open_database(root), folder)
+    for path in plan.imported:
+        report(f"kept {path}: imported, trained on no labels of this database")
+    written = []
+    for path, job in plan.jobs:
+        settings = "".join(f", {k}={v}" for k, v in job.overrides.items())
+        report(f"making {path.name} again with its recipe ({job.config} config{settings}) ...")
+        written += train_many(root, job)
+    return written
