@@ -16,8 +16,124 @@ from garnet_viz.analysis.evaluation import (
     stop_statistics,
 )
 from garnet_viz.analysis.paper_numbers import paper_table
+from garnet_viz.analysis.statistics import LEVEL, RESAMPLES, garment_bootstrap, video_wilson, wilson
+from garnet_viz.data.atomic import write_text_atomic
 
 ABLATION_MASSES = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99)
+# The paper's test videos behind each row of its tables: 4 folds x 10 videos of one garment
+# per shape, 200 in all; its weight bins are per shape (towels light; shirts and t-shirts
+# medium; jeans and sweaters heavy), so 40, 80 and 80 videos. Each printed accuracy is then
+# a whole number of videos (93.75% of 80 is 75); its averages are shares of the 200 videos.
+PAPER_TEST_VIDEOS = {
+    "shape": {
+        **dict.fromkeys(("jeans", "shirts", "sweaters", "towels", "t-shirts"), 40),
+        "average": 200,
+    },
+    "weight": {"light": 40, "medium": 80, "heavy": 80, "average": 200},
+}
+
+
+def accuracy_intervals(part: pd.DataFrame, rows: Sequence[str]) -> pd.DataFrame:
+    """``C low`` and ``C high`` (%) for each accuracy column C of one task's per-video rows
+    ``part``, on the table's ``rows``: over one fold, the Wilson interval of its test
+    videos; over several, the garment bootstrap, with the Wilson interval of the videos
+    beside it as ``C videos low`` and ``C videos high``."""
+    columns: dict[str, pd.Series] = {}
+    for (modality, method), group in part.groupby(["modality", "method"]):
+        name = f"{modality} {method}"
+        order = [c for c in rows if c != "average" and (group.truth == c).any()]
+        videos = video_wilson(group, order)
+        headline = garment_bootstrap(group, order) if group.fold.nunique() > 1 else videos
+        columns[f"{name} low"], columns[f"{name} high"] = headline.low, headline.high
+        if headline is not videos:
+            columns[f"{name} videos low"] = videos.low
+            columns[f"{name} videos high"] = videos.high
+    return pd.DataFrame(columns).reindex(list(rows)).round(1)
+
+
+def paper_intervals(task: str, names: Sequence[str]) -> pd.DataFrame:
+    """The paper's columns ``names`` for ``task``, each with ``C low`` and ``C high``
+    beside it: the Wilson interval of the counts its percentages are of
+    (``PAPER_TEST_VIDEOS``)."""
+    paper = paper_table(task)
+    videos = pd.Series(PAPER_TEST_VIDEOS.get(task, {}), dtype=float).reindex(paper.index)
+    columns: dict[str, pd.Series] = {}
+    for name in names:
+        shown = paper[name] if name in paper else pd.Series(float("nan"), index=paper.index)
+        right = (shown * videos / 100).round()
+        bounds = [
+            wilson(int(k), int(n)) if pd.notna(k) and pd.notna(n) else (float("nan"),) * 2
+            for k, n in zip(right, videos, strict=True)
+        ]
+        columns[name] = shown
+        columns[f"{name} low"] = pd.Series([b[0] for b in bounds], index=paper.index).round(1)
+        columns[f"{name} high"] = pd.Series([b[1] for b in bounds], index=paper.index).round(1)
+    return pd.DataFrame(columns, index=paper.index)
+
+
+def with_intervals(table: pd.DataFrame, intervals: pd.DataFrame) -> pd.DataFrame:
+    """``table``'s columns, each followed by the columns of ``intervals`` it names."""
+    order = []
+    for name in table.columns:
+        order += [name] + [c for c in intervals.columns if c.startswith(f"{name} ")]
+    return table.join(intervals)[order]
+
+
+def interval_cells(table: pd.DataFrame) -> pd.DataFrame:
+    """The table to print: each ``C low``/``C high`` pair folded into C's cell as
+    ``68.0 (54.2-79.2)``, and a pair without a column of its own (``C videos``) shown as
+    ``(54.2-79.2)`` under that name; a table without such pairs as it is."""
+    names = {c for c in table.columns if isinstance(c, str)}
+    bounded = {c[:-4] for c in names if c.endswith(" low") and f"{c[:-4]} high" in names}
+    if not bounded:
+        return table
+    shown = pd.DataFrame(index=table.index)
+    for name in table.columns:
+        base = name.rsplit(" ", 1)[0] if isinstance(name, str) else None
+        if base in bounded and name.endswith((" low", " high")):
+            if name.endswith(" low") and base not in names:
+                shown[base] = list(map(_bounds, table[name], table[f"{base} high"]))
+        elif name in bounded:
+            bounds = map(_bounds, table[f"{name} low"], table[f"{name} high"])
+            shown[name] = [
+                f"{v:.1f} {b}".rstrip() if pd.notna(v) else ""
+                for v, b in zip(table[name], bounds, strict=True)
+            ]
+        else:
+            shown[name] = table[name]
+    return shown
+
+
+def _bounds(low: float, high: float) -> str:
+    return f"({low:.1f}-{high:.1f})" if pd.notna(low) and pd.notna(high) else ""
+
+
+def interval_note(table: pd.DataFrame, task: str) -> str:
+    """What the brackets of ``task``'s accuracy table are."""
+    level = f"{LEVEL:.0%}"
+    if any(isinstance(c, str) and c.endswith(" videos low") for c in table.columns):
+        ours = (
+            f"{level} garment bootstrap ({RESAMPLES:,} resamples of each class's test "
+            "garments, a garment's videos together); 'videos': the Wilson interval over the "
+            "test videos, every video one draw"
+        )
+    else:
+        ours = (
+            f"{level} Wilson interval over the fold's test videos (one garment per class: "
+            "the spread from garment to garment is not in it)"
+        )
+    return f"(low-high): {ours}; paper: Wilson over its test videos ({_paper_sizes(task)})"
+
+
+def _paper_sizes(task: str) -> str:
+    """The paper's test videos per class, in words: "40 a class, 200 in all"."""
+    sizes = dict(PAPER_TEST_VIDEOS.get(task, {}))
+    if not sizes:
+        return "none reported"
+    total = sizes.pop("average")
+    if len(set(sizes.values())) == 1:
+        return f"{next(iter(sizes.values()))} a class, {total} in all"
+    return ", ".join(f"{n} {c}" for c, n in sizes.items()) + f", {total} in all"
 
 
 def evaluation_report(
@@ -33,9 +149,10 @@ def evaluation_report(
     for task in sorted(per_video.task.unique()):
         classes = classes_of(task)
         ours = accuracy_table(per_video, task, classes)
-        paper = paper_table(task).add_prefix("paper ")
-        tables[f"accuracy_{task}"] = ours.join(paper[[f"paper {c}" for c in ours.columns]])
         part = per_video[per_video.task == task]
+        paper = paper_intervals(task, list(ours.columns)).add_prefix("paper ")
+        ours = with_intervals(ours, accuracy_intervals(part, list(ours.index)))
+        tables[f"accuracy_{task}"] = ours.join(paper)
         for (modality, method), _ in part.groupby(["modality", "method"]):
             tables[f"confusion_{task}_{modality}_{method}"] = confusion(
                 per_video, task, modality, method, classes
@@ -52,7 +169,10 @@ def format_report(tables: dict[str, pd.DataFrame], header: str) -> str:
     """The report's tables as text."""
     parts = [header]
     for name, table in tables.items():
-        parts.append(f"\n== {name.replace('_', ' ')} ==\n{table.to_string()}")
+        shown = interval_cells(table).to_string()
+        if name.startswith("accuracy_"):
+            shown += f"\n{interval_note(table, name.removeprefix('accuracy_'))}"
+        parts.append(f"\n== {name.replace('_', ' ')} ==\n{shown}")
     return "\n".join(parts)
 
 
@@ -63,8 +183,8 @@ def write_report(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     for name, table in tables.items():
-        table.to_csv(out / f"{name}.csv")
-    per_video.to_csv(out / "per_video.csv", index=False)
+        write_text_atomic(out / f"{name}.csv", table.to_csv())
+    write_text_atomic(out / "per_video.csv", per_video.to_csv(index=False))
     document = {
         "meta": meta,
         "tables": {
@@ -72,5 +192,5 @@ def write_report(
         },
         "per_video": json.loads(per_video.to_json(orient="records")),
     }
-    (out / "evaluation.json").write_text(json.dumps(document, indent=1))
+    write_text_atomic(out / "evaluation.json", json.dumps(document, indent=1))
     return out

@@ -1,0 +1,75 @@
+"""``garnet-viz compare ROOT --checkpoints A --against B``: two runs on the same test
+videos, video by video, with McNemar's exact test and a paired interval of the difference."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from garnet_viz.commands.args import (
+    add_checkpoints,
+    add_modality,
+    add_root,
+    add_rule_args,
+    rules_from_args,
+)
+
+NAME = "compare"
+HELP = (
+    "the same test videos decided by two runs (two checkpoint folders, two label versions, "
+    "or both): what each gets right that the other gets wrong, McNemar's exact p-value and "
+    "the difference of accuracy with a paired garment bootstrap interval"
+)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_root(parser)
+    add_checkpoints(parser)
+    parser.add_argument(
+        "--against",
+        type=Path,
+        default=None,
+        metavar="DIR",
+        help="run B's checkpoint folder (default: the same as --checkpoints)",
+    )
+    parser.add_argument(
+        "--labels",
+        default=None,
+        metavar="V",
+        help="run A's label version, e.g. v2 (default: the current)",
+    )
+    parser.add_argument(
+        "--against-labels",
+        default=None,
+        metavar="V",
+        help="run B's label version (default: the same as --labels)",
+    )
+    add_modality(parser)
+    parser.add_argument(
+        "--method",
+        choices=("DP", "GSP"),
+        default="DP",
+        help="DP: decision points (the method); GSP: each frame's own point",
+    )
+    add_rule_args(parser)
+    parser.add_argument("--out", type=Path, default=Path("results"), help="folder for compare.csv")
+
+
+def run(args: argparse.Namespace) -> int:
+    from garnet_viz.pipeline.compare import (
+        Run,
+        compare_runs,
+        comparison_summary,
+        format_comparison,
+        write_pairs,
+    )
+
+    a = Run(args.checkpoints, args.labels)
+    b = Run(args.against or args.checkpoints, args.against_labels or args.labels)
+    pairs = compare_runs(
+        args.root, a, b, rules_from_args(args), modality=args.modality, method=args.method
+    )
+    print(f"{args.modality} {args.method}, {rules_from_args(args).describe()}")
+    print(format_comparison(comparison_summary(pairs), a.describe(), b.describe()))
+    print(f"wrote {write_pairs(pairs, args.out)}")
+    return 0

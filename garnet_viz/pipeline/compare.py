@@ -1,0 +1,156 @@
+"""Two runs on the same test videos: two checkpoint folders, two label versions, or both,
+decided video by video and compared pairwise (McNemar's exact test and a paired garment
+bootstrap of the difference of accuracy).
+
+Two accuracies on the same 50 videos are not two independent draws: most videos are
+decided alike by both runs, and only the videos where they differ say which is better.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from garnet_viz.analysis.evaluation import evaluate_maps, fold_maps
+from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.analysis.statistics import LEVEL, paired_comparison
+from garnet_viz.data.atomic import write_text_atomic
+from garnet_viz.data.label_store import parse_version
+from garnet_viz.pipeline.database import label_store, open_database
+from garnet_viz.pipeline.evaluation import label_functions
+from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
+
+PAIR_KEYS = ["task", "fold", "sequence"]
+PAIR_COLUMNS = [
+    *PAIR_KEYS,
+    "garment_id",
+    "truth",
+    "b_truth",
+    "a_prediction",
+    "b_prediction",
+    "a_correct",
+    "b_correct",
+]
+
+
+@dataclass(frozen=True)
+class Run:
+    """What decides the videos: a checkpoint folder and a label version (None: the
+    database's current labels)."""
+
+    checkpoints: Path
+    labels: str | None = None
+
+    def describe(self) -> str:
+        """The run in a few words, as the summary names it."""
+        labels = f"labels v{parse_version(self.labels)}" if self.labels else "current labels"
+        return f"{self.checkpoints}, {labels}"
+
+
+def decided_videos(root: str | Path, run: Run, rules: DecisionRules) -> pd.DataFrame:
+    """Per-video results (as ``evaluate``'s per_video table) of one run. A named label
+    version accepts weight networks trained on other labels, as a relabel does: the
+    clusters, not the networks, follow the labels."""
+    labels = label_store(root).read(parse_version(run.labels)).labels if run.labels else None
+    db = open_database(root, labels)
+    metas = usable_checkpoint_metas(db, run.checkpoints)
+    embeddings = load_embeddings(
+        root, run.checkpoints, db, check_labels=labels is None, metas=metas
+    )
+    return evaluate_maps(fold_maps(embeddings, *label_functions(db), rules), rules)
+
+
+def paired_videos(
+    a: pd.DataFrame, b: pd.DataFrame, *, modality: str = "depth", method: str = "DP"
+) -> pd.DataFrame:
+    """One row per test video and task decided by both per-video tables (``modality``
+    and ``method`` of each): ``PAIR_COLUMNS``, ``truth`` being A's and ``b_truth`` B's
+    (they differ where a label version moved the garment). Empty when none is shared."""
+    chosen = [t[(t.modality == modality) & (t.method == method)] for t in (a, b)]
+    both = chosen[0].merge(chosen[1], on=[*PAIR_KEYS, "garment_id"], suffixes=("_a", "_b"))
+    pairs = pd.DataFrame(
+        {
+            **{k: both[k] for k in [*PAIR_KEYS, "garment_id"]},
+            "truth": both.truth_a,
+            "b_truth": both.truth_b,
+            "a_prediction": both.prediction_a,
+            "b_prediction": both.prediction_b,
+            "a_correct": both.correct_a.astype(bool),
+            "b_correct": both.correct_b.astype(bool),
+        },
+        columns=PAIR_COLUMNS,
+    )
+    return pairs.sort_values(PAIR_KEYS, kind="stable").reset_index(drop=True)
+
+
+def comparison_summary(pairs: pd.DataFrame) -> pd.DataFrame:
+    """Per task: videos, each run's right, A only / B only right, the exact McNemar
+    p-value, and B's accuracy minus A's (points) with its paired garment bootstrap
+    interval (garments drawn within A's classes)."""
+    rows = {
+        task: dataclasses.asdict(paired_comparison(part))
+        for task, part in pairs.groupby("task", sort=True)
+    }
+    return pd.DataFrame.from_dict(rows, orient="index").rename_axis("task")
+
+
+def format_comparison(summary: pd.DataFrame, a: str, b: str) -> str:
+    """The summary as text, naming the two runs."""
+    shown = pd.DataFrame(
+        {
+            "videos": summary.videos,
+            "A right": summary.a_right,
+            "B right": summary.b_right,
+            "A only": summary.a_only,
+            "B only": summary.b_only,
+            "McNemar p": summary.p_value.map(lambda p: f"{p:.3g}"),
+            f"B - A, points ({LEVEL:.0%})": [
+                f"{d:+.1f} ({lo:+.1f} to {hi:+.1f})"
+                for d, lo, hi in zip(summary.difference, summary.low, summary.high, strict=True)
+            ],
+        },
+        index=summary.index,
+    )
+    return (
+        f"A: {a}\nB: {b}\n"
+        "A only: videos A gets right and B wrong; B only: the reverse; McNemar p: exact, "
+        "two-sided; B - A: accuracy over the videos, with a paired bootstrap of the test "
+        "garments within each class\n"
+        f"{shown.to_string()}"
+    )
+
+
+def write_pairs(pairs: pd.DataFrame, out: str | Path) -> Path:
+    """``out/compare.csv``: one row per test video and task."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "compare.csv"
+    write_text_atomic(path, pairs.to_csv(index=False))
+    return path
+
+
+def compare_runs(
+    root: str | Path,
+    a: Run,
+    b: Run,
+    rules: DecisionRules = DecisionRules(),
+    *,
+    modality: str = "depth",
+    method: str = "DP",
+) -> pd.DataFrame:
+    """The paired rows of two runs on the database at ``root`` (ValueError when they
+    decide no test video in common)."""
+    pairs = paired_videos(
+        decided_videos(root, a, rules),
+        decided_videos(root, b, rules),
+        modality=modality,
+        method=method,
+    )
+    if pairs.empty:
+        raise ValueError(
+            f"no {modality} test video is decided by both {a.describe()} and {b.describe()}"
+        )
+    return pairs
