@@ -32,7 +32,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from garnet_viz.commands.runner import run_parsed
 
     args = build_parser().parse_args(argv)
-    return run_parsed(args, f"garnet-viz {args.command}")
+    return run_parsed(args, f"garnet-viz {args.command}", own_process=argv is None)
 
 
 if __name__ == "__main__":

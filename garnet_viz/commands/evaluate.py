@@ -62,8 +62,8 @@ def _evaluate_published(args: argparse.Namespace) -> int:
     )
     print(table.to_string())
     args.out.mkdir(parents=True, exist_ok=True)
-    per_video.to_csv(args.out / "per_video.csv", index=False)
-    table.to_csv(args.out / "accuracy_shape_lovo.csv")
+    write_text_atomic(args.out / "per_video.csv", per_video.to_csv(index=False))
+    write_text_atomic(args.out / "accuracy_shape_lovo.csv", table.to_csv())
     meta = {"root": str(args.root), **maps.meta, **rules.as_dict(), "warnings": warnings}
     write_text_atomic(args.out / "evaluation.json", json.dumps({"meta": meta}, indent=1))
     print(f"wrote {args.out}")

@@ -18,12 +18,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from garnet_viz.data.atomic import write_text_atomic
     from garnet_viz.data.index import index_database
     from garnet_viz.data.report import format_report, index_report
 
-    report = index_report(index_database(args.root))
+    index = index_database(args.root)
+    report = {**index_report(index), "database_digest": index.digest}
     print(format_report(report))
+    print(f"database digest (SHA-256 of every frame file): {index.digest}")
     if args.json:
-        args.json.write_text(json.dumps(report, indent=2))
+        write_text_atomic(args.json, json.dumps(report, indent=2))
         print(f"wrote {args.json}")
     return 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from collections.abc import Sequence
 from types import ModuleType
@@ -12,14 +13,43 @@ from garnet_viz.data.problems import DatabaseError, LabelError
 ERRORS = (DatabaseError, LabelError, FileNotFoundError, ValueError, KeyError)
 
 
-def run_parsed(args: argparse.Namespace, name: str) -> int:
-    """Run a parsed command, turning the library's errors into one clear line."""
+def run_parsed(args: argparse.Namespace, name: str, *, own_process: bool = False) -> int:
+    """Run a parsed command, turning the library's errors into one clear line; a command
+    with a ``kernels`` setting runs torch at that kernel level (``own_process``: this
+    process was started for the command, and may start again to set it)."""
     try:
+        if getattr(args, "kernels", "default") != "default":
+            pin_kernels(args.kernels, own_process=own_process)
         return int(args.run(args) or 0)
     except ERRORS as err:
         message = err.args[0] if isinstance(err, KeyError) and err.args else err
         print(f"{name}: error: {message}", file=sys.stderr)
         return 2
+
+
+def pin_kernels(kernels: str, *, own_process: bool) -> None:
+    """Make torch run its CPU kernels at ``kernels`` in this process. The level is set in
+    the environment, which torch reads when it first runs a kernel: before torch is
+    imported that is enough; after (a kernel may have run), a process of the command's
+    own starts again with it set, and any other caller is refused. So is a CPU on which
+    torch does not run at that level."""
+    from garnet_viz.model.provenance import kernel_environment, kernel_level
+
+    wanted = kernel_environment(kernels)
+    if "torch" in sys.modules and any(os.environ.get(k) != v for k, v in wanted.items()):
+        if not own_process:
+            raise ValueError(
+                f"kernels {kernels}: torch was imported in this process before the setting; "
+                "run the command in a process of its own"
+            )
+        os.environ.update(wanted)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.execv(sys.executable, [sys.executable, *sys.orig_argv[1:]])
+    os.environ.update(wanted)
+    running = kernel_level()
+    if running != kernels:
+        raise ValueError(f"kernels {kernels}: torch runs at {running} on this CPU, not {kernels}")
 
 
 def run_command(module: str | ModuleType, argv: Sequence[str] | None, prog: str) -> int:

@@ -23,6 +23,7 @@ HELP = "train GarNet for a task and fold(s) on the fold's training garments"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from garnet_viz.model.configs import CONFIGS, VALIDATIONS
+    from garnet_viz.model.provenance import KERNELS
 
     add_root(parser)
     add_task(parser, "shape")
@@ -62,6 +63,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         help="freeze the backbone as loaded by --backbone-weights: all of it but conv1, "
         "and conv1 too where the config's frozen_stem is set (cpu)",
+    )
+    parser.add_argument(
+        "--kernels",
+        choices=KERNELS,
+        default="default",
+        help="torch's CPU kernels: its own choice for this CPU (default; AVX-512 where the "
+        "CPU has it), or avx2, which every CPU with AVX2 runs, for networks that must be "
+        "the same across machines (slower where AVX-512 is there); the checkpoint records "
+        "the level",
     )
     add_output_args(parser)  # with one: each epoch's map, loss and validation, on "epoch"
 

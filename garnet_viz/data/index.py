@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,6 +37,8 @@ class DatabaseIndex:
     garments: pd.DataFrame
     extras: list[str] = field(default_factory=list)
     problems: list[Problem] = field(default_factory=list)
+    # per frame file (modality, name): its size, time and inode when it was indexed
+    stamps: dict[tuple[str, str], tuple[int, int, int]] = field(default_factory=dict, repr=False)
 
     @functools.cached_property
     def fingerprint(self) -> str:
@@ -45,6 +48,34 @@ class DatabaseIndex:
         for row in self.frames.sort_values(["modality", "name"]).itertuples():
             digest.update(f"{row.modality}/{row.name}:{row.bytes}\n".encode())
         return digest.hexdigest()[:16]
+
+    @functools.cached_property
+    def digest(self) -> str:
+        """The SHA-256 of every frame file's name, size and bytes, in index order: unlike
+        the fingerprint, it changes where a frame's pixels do. Kept in the root beside the
+        header cache, under the fingerprint and the files' times and inodes, so that a
+        second start does not read every frame again; any change of those reads them."""
+        key = self._stamps_key()
+        cached = read_digest_cache(self.root)
+        if cached.get("fingerprint") == self.fingerprint and cached.get("stamps") == key:
+            return cached["sha256"]
+        value = hash_frame_files(self.frames)
+        write_digest_cache(
+            self.root, {"fingerprint": self.fingerprint, "stamps": key, "sha256": value}
+        )
+        return value
+
+    def _stamps_key(self) -> str:
+        """A hash of each frame file's time and inode, in index order (from the indexing,
+        or read now for an index made without them)."""
+        lines = []
+        for modality, name, path in _columns(self.frames, "modality", "name", "path"):
+            stamp = self.stamps.get((modality, name))
+            if stamp is None:
+                stat = os.stat(path)
+                stamp = (stat.st_size, stat.st_mtime_ns, stat.st_ino)
+            lines.append(f"{stamp[1]}:{stamp[2]}\n")
+        return hashlib.sha256("".join(lines).encode()).hexdigest()
 
     def frame_paths(self, sequence: str, modality: str = "depth") -> list[Path]:
         """The paths of one sequence's frames in frame order."""
@@ -86,6 +117,45 @@ def write_header_cache(root: Path, headers: Headers) -> None:
         write_text_atomic(
             root / HEADER_CACHE, pd.DataFrame(rows, columns=_CACHE_COLUMNS).to_csv(index=False)
         )
+    except OSError:
+        pass
+
+
+# The digest of the frames' bytes, under what identifies the files it was taken of.
+DIGEST_CACHE = Path(".garnet_viz") / "frame_digest.json"
+
+
+def hash_frame_files(frames: pd.DataFrame) -> str:
+    """The SHA-256 of each frame file's ``modality/name``, size and bytes, in the order of
+    ``frames``."""
+    digest = hashlib.sha256()
+    for modality, name, path in _columns(frames, "modality", "name", "path"):
+        data = Path(path).read_bytes()
+        digest.update(f"{modality}/{name}\n{len(data)}\n".encode())
+        digest.update(data)
+    return digest.hexdigest()
+
+
+def _columns(table: pd.DataFrame, *names: str):
+    """Rows of some columns as tuples of plain values (iterating pandas' string columns
+    value by value is slow)."""
+    return zip(*(table[name].tolist() for name in names), strict=True)
+
+
+def read_digest_cache(root: Path) -> dict:
+    """The digest cache of ``root`` (empty where it is missing or unreadable)."""
+    try:
+        cached = json.loads((root / DIGEST_CACHE).read_text())
+    except (OSError, ValueError):
+        return {}
+    return cached if isinstance(cached, dict) and isinstance(cached.get("sha256"), str) else {}
+
+
+def write_digest_cache(root: Path, record: dict) -> None:
+    """Keep the digest, atomically; a root that cannot be written is left as it is."""
+    try:
+        (root / DIGEST_CACHE).parent.mkdir(exist_ok=True)
+        write_text_atomic(root / DIGEST_CACHE, json.dumps(record, indent=1))
     except OSError:
         pass
 
@@ -267,6 +337,7 @@ def index_database(root: str | Path) -> DatabaseIndex:
     sequences = _sequence_table(frames)
     _check_modalities(sequences, problems)
     garments = _garment_table(sequences)
-    index = DatabaseIndex(root, frames, sequences, garments, extras, problems)
+    stamps = {key: value[:3] for key, value in seen.items()}
+    index = DatabaseIndex(root, frames, sequences, garments, extras, problems, stamps)
     index.problems += check_explore_csv(root, sequences)
     return index

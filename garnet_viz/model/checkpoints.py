@@ -92,6 +92,13 @@ def point_heads_of(meta: dict[str, Any]) -> int:
     return int(meta.get("point_heads", 0))
 
 
+def kernels_of(meta: dict[str, Any]) -> str | None:
+    """The CPU kernel level torch trained a network at (``avx512``, ``avx2``: see
+    ``garnet_viz.model.provenance``); None for a checkpoint written before the field and
+    for one imported from the authors' files."""
+    return meta.get("kernels")
+
+
 def mirror_average_of(meta: dict[str, Any]) -> bool:
     """Whether a network's points average each frame with its mirror image (False for
     every checkpoint written before the setting, as they were used then)."""

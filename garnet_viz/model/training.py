@@ -36,6 +36,7 @@ from garnet_viz.model.embeddings import (
 from garnet_viz.model.inference import inference_model
 from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
 from garnet_viz.model.point_reader import fit_point_reader
+from garnet_viz.model.provenance import kernel_level
 from garnet_viz.model.triplets import (
     batch_all_loss,
     random_offline_triplets,
@@ -239,6 +240,8 @@ def _metadata(
         "backbone_from": str(request.backbone_from or ""),
         "frozen": request.frozen,
         "version": __version__,
+        # the CPU kernels that trained it: another level trains other weights
+        "kernels": kernel_level(),
     }
 
 

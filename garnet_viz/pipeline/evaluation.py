@@ -24,11 +24,14 @@ from garnet_viz.analysis.evaluation import (
 from garnet_viz.analysis.label_quality import shape_only_triplet_accuracy
 from garnet_viz.analysis.report import ABLATION_MASSES, evaluation_report
 from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.analysis.statistics import interval_settings
 from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.labels import class_names
 from garnet_viz.data.synth.database import is_simulated, simulator_mismatch
 from garnet_viz.data.tasks import versioned_task
+from garnet_viz.model.checkpoints import FILE_DIGESTS, file_digest, kernels_of
 from garnet_viz.model.configs import PRECISIONS
+from garnet_viz.model.provenance import library_versions, machine
 from garnet_viz.model.triplets import triplet_accuracy
 from garnet_viz.pipeline.database import Database, open_database
 from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
@@ -79,7 +82,9 @@ class Evaluation:
         return tables
 
     def meta(self) -> dict:
-        """What the results were computed from: data, labels, rules, warnings."""
+        """What the results were computed from: data, labels, rules, warnings, and what
+        computed them: the machine, its kernel level, the library versions, the networks'
+        files."""
         db = self.db
         return {
             "root": str(db.index.root),
@@ -90,7 +95,25 @@ class Evaluation:
             "label_fingerprint": db.labels.fingerprint,
             **self.rules.as_dict(),
             "warnings": self.warnings,
+            "intervals": interval_settings(),
+            "machine": machine(),
+            "versions": library_versions(),
+            "database_digest": db.index.digest,
+            "checkpoints": checkpoint_records(self.checkpoints),
         }
+
+
+def checkpoint_records(checkpoints: Sequence[tuple[Path, dict]]) -> list[dict]:
+    """Per network used: its file, the SHA-256 of its bytes (remembered beside its
+    embeddings cache) and the CPU kernel level that trained it."""
+    return [
+        {
+            "path": str(path),
+            "sha256": file_digest(path, path.parent / "embeddings" / FILE_DIGESTS),
+            "kernels": kernels_of(meta),
+        }
+        for path, meta in checkpoints
+    ]
 
 
 def run_evaluation(

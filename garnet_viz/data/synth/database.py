@@ -2,7 +2,8 @@
 
 ``depth/`` holds 8-bit masked depth (per-frame min-max, background 0) like the authors', or
 16-bit millimetres; ``rgb/`` a grey shaded render of the same frame. ``garments.csv`` gives
-grams and materials, ``simulation.json`` the parameters and the word that it is simulated.
+grams and materials, ``simulation.json`` the parameters, the word that it is simulated and,
+once every capture is written, the digest of the frames' bytes.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from tqdm import tqdm
 from garnet_viz import __version__
 from garnet_viz.data.atomic import write_bytes_atomic, write_text_atomic
 from garnet_viz.data.frames import depth_to_uint8
+from garnet_viz.data.index import index_database
 from garnet_viz.data.labels import DEFAULT_THRESHOLDS, GARMENTS_FILE, bins_from_grams
 from garnet_viz.data.layout import PAPER_WEIGHT_BY_SHAPE, SHAPES, frame_file_name
 from garnet_viz.data.synth.garments import Garment, make_garments
@@ -236,7 +238,17 @@ def synthesise_database(
                 on_capture(
                     CaptureWritten(root, by_id[gid], video, frames, finished, len(jobs), elapsed)
                 )
+    _record_digest(root)
     return root
+
+
+def _record_digest(root: Path) -> None:
+    """Add the finished database's digest (of every frame file's bytes) to
+    ``simulation.json``: what a copy, or a database made elsewhere, is compared with."""
+    path = root / SIMULATION_FILE
+    record = json.loads(path.read_text())
+    record["database_digest"] = index_database(root).digest
+    write_text_atomic(path, json.dumps(record, indent=2))
 
 
 def _captures_written(todo: list, workers: int):
