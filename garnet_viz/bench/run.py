@@ -20,6 +20,7 @@ from garnet_viz.bench.app import (
 )
 from garnet_viz.bench.browser import bench_workbench_browser
 from garnet_viz.bench.live import bench_live_latency, live_agreement_check
+from garnet_viz.bench.maps import bench_import_map
 from garnet_viz.bench.measure import machine
 from garnet_viz.bench.network import (
     bench_embedding_precision,
@@ -29,6 +30,8 @@ from garnet_viz.bench.network import (
 )
 from garnet_viz.bench.serve import bench_serve_idle
 from garnet_viz.bench.simulator import bench_synth
+from garnet_viz.bench.workbench_memory import bench_workbench_server_memory
+from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.model.embeddings import cpu_has_bf16
 
 
@@ -71,6 +74,8 @@ def _component_figures(quick: bool) -> tuple[list[dict], dict]:
     figures += bench_analysis(repeats)
     figures.append(bench_log_fold(repeats))
     figures.append(bench_relabel(1 if quick else 3))
+    if not quick:
+        figures.append(bench_import_map())
     for runtime in ("onnx", "torchscript"):
         figures.append(bench_live_latency(64, 1, 10 if quick else 200, runtime))
         figures.append(bench_live_latency(256, 2, 5 if quick else 100, runtime))
@@ -95,11 +100,12 @@ def _app_figures() -> list[dict]:
     figures += bench_workbench_second_start(5) or []
     figures += bench_inspection_all_folds(3) or []
     figures += bench_app_serve_all_folds(3) or []
+    figures += [f for f in (bench_workbench_server_memory(300),) if f]
     return figures
 
 
 def write_benchmarks(out: str | Path, quick: bool = False, only: str | None = None) -> dict:
     """Run and write the JSON document; returns it."""
     document = run_benchmarks(quick, only)
-    Path(out).write_text(json.dumps(document, indent=2))
+    write_text_atomic(out, json.dumps(document, indent=2))
     return document

@@ -86,8 +86,9 @@ def add_rule_args(parser: argparse.ArgumentParser) -> None:
         "--stop-rule",
         choices=STOP_RULES,
         default="first",
-        help="first: stop at the first frame a class holds 80%% (the paper's text); "
-        "final: the class holding 80%% at the last frame (the authors' code)",
+        help="first: stop at the first frame a class holds 80%% (the paper's text; on 60-frame "
+        "videos also KCNet-GarNet-ROS's continuous_perception.py); final: the class holding "
+        "80%% at the last frame (GarNet's Continuous_Perception.py)",
     )
     parser.add_argument(
         "--paper-grid",
@@ -98,11 +99,42 @@ def add_rule_args(parser: argparse.ArgumentParser) -> None:
         "their KCNet-GarNet-ROS code: a fixed grid clips regions reaching past it",
     )
 
+    parser.add_argument(
+        "--authors-code",
+        choices=sorted(AUTHORS_CODE),
+        help="decide as one of the authors' two published files does, setting --mode, --level, "
+        "--stop-rule and --paper-grid: kcnet, KCNet-GarNet-ROS continuous_perception.py "
+        "early_stop (paper, 94, first, authors-folds); garnet, GarNet Continuous_Perception.py "
+        "early_stop (paper, 95, final, authors)",
+    )
+
+
+# What each of the authors' decision files sets (docs/explanation/method.md cites the lines).
+AUTHORS_CODE: dict[str, dict[str, object]] = {
+    "kcnet": {"mode": "paper", "level": 94.0, "stop_rule": "first", "paper_grid": "authors-folds"},
+    "garnet": {"mode": "paper", "level": 95.0, "stop_rule": "final", "paper_grid": "authors"},
+}
+RULE_DEFAULTS = {"mode": "exact", "level": 95.0, "stop_rule": "first", "paper_grid": "fitted"}
+
 
 def rules_from_args(args: argparse.Namespace) -> DecisionRules:
-    """The decision rules those options name (ValueError naming a bad combination)."""
+    """The decision rules those options name (ValueError naming a bad combination); with
+    ``--authors-code``, that file's settings, refusing an option given against them."""
+    values = {name: getattr(args, name) for name in RULE_DEFAULTS}
+    preset = AUTHORS_CODE.get(getattr(args, "authors_code", None) or "", {})
+    for name, wanted in preset.items():
+        if values[name] not in (RULE_DEFAULTS[name], wanted):
+            flag = "--" + name.replace("_", "-")
+            raise ValueError(
+                f"--authors-code {args.authors_code} sets {flag} {wanted}, not {values[name]}: "
+                f"drop {flag}"
+            )
+        values[name] = wanted
     return DecisionRules(
-        args.mode, args.level / 100, stop_rule=args.stop_rule, grid=args.paper_grid
+        values["mode"],
+        values["level"] / 100,
+        stop_rule=values["stop_rule"],
+        grid=values["paper_grid"],
     )
 
 
@@ -123,7 +155,9 @@ def add_output_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--bind",
         default="127.0.0.1",
-        help="address the web viewer binds (default 127.0.0.1, this machine)",
+        help="address the web viewer and app's annotation page bind (default 127.0.0.1, "
+        "this machine only; bound to another, the page opens from its printed link alone, "
+        "which carries its token)",
     )
     parser.add_argument(
         "--web-port", type=int, default=9090, help="with --serve: the web viewer's port"
