@@ -231,8 +231,10 @@ def confidence_regions(
 ) -> ConfidenceRegions:
     """Regions of every class from training points (N, 2) and class indices (N,);
     ``grid`` is the paper mode's contour grid (``fitted``, ``authors``, or
-    ``authors-folds``: that of ``fold``). ``keep``: regions already made, by class index,
-    from the same members and settings (a relabel redraws only the classes it changed)."""
+    ``authors-folds``: that of ``fold``); ``seed``, paper mode's: class k's level is read
+    from 1,000 points resampled with seed ``seed + k``. ``keep``: regions already made, by
+    class index, from the same members and settings (a relabel redraws only the classes it
+    changed)."""
     if mode not in MODES:
         raise ValueError(f"unknown mode {mode!r}: expected one of {MODES}")
     if grid not in GRIDS or (grid != "fitted" and mode != "paper"):

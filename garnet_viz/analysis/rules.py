@@ -8,6 +8,9 @@ authors' published code (the class holding ``threshold`` at the video's last fra
 ``authors`` is the fixed grid of the published code (``early_stop`` in GarNet's
 Continuous_Perception.py), ``authors-folds`` the fixed grid of each fold in the authors'
 KCNet-GarNet-ROS ``main.py`` (``confid_circs``); either can clip a region.
+``resample_seed`` also matters in ``paper`` mode only: the seed of the 1,000 points the
+level of each class's region is read from (class k draws with ``resample_seed + k``); the
+authors' code draws them unseeded, so their level, and a fold's accuracy, vary with it.
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ class DecisionRules:
     threshold: float = THRESHOLD
     stop_rule: str = "first"
     grid: str = "fitted"
+    resample_seed: int = 0
 
     def __post_init__(self) -> None:
         choices = {"mode": MODES, "stop_rule": STOP_RULES, "grid": GRIDS}
@@ -45,6 +49,10 @@ class DecisionRules:
             raise ValueError(f"min_frame {self.min_frame}: frames count from 1")
         if self.grid != "fitted" and self.mode != "paper":
             raise ValueError("the authors' fixed contour grid is a paper-mode option")
+        if self.resample_seed < 0:
+            raise ValueError(f"resample_seed {self.resample_seed}: expected 0 or more")
+        if self.resample_seed and self.mode != "paper":
+            raise ValueError("the resample seed is a paper-mode option: exact mode draws none")
 
     def as_dict(self) -> dict:
         """The rules as plain values, for results files."""
@@ -56,6 +64,8 @@ class DecisionRules:
             "authors": ", the authors' fixed grid",
             "authors-folds": ", the authors' grid of each fold",
         }.get(self.grid, "")
+        if self.resample_seed:
+            grid += f", resample seed {self.resample_seed}"
         return (
             f"{self.mode} regions at {self.mass:.0%}{grid}; stop rule {self.stop_rule} "
             f"({self.threshold:.0%} from frame {self.min_frame})"

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 
-from garnet_viz.commands.args import add_checkpoints, add_root, add_rule_args, rules_from_args
+from garnet_viz.commands.args import (
+    add_checkpoints,
+    add_root,
+    add_rule_args,
+    add_seed,
+    rules_from_args,
+)
 
 NAME = "annotate"
 HELP = (
@@ -18,6 +24,7 @@ HELP = (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_root(parser)
     add_checkpoints(parser)
+    add_seed(parser)
     add_rule_args(parser)
     add_page_args(parser)
 
@@ -48,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
         session = MapSession(args.root, rules_from_args(args))
     else:
         print(f"loading {args.root}: index, labels, embeddings of {args.checkpoints} ...")
-        session = AnnotationSession(args.root, args.checkpoints, rules_from_args(args))
+        session = AnnotationSession(
+            args.root, args.checkpoints, rules_from_args(args), seed=args.seed
+        )
     serve_session(session, args.bind, args.port, args.grpc_port)
     return 0
 

@@ -19,6 +19,7 @@ from garnet_viz.commands.args import (
     DEFAULT_CHECKPOINTS,
     add_output_args,
     add_rule_args,
+    add_seed,
     rules_from_args,
     sink_from_args,
 )
@@ -57,6 +58,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--all-folds", action="store_true", help="train and show all folds")
     parser.add_argument("--epochs", type=int, default=None, help="override the config's")
+    add_seed(parser)  # trained where missing, then shown
     parser.add_argument(
         "--sequence", default=None, help="show only this test sequence (default: all of them)"
     )
@@ -91,7 +93,10 @@ def run(args: argparse.Namespace) -> int:
             f"{len(db.index.problems)} problem(s) (garnet-viz index {args.root} lists them)"
         )
         folds = db.fold_numbers if args.all_folds else db.fold_numbers[:1]
-        job = TrainJob(task_names(), folds, args.config, epochs=args.epochs, out=args.checkpoints)
+        seeds = None if args.seed is None else [args.seed]
+        job = TrainJob(
+            task_names(), folds, args.config, epochs=args.epochs, out=args.checkpoints, seeds=seeds
+        )
         for notice in kept_recipe_notices(db, job):
             print(notice)
         if args.annotate or args.no_view or sink.mode == "save" or workbench:  # one delivery
@@ -141,7 +146,9 @@ def _evaluate(args: argparse.Namespace, db, folds, tasks=None):
     from garnet_viz.pipeline.evaluation import run_evaluation
 
     print("[3/4] evaluating (embeddings are cached beside the checkpoints) ...")
-    result = run_evaluation(args.root, args.checkpoints, rules_from_args(args), db, tasks)
+    result = run_evaluation(
+        args.root, args.checkpoints, rules_from_args(args), db, tasks, seed=args.seed
+    )
     result = result.only_folds(folds)
     tables = result.tables(ablation=False)  # garnet-viz evaluate has it
     shown = {k: v for k, v in tables.items() if k.startswith("accuracy") or k == "training"}
@@ -171,14 +178,21 @@ def _annotate(args: argparse.Namespace, result, workbench: bool = False) -> None
     if not workbench:
         print("[4/4] opening the annotation page (weight bins) ...")
         session = AnnotationSession(
-            args.root, args.checkpoints, result.rules, db=result.db, embeddings=result.embeddings
+            args.root,
+            args.checkpoints,
+            result.rules,
+            db=result.db,
+            embeddings=result.embeddings,
+            seed=result.seed,
         )
         serve_session(session, args.bind, args.port, args.grpc_port)
         return
     from garnet_viz.pipeline.workbench import Workbench
 
     print("[4/4] opening the workbench (every test video, the folds, the annotation) ...")
-    session = AnnotationSession(args.root, args.checkpoints, result.rules, db=result.db)
+    session = AnnotationSession(
+        args.root, args.checkpoints, result.rules, db=result.db, seed=result.seed
+    )
     serve_session(
         session, args.bind, args.port, args.grpc_port, Workbench(session, args.checkpoints)
     )

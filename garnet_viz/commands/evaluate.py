@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from garnet_viz.commands.args import add_checkpoints, add_root, add_rule_args, rules_from_args
+from garnet_viz.commands.args import (
+    add_checkpoints,
+    add_root,
+    add_rule_args,
+    add_seed,
+    rules_from_args,
+)
 
 NAME = "evaluate"
 HELP = "accuracy tables, confusions, early stops and the region-mass ablation"
@@ -15,6 +21,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_root(parser)
     add_checkpoints(parser)
     add_rule_args(parser)
+    add_seed(parser)
+    parser.add_argument(
+        "--resample-seeds",
+        type=int,
+        default=1,
+        metavar="N",
+        help="paper mode: decide again with the regions' 1,000-point resample drawn with seeds "
+        "0..N-1 (the authors' is unseeded) and report each fold's range of DP accuracy, in "
+        "resample_seeds.csv (default 1: seed 0 alone)",
+    )
     parser.add_argument(
         "--out", type=Path, default=Path("results"), help="folder for the CSV and JSON files"
     )
@@ -25,22 +41,65 @@ def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.database import data_kind
     from garnet_viz.pipeline.evaluation import run_evaluation
     from garnet_viz.pipeline.maps import is_map_database
+    from garnet_viz.pipeline.spread import check_resample_seeds
 
+    rules = rules_from_args(args)
+    check_resample_seeds(rules, args.resample_seeds)
     if is_map_database(args.root):
         return _evaluate_published(args)
-    result = run_evaluation(args.root, args.checkpoints, rules_from_args(args))
+    result = run_evaluation(args.root, args.checkpoints, rules, seed=args.seed)
     tables = result.tables()
     db = result.db
     header = (
         f"GarNet evaluation on {data_kind(db.index.root)} data ({db.index.root}), "
-        f"{result.rules.describe()}, labels {db.labels.source}; paper columns: the "
-        "authors' real data"
+        f"{result.rules.describe()}, networks of seed {result.seed}, labels "
+        f"{db.labels.source}; paper columns: the authors' real data"
     )
     print(format_report(tables, header))
-    if result.meta()["simulator_mismatch"]:
-        print(f"note: {result.meta()['simulator_mismatch']}")
-    print(f"wrote {write_report(tables, result.per_video, result.meta(), args.out)}")
+    meta = {**result.meta(), "resample_seeds": list(range(args.resample_seeds))}
+    if meta["simulator_mismatch"]:
+        print(f"note: {meta['simulator_mismatch']}")
+    out = write_report(tables, result.per_video, meta, args.out)
+    _write_spreads(result, args, out)
+    print(f"wrote {out}")
     return 0
+
+
+def _write_spreads(result, args: argparse.Namespace, out: Path) -> None:
+    """seeds.csv where the folder holds several training seeds, resample_seeds.csv where
+    several resample seeds were asked for; each printed, and one a run before this left
+    removed (it would stand beside results it was not computed with)."""
+    from garnet_viz.data.atomic import write_text_atomic
+    from garnet_viz.pipeline.spread import (
+        RESAMPLE_FILE,
+        SEEDS_FILE,
+        resample_accuracies,
+        resample_range,
+        seed_accuracies,
+    )
+
+    for name in (SEEDS_FILE, RESAMPLE_FILE):
+        (out / name).unlink(missing_ok=True)
+    seeds = seed_accuracies(result, args.checkpoints)
+    if seeds is not None:
+        summary = seeds[seeds.seed.isin(["mean", "sd"])]
+        table = summary.pivot_table(
+            index=["task", "modality", "fold", "method"],
+            columns="seed",
+            values="accuracy",
+            sort=False,
+        )
+        print(f"\n== training seeds: accuracy (%) over seeds ({SEEDS_FILE} has each) ==")
+        print(table.to_string())
+        write_text_atomic(out / SEEDS_FILE, seeds.to_csv(index=False))
+    if args.resample_seeds > 1:
+        spread = resample_accuracies(result, args.resample_seeds)
+        print(
+            f"\n== paper mode's resample: DP accuracy (%) over resample seeds "
+            f"0..{args.resample_seeds - 1} =="
+        )
+        print(resample_range(spread).to_string())
+        write_text_atomic(out / RESAMPLE_FILE, spread.to_csv(index=False))
 
 
 def _evaluate_published(args: argparse.Namespace) -> int:
@@ -53,6 +112,11 @@ def _evaluate_published(args: argparse.Namespace) -> int:
 
     maps = open_map_database(args.root)
     rules = rules_from_args(args)
+    if args.resample_seeds > 1:
+        raise ValueError(
+            f"{args.root} is a database of maps: --resample-seeds is offered on a database "
+            "of frames and networks (the leave-one-video-out regions draw their own resample)"
+        )
     per_video, table, warnings = evaluate_published(maps, rules)
     for line in warnings:
         print(f"warning: {line}", file=sys.stderr)

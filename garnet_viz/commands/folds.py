@@ -31,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     if len(tasks) != 1:
         raise ValueError("folds shows one task at a time: --task shape or --task weight")
     db = open_database(args.root)
-    embeddings = load_embeddings(args.root, args.checkpoints, db)
+    embeddings = load_embeddings(args.root, args.checkpoints, db, seed=args.seed)
     view = folds_view(db, embeddings, tasks[0], rules=rules_from_args(args), modality=args.modality)
     deliver([view], sink_from_args(args), f"folds-{tasks[0]}")
     return 0

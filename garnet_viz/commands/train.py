@@ -10,6 +10,7 @@ from garnet_viz.commands.args import (
     add_modality,
     add_output_args,
     add_root,
+    add_seeds,
     add_task,
     chose_output,
     folds_arg,
@@ -58,6 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=setting_arg,
         help="change one setting of the config, e.g. --set input_size=96 --set scale=0.1",
     )
+    add_seeds(parser)
     parser.add_argument(
         "--freeze",
         action="store_true",
@@ -107,6 +109,7 @@ def run(args: argparse.Namespace) -> int:
         freeze=args.freeze,
         validation=args.validation,
         overrides=dict(args.set),
+        seeds=args.seeds,
     )
     recorder = EpochRecorder(sink_from_args(args)) if chose_output(args) else None
     try:

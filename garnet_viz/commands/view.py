@@ -10,6 +10,7 @@ from garnet_viz.commands.args import (
     add_output_args,
     add_root,
     add_rule_args,
+    add_seed,
     add_task,
     rules_from_args,
     sink_from_args,
@@ -24,6 +25,7 @@ def add_view_arguments(parser: argparse.ArgumentParser, task_default: str) -> No
     """What every view command takes: the data, networks, task, rules and sink."""
     add_root(parser)
     add_checkpoints(parser)
+    add_seed(parser)
     add_task(parser, task_default)
     add_modality(parser)
     add_rule_args(parser)
@@ -52,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if args.all:
         return _all(args, rules, sink)
     db = open_database(args.root)
-    embeddings = load_embeddings(args.root, args.checkpoints, db)
+    embeddings = load_embeddings(args.root, args.checkpoints, db, seed=args.seed)
     view = sequence_view(
         db,
         embeddings,
@@ -71,7 +73,7 @@ def _all(args: argparse.Namespace, rules, sink) -> int:
     from garnet_viz.pipeline.views import inspection_recordings
     from garnet_viz.viz.view import deliver_recordings
 
-    result = run_evaluation(args.root, args.checkpoints, rules)
+    result = run_evaluation(args.root, args.checkpoints, rules, seed=args.seed)
     tasks = set(tasks_from_arg(args.task))
     embeddings = result.embeddings[
         result.embeddings.task.isin(tasks) & (result.embeddings.modality == args.modality)

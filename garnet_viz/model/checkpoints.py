@@ -15,6 +15,7 @@ from typing import Any
 import torch
 
 from garnet_viz.data.atomic import write_bytes_atomic, write_text_atomic
+from garnet_viz.model.configs import own_seed
 from garnet_viz.model.network import GarNet
 
 # the memo of checkpoint digests, in each folder of files derived from checkpoints
@@ -25,9 +26,23 @@ class CheckpointMismatch(ValueError):
     """A checkpoint used with a database or label set it was not trained for."""
 
 
-def checkpoint_name(task: str, fold: int, config: str, modality: str) -> str:
-    """``shape_fold1_cpu_depth.pt``."""
-    return f"{task}_fold{fold}_{config}_{modality}.pt"
+def checkpoint_name(
+    task: str, fold: int, config: str, modality: str, seed: int | None = None
+) -> str:
+    """``shape_fold1_cpu_depth.pt`` for the config's own seed (``seed`` None or that one),
+    ``shape_fold1_cpu_depth_seed7.pt`` for another: the networks of several seeds share a
+    folder, and a folder written before seeds were named keeps its names."""
+    tail = "" if seed is None or seed == own_seed(config) else f"_seed{seed}"
+    return f"{task}_fold{fold}_{config}_{modality}{tail}.pt"
+
+
+def seed_of(meta: dict[str, Any]) -> int:
+    """The training seed a checkpoint records (its config's own seed for an imported
+    network, which records none)."""
+    if "seed" in meta:
+        return int(meta["seed"])
+    recorded = meta.get("train_config", {}).get("seed")
+    return int(recorded) if recorded is not None else own_seed(meta.get("config", ""))
 
 
 def save_checkpoint(path: str | Path, model: GarNet, meta: dict[str, Any], **extra) -> None:

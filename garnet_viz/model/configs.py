@@ -155,6 +155,14 @@ RESEARCH_OPTIONS = {
 }
 
 
+def own_seed(config_name: str) -> int:
+    """The seed a named config trains with unless told another (``--seeds``, ``--set
+    seed=S``): its networks keep the plain file name. A config the table does not name (an
+    imported network's) has the field's default."""
+    known = CONFIGS.get(config_name)
+    return known.seed if known is not None else TrainConfig.seed
+
+
 def with_overrides(config: TrainConfig, overrides: dict[str, str]) -> TrainConfig:
     """The config with some fields set from text (``{"input_size": "96"}``), each parsed
     as its field's type; for trying a recipe without adding a named config. An unknown

@@ -1,7 +1,9 @@
 """Embeddings: the garment similarity point of every frame, batched and cached.
 
-The cache is a table (sequence, frame, fold, task, modality, x, y, split) per set of
-checkpoints and database, so that reopening a view does not run the network again.
+The cache is a table (sequence, frame, fold, task, modality, x, y, split) per network
+(its file's digest) and database, so that reopening a view does not run the network again;
+each network's points are cached apart, so the networks of two training seeds never share
+an entry. The table returned adds each row's network's training ``seed``.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from garnet_viz.model.checkpoints import (
     garment_window_of,
     load_checkpoint,
     read_checkpoint_meta,
+    seed_of,
 )
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.inference import inference_model
@@ -133,7 +136,7 @@ def embed_database(
     for path in paths:
         cache = _cache_file(path, index.fingerprint, cache_dir, precision)
         if cache is not None and cache.is_file():
-            tables.append(pd.read_parquet(cache))
+            tables.append(pd.read_parquet(cache).assign(seed=seed_of(read_checkpoint_meta(path))))
             continue
         model, meta = load_checkpoint(path)
         check_compatible(
@@ -166,6 +169,7 @@ def embed_database(
         if cache is not None:
             cache.parent.mkdir(parents=True, exist_ok=True)
             write_bytes_atomic(cache, tables[-1].to_parquet(index=False))
+        tables[-1] = tables[-1].assign(seed=seed_of(meta))
     return pd.concat(tables, ignore_index=True)
 
 
@@ -182,7 +186,7 @@ def cache_mapped_points(
     read its points at once instead of running the network over every frame again."""
     meta = read_checkpoint_meta(path)
     train, val = set(meta["train_garments"]), set(meta.get("validation_garments", []))
-    table = source.assign(
+    table = source.drop(columns="seed", errors="ignore").assign(
         task=meta["task"],
         fold=meta["fold"],
         x=points[:, 0],

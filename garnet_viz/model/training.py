@@ -24,6 +24,7 @@ from garnet_viz.model.checkpoints import (
     read_checkpoint,
     read_checkpoint_meta,
     save_checkpoint,
+    seed_of,
 )
 from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, VALIDATIONS, TrainConfig
 from garnet_viz.model.dataset import load_split, split_sequences
@@ -93,7 +94,7 @@ class TrainRequest:
     def path(self) -> Path:
         """Where the finished checkpoint goes."""
         return self.out / checkpoint_name(
-            self.task, self.fold.number, self.config.name, self.modality
+            self.task, self.fold.number, self.config.name, self.modality, self.config.seed
         )
 
 
@@ -194,6 +195,11 @@ def _check_backbone_source(request: TrainRequest, index: DatabaseIndex, train: l
                 f"backbone {request.backbone_from}: its {key} is {meta.get(key)!r}, this "
                 f"network's {value!r}: delete it to train the current one first"
             )
+    if seed_of(meta) != config.seed:
+        raise ValueError(
+            f"backbone {request.backbone_from}: trained with seed {seed_of(meta)}, this "
+            f"network with seed {config.seed}: a seed's networks take the same seed's backbone"
+        )
     unseen = sorted(set(meta["train_garments"]) - set(train))
     if unseen:
         raise ValueError(
@@ -220,6 +226,7 @@ def _metadata(
         "task": request.task,
         "fold": request.fold.number,
         "config": config.name,
+        "seed": config.seed,
         "modality": request.modality,
         "input_size": config.input_size,
         "garment_window": config.garment_window,

@@ -29,7 +29,7 @@ from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.labels import class_names
 from garnet_viz.data.synth.database import is_simulated, simulator_mismatch
 from garnet_viz.data.tasks import versioned_task
-from garnet_viz.model.checkpoints import FILE_DIGESTS, file_digest, kernels_of
+from garnet_viz.model.checkpoints import FILE_DIGESTS, file_digest, kernels_of, seed_of
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.provenance import library_versions, machine
 from garnet_viz.model.triplets import triplet_accuracy
@@ -57,6 +57,11 @@ class Evaluation:
     warnings: list[str]
     maps: dict[tuple[str, int, str], FoldMap]  # (task, fold, modality): regions made once
     checkpoints: list[tuple[Path, dict]]  # (path, metadata) of the networks, read once
+
+    @property
+    def seed(self) -> int | None:
+        """The training seed of the networks evaluated (one seed an evaluation)."""
+        return seed_of(self.checkpoints[0][1]) if self.checkpoints else None
 
     def only_folds(self, folds: Sequence[int]) -> Evaluation:
         """The same evaluation restricted to some folds."""
@@ -94,6 +99,7 @@ class Evaluation:
             "labels": db.labels.source,
             "label_fingerprint": db.labels.fingerprint,
             **self.rules.as_dict(),
+            "seed": self.seed,
             "warnings": self.warnings,
             "intervals": interval_settings(),
             "machine": machine(),
@@ -122,11 +128,14 @@ def run_evaluation(
     rules: DecisionRules = DecisionRules(),
     db: Database | None = None,
     tasks: Sequence[str] | None = None,
+    *,
+    seed: int | None = None,
 ) -> Evaluation:
-    """Per-video results of every usable checkpoint (of ``tasks``, default all); a region
-    clipped by the authors' fixed grid is reported on stderr and kept in the results' meta."""
+    """Per-video results of every usable checkpoint (of ``tasks``, default all) of one
+    training seed (``seed``; by default the config's own); a region clipped by the authors'
+    fixed grid is reported on stderr and kept in the results' meta."""
     db = db or open_database(root)
-    metas = usable_checkpoint_metas(db, checkpoints)
+    metas = usable_checkpoint_metas(db, checkpoints, seed)
     if tasks is not None:
         metas = [(p, m) for p, m in metas if m["task"] in tasks]
     embeddings = load_embeddings(root, checkpoints, db, metas=metas)

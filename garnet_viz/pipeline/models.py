@@ -13,8 +13,8 @@ import pandas as pd
 from garnet_viz.data.atomic import file_lock
 from garnet_viz.data.folds import Fold, validation_fold
 from garnet_viz.data.tasks import get_task
-from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta
-from garnet_viz.model.configs import TrainConfig, get_config, with_overrides
+from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta, seed_of
+from garnet_viz.model.configs import TrainConfig, get_config, own_seed, with_overrides
 from garnet_viz.model.embeddings import embed_database
 from garnet_viz.model.training import TrainRequest, train
 from garnet_viz.pipeline.database import Database, open_database
@@ -22,7 +22,8 @@ from garnet_viz.pipeline.database import Database, open_database
 
 @dataclass(frozen=True)
 class TrainJob:
-    """Which networks to train and how: tasks x folds (None: all folds) of one config."""
+    """Which networks to train and how: tasks x folds (None: all folds) of one config,
+    once per seed of ``seeds`` (None: the config's own seed), each seed's networks apart."""
 
     tasks: Sequence[str]
     folds: Sequence[int] | None = None
@@ -35,22 +36,39 @@ class TrainJob:
     freeze: bool = False
     validation: str = "videos"
     overrides: dict[str, str] = field(default_factory=dict)
+    seeds: Sequence[int] | None = None
+
+    def configs(self) -> list[TrainConfig]:
+        """The config once per seed (the seed of ``--set seed=S``, or the named config's
+        own, without ``seeds``)."""
+        config = with_overrides(get_config(self.config, self.epochs), self.overrides)
+        if not self.seeds:
+            return [config]
+        if "seed" in self.overrides:
+            raise ValueError("give the seeds with --seeds or --set seed=S, not both")
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ValueError(f"seeds {list(self.seeds)}: each seed once")
+        return [dataclasses.replace(config, seed=s) for s in self.seeds]
 
     def requests(self, db: Database) -> list[TrainRequest]:
-        """One request per task and fold, validated before anything trains; preceded by
-        the backbone networks they take (the config's ``backbone_from``) that have no
-        usable checkpoint yet."""
-        config = with_overrides(get_config(self.config, self.epochs), self.overrides)
+        """One request per seed, task and fold, validated before anything trains; preceded
+        by the backbone networks they take (the config's ``backbone_from``, of the same
+        seed) that have no usable checkpoint yet."""
         ordered: dict[Path, TrainRequest] = {}
-        for task in self.tasks:
-            for k in self.folds or db.fold_numbers:
-                source = self._backbone_source(db, task, db.fold(k), config)
-                pending = source is not None and source.path not in ordered
-                if pending and not _finished(source.path, db):
-                    ordered[source.path] = source
-                request = self._request(task, db.fold(k), config, source.path if source else None)
-                ordered.setdefault(request.path, request)
+        for config in self.configs():
+            for task in self.tasks:
+                for k in self.folds or db.fold_numbers:
+                    self._add(ordered, db, task, db.fold(k), config)
         return list(ordered.values())
+
+    def _add(self, ordered: dict, db: Database, task: str, fold: Fold, config: TrainConfig) -> None:
+        """Add one task and fold's request to ``ordered``, after its backbone's."""
+        source = self._backbone_source(db, task, fold, config)
+        pending = source is not None and source.path not in ordered
+        if pending and not _finished(source.path, db):
+            ordered[source.path] = source
+        request = self._request(task, fold, config, source.path if source else None)
+        ordered.setdefault(request.path, request)
 
     def _request(
         self, task: str, fold: Fold, config: TrainConfig, backbone_from: Path | None = None
@@ -217,11 +235,43 @@ def checkpoint_paths(folder: str | Path) -> list[Path]:
     return paths
 
 
-def usable_checkpoint_metas(db: Database, folder: str | Path) -> list[tuple[Path, dict]]:
-    """(path, metadata) of the checkpoints in ``folder`` trained on this database (others
-    are left alone; labels are checked where the points are used); each file read once."""
+def trained_seeds(db: Database, folder: str | Path) -> list[int]:
+    """The training seeds of the checkpoints in ``folder`` trained on this database."""
+    return sorted({seed_of(m) for _, m in _usable_metas(db, folder)})
+
+
+def _usable_metas(db: Database, folder: str | Path) -> list[tuple[Path, dict]]:
     found = [(p, read_checkpoint_meta(p)) for p in checkpoint_paths(folder)]
-    found = [(p, m) for p, m in found if usable(m, db, check_labels=False)]
+    return [(p, m) for p, m in found if usable(m, db, check_labels=False)]
+
+
+def chosen_seed(metas: list[tuple[Path, dict]], seed: int | None, folder) -> int | None:
+    """The seed whose networks are used: ``seed``, refused where ``folder`` has none of
+    it; by default the config's own seed, or where the folder holds none of that, its
+    lowest (None for no networks)."""
+    seeds = sorted({seed_of(m) for _, m in metas})
+    if seed is not None and seed not in seeds:
+        held = ", ".join(map(str, seeds)) or "none"
+        raise FileNotFoundError(
+            f"no networks of seed {seed} in {folder} (its seeds: {held}): train them with "
+            f"garnet-viz train --seeds {seed}"
+        )
+    if seed is not None or not seeds:
+        return seed
+    own = sorted({own_seed(m["config"]) for _, m in metas} & set(seeds))
+    return (own or seeds)[0]
+
+
+def usable_checkpoint_metas(
+    db: Database, folder: str | Path, seed: int | None = None
+) -> list[tuple[Path, dict]]:
+    """(path, metadata) of the checkpoints in ``folder`` trained on this database with
+    one seed (``chosen_seed``: by default the config's own), others left alone (labels
+    are checked where the points are used); each file read once. One seed at a time, so
+    that no map mixes the points of two seeds' networks."""
+    found = _usable_metas(db, folder)
+    picked = chosen_seed(found, seed, folder)
+    found = [(p, m) for p, m in found if seed_of(m) == picked]
     seen: dict[tuple, Path] = {}
     for path, meta in found:
         key = (meta["task"], meta["fold"], meta["modality"])
@@ -234,6 +284,16 @@ def usable_checkpoint_metas(db: Database, folder: str | Path) -> list[tuple[Path
     return found
 
 
+def seed_text(points: pd.DataFrame) -> str:
+    """Which training seed's networks made ``points`` (an embeddings table, or a map's
+    training rows), for the views' info text: ``networks of seed 42``; "" for points
+    that record none (imported maps)."""
+    if "seed" not in points or points.empty:
+        return ""
+    seeds = sorted({int(s) for s in points.seed.unique()})
+    return f"networks of seed {', '.join(map(str, seeds))}"
+
+
 def load_embeddings(
     root,
     checkpoints: str | Path,
@@ -242,15 +302,18 @@ def load_embeddings(
     check_labels: bool = True,
     precision: str = "fp32",
     metas: list[tuple[Path, dict]] | None = None,
+    seed: int | None = None,
 ) -> pd.DataFrame:
-    """Points of every frame for every usable checkpoint, cached beside the checkpoints.
+    """Points of every frame for every usable checkpoint of one seed (``seed``, by default
+    the config's own: ``chosen_seed``), cached beside the checkpoints, each network's
+    apart; the table's ``seed`` column names it.
 
     ``check_labels=False`` accepts weight networks trained on other labels (relabelling);
     ``precision="bf16"`` embeds under bfloat16 autocast (cached apart); ``metas``, the
     ``usable_checkpoint_metas`` already read, saves reading every checkpoint again.
     """
     db = db or open_database(root)
-    metas = usable_checkpoint_metas(db, checkpoints) if metas is None else metas
+    metas = usable_checkpoint_metas(db, checkpoints, seed) if metas is None else metas
     paths = [p for p, _ in metas]
     if not paths:
         raise FileNotFoundError(f"no checkpoint in {checkpoints} was trained on {db.index.root}")
