@@ -25,6 +25,21 @@ HELP = (
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_root(parser)
     add_checkpoints(parser)
+    add_run_arguments(parser)
+    add_modality(parser)
+    parser.add_argument(
+        "--method",
+        choices=("DP", "GSP"),
+        default="DP",
+        help="DP: decision points (the method); GSP: each frame's own point",
+    )
+    add_rule_args(parser)
+    parser.add_argument("--out", type=Path, default=Path("results"), help="folder for compare.csv")
+
+
+def add_run_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--against``, ``--labels``, ``--against-labels``: what runs B and A are, beside
+    ``--checkpoints`` (``workbench`` takes them too)."""
     parser.add_argument(
         "--against",
         type=Path,
@@ -44,28 +59,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="V",
         help="run B's label version (default: the same as --labels)",
     )
-    add_modality(parser)
-    parser.add_argument(
-        "--method",
-        choices=("DP", "GSP"),
-        default="DP",
-        help="DP: decision points (the method); GSP: each frame's own point",
-    )
-    add_rule_args(parser)
-    parser.add_argument("--out", type=Path, default=Path("results"), help="folder for compare.csv")
+
+
+def runs_from_args(args: argparse.Namespace):
+    """Runs A and B of ``add_run_arguments``' options."""
+    from garnet_viz.pipeline.compare import Run
+
+    a = Run(args.checkpoints, args.labels)
+    return a, Run(args.against or args.checkpoints, args.against_labels or args.labels)
 
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.compare import (
-        Run,
         compare_runs,
         comparison_summary,
         format_comparison,
         write_pairs,
     )
 
-    a = Run(args.checkpoints, args.labels)
-    b = Run(args.against or args.checkpoints, args.against_labels or args.labels)
+    a, b = runs_from_args(args)
     pairs = compare_runs(
         args.root, a, b, rules_from_args(args), modality=args.modality, method=args.method
     )

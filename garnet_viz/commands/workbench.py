@@ -7,25 +7,46 @@ import argparse
 from garnet_viz.commands.annotate import add_arguments as add_page_session_arguments
 from garnet_viz.commands.annotate import serve_session
 from garnet_viz.commands.args import rules_from_args
+from garnet_viz.commands.compare import add_run_arguments, runs_from_args
 
 NAME = "workbench"
 HELP = (
     "one browser page for the whole job: every test video of every fold (a click opens its "
-    "sequence in the embedded viewer), the folds side by side, and the weight-bin annotation"
+    "sequence in the embedded viewer), the folds side by side, and the weight-bin annotation; "
+    "with --against or --against-labels, two runs side by side"
 )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """The annotation page's: the database, its networks, the rules and the page's ports."""
+    """The annotation page's: the database, its networks, the rules and the page's ports;
+    and, to compare two runs, ``compare``'s --against, --labels and --against-labels."""
     add_page_session_arguments(parser)
+    add_run_arguments(parser)
 
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.annotation import AnnotationSession
     from garnet_viz.pipeline.workbench import Workbench
 
+    pair = paired_runs(args)
     print(f"loading {args.root}: index, labels, embeddings of {args.checkpoints} ...")
-    session = AnnotationSession(args.root, args.checkpoints, rules_from_args(args))
-    workbench = Workbench(session, args.checkpoints)
+    session = AnnotationSession(args.root, args.checkpoints, rules_from_args(args), seed=args.seed)
+    workbench = Workbench(session, args.checkpoints, pair=pair)
     serve_session(session, args.bind, args.port, args.grpc_port, workbench)
     return 0
+
+
+def paired_runs(args: argparse.Namespace):
+    """The two runs to show side by side, or None when no other run is named."""
+    from garnet_viz.pipeline.paired_runs import PairedRuns
+
+    if args.against is None and args.against_labels is None:
+        if args.labels is not None:
+            raise ValueError(
+                f"--labels {args.labels}: run A's labels are compared only with another run "
+                "(--against DIR or --against-labels V); the Annotate tab edits the current ones"
+            )
+        return None
+    a, b = runs_from_args(args)
+    print(f"comparing A: {a.describe()} with B: {b.describe()} ...")
+    return PairedRuns.open(args.root, a, b, rules_from_args(args))

@@ -11,15 +11,16 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import pandas as pd
 
-from garnet_viz.analysis.evaluation import evaluate_maps, fold_maps
+from garnet_viz.analysis.evaluation import FoldMap, evaluate_maps, fold_maps
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.analysis.statistics import LEVEL, paired_comparison
 from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.label_store import parse_version
-from garnet_viz.pipeline.database import label_store, open_database
+from garnet_viz.pipeline.database import Database, label_store, open_database
 from garnet_viz.pipeline.evaluation import label_functions
 from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
 
@@ -50,17 +51,31 @@ class Run:
         return f"{self.checkpoints}, {labels}"
 
 
-def decided_videos(root: str | Path, run: Run, rules: DecisionRules) -> pd.DataFrame:
-    """Per-video results (as ``evaluate``'s per_video table) of one run. A named label
-    version accepts weight networks trained on other labels, as a relabel does: the
-    clusters, not the networks, follow the labels."""
+class OpenedRun(NamedTuple):
+    """A run's database under its labels, its checkpoints' embeddings, and the map of
+    every (task, fold, modality) they embed."""
+
+    db: Database
+    embeddings: pd.DataFrame
+    maps: dict[tuple[str, int, str], FoldMap]
+
+
+def open_run(root: str | Path, run: Run, rules: DecisionRules) -> OpenedRun:
+    """The run's database, embeddings and maps. A named label version accepts weight
+    networks trained on other labels, as a relabel does: the clusters, not the networks,
+    follow the labels."""
     labels = label_store(root).read(parse_version(run.labels)).labels if run.labels else None
     db = open_database(root, labels)
     metas = usable_checkpoint_metas(db, run.checkpoints)
     embeddings = load_embeddings(
         root, run.checkpoints, db, check_labels=labels is None, metas=metas
     )
-    return evaluate_maps(fold_maps(embeddings, *label_functions(db), rules), rules)
+    return OpenedRun(db, embeddings, fold_maps(embeddings, *label_functions(db), rules))
+
+
+def decided_videos(root: str | Path, run: Run, rules: DecisionRules) -> pd.DataFrame:
+    """Per-video results (as ``evaluate``'s per_video table) of one run."""
+    return evaluate_maps(open_run(root, run, rules).maps, rules)
 
 
 def paired_videos(

@@ -24,8 +24,15 @@ from garnet_viz.pipeline.database import (
 )
 from garnet_viz.pipeline.evaluation import view_maps
 from garnet_viz.pipeline.maps import MapDatabase, left_out_decisions
+from garnet_viz.pipeline.models import seed_text
 from garnet_viz.viz import entities
-from garnet_viz.viz.blueprints import bounds, folds_layout, index_layout, sequence_layout
+from garnet_viz.viz.blueprints import (
+    bounds,
+    folds_layout,
+    index_layout,
+    sequence_layout,
+    side_by_side,
+)
 from garnet_viz.viz.logging import log_text
 from garnet_viz.viz.recordings import SequenceInput, log_fold_grid, log_sequence_view
 from garnet_viz.viz.view import OVERVIEW, OVERVIEW_APP_ID, Recording, View
@@ -51,6 +58,9 @@ def info_markdown(
         f"- labels: {label_version(db)}",
         f"- rules: {rules.describe()}",
     ]
+    networks = seed_text(next(iter(maps.values())).train) if maps else ""
+    if networks:
+        lines.append(f"- {networks}")
     when = "stopped at" if rules.stop_rule == "first" else "decided at"
     for task, decision in decisions.items():
         fold = maps[task]
@@ -100,26 +110,56 @@ def sequence_view_on(
     maps: dict[str, FoldMap],
     rules: DecisionRules,
     only: Sequence[str] | None = None,
+    *,
+    root: str = "",
+    title: str = "",
+    frames: bool = True,
 ) -> View:
     """One sequence frame by frame on maps already made (shared by many sequences).
     ``only``: log just these tasks' maps, points and votes, and the text, not the frames:
-    to complete a view a viewer already shows (its layout still has every task)."""
+    to complete a view a viewer already shows (its layout still has every task).
+    ``root``, ``title``, ``frames``: the entities' prefix, the views' title and whether
+    the frames are logged and shown (``sequence_layout``), for two runs in one recording."""
     row = db.index.sequences.loc[sequence]
     has_rgb = "rgb" in row["modalities"]
+    with_frames = frames and only is None
 
     def log(rec) -> None:
         decisions = {
             t: decide_video(m.regions, m.test_points(sequence), rules) for t, m in maps.items()
         }
-        depth, rgb_png = sequence_frames(db, sequence) if only is None else (None, None)
+        depth, rgb_png = sequence_frames(db, sequence) if with_frames else (None, None)
         info = info_markdown(db, sequence, decisions, maps, rules)
+        if title:
+            info = f"**{title}**\n\n{info}"
         seq = SequenceInput(sequence, depth, rgb_png, info)
         logged = list(maps) if only is None else list(only)
         log_sequence_view(
-            rec, seq, {t: maps[t] for t in logged}, {t: decisions[t] for t in logged}, rules
+            rec, seq, {t: maps[t] for t in logged}, {t: decisions[t] for t in logged}, rules, root
         )
 
-    return View("sequence", sequence_layout(list(maps), has_rgb), log)
+    layout = sequence_layout(list(maps), has_rgb, root=root, title=title, frames=frames)
+    return View("sequence", layout, log)
+
+
+def paired_sequence_view(
+    sequence: str,
+    runs: Sequence[tuple[Database, dict[str, FoldMap], str, str]],
+    rules: DecisionRules,
+) -> View:
+    """One sequence on the maps of several runs, side by side on one time line: per run
+    (its database, its maps, its entities' root, its title) the sequence view under that
+    root, the frames logged once, with the first."""
+    views = [
+        sequence_view_on(db, sequence, maps, rules, root=root, title=title, frames=i == 0)
+        for i, (db, maps, root, title) in enumerate(runs)
+    ]
+
+    def log(rec) -> None:
+        for view in views:
+            view.log(rec)
+
+    return View("sequence", side_by_side(*(v.layout for v in views), name=sequence), log)
 
 
 def folds_view(
@@ -144,11 +184,12 @@ def folds_view(
     if not folds:
         raise FileNotFoundError(f"no {modality} {task} checkpoint was found to show")
     maps = [_fold_maps(db, embeddings, [task], k, modality, rules, made)[task] for k in folds]
+    networks = f"; {seed_text(chosen)}" if seed_text(chosen) else ""
     info = (
         f"**{task}** maps of folds {', '.join(map(str, folds))} on **{data_kind(db.index.root)}"
-        f"** data ({db.index.root}); {rules.describe()}; labels {label_version(db)}. Curves: "
-        "share of each class's test videos whose decision point votes right, frame by frame."
-        + (f" **{note}**" if note else "")
+        f"** data ({db.index.root}); {rules.describe()}; labels {label_version(db)}{networks}. "
+        "Curves: share of each class's test videos whose decision point votes right, frame by "
+        "frame." + (f" **{note}**" if note else "")
     )
     # each fold's network has its own coordinates: each map on its own scale
     scales = [bounds(m.train[["x", "y"]].to_numpy()) for m in maps]

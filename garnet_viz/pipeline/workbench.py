@@ -28,6 +28,7 @@ from garnet_viz.analysis.evaluation import evaluate_maps
 from garnet_viz.data.tasks import task_names
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.evaluation import map_notes, usable_checkpoint_metas
+from garnet_viz.pipeline.paired_runs import PairedRuns, flips
 from garnet_viz.pipeline.views import folds_view, sequence_view_on, video_index
 from garnet_viz.viz.blueprints import STILL, blueprint
 from garnet_viz.viz.view import APP_ID, OVERVIEW_APP_ID, View, recording
@@ -133,11 +134,16 @@ class RecentRecordings:
 
 
 class Workbench:
-    """What the workbench page lists and opens, over one annotation session."""
+    """What the workbench page lists and opens, over one annotation session; with
+    ``pair``, two runs compared: both runs' decisions in the list, both runs' maps in each
+    sequence's recording and in the folds'."""
 
-    def __init__(self, session: AnnotationSession, checkpoints) -> None:
+    def __init__(
+        self, session: AnnotationSession, checkpoints, *, pair: PairedRuns | None = None
+    ) -> None:
         self.session = session
-        self.notes = map_notes(usable_checkpoint_metas(session.db, checkpoints))
+        self.pair = pair
+        self.notes = map_notes(usable_checkpoint_metas(session.db, checkpoints, session.seed))
         self.recent = RecentRecordings()
         self._lock = threading.Lock()
 
@@ -149,7 +155,10 @@ class Workbench:
 
     def videos(self) -> list[dict]:
         """Every test video of every fold, one row each: per task truth, prediction, stop
-        frame and winning share (decision points), wrong ones first."""
+        frame and winning share (decision points), wrong ones first. With two runs, per
+        task also both runs' predictions, whether each is right and B's truth, and per row
+        ``flipped`` (a task A and B decide one right, one wrong) and ``flips`` (which way:
+        ``right->wrong``, ``wrong->right``)."""
         results = pd.concat([self.shape_results, self.session.per_video], ignore_index=True)
         tasks = [t for t in task_names() if t in set(results.task)]
         rows = []
@@ -164,8 +173,27 @@ class Workbench:
                     "stop_frame": None if pd.isna(stop) else int(stop),
                     "share": None if pd.isna(share) else float(share),
                 }
+            if self.pair is not None:
+                self._add_pairs(row, tasks)
             rows.append(row)
         return rows
+
+    def _add_pairs(self, row: dict, tasks: list[str]) -> None:
+        """Both runs' decisions of the row's video, per task both decide."""
+        pairs = self._video_pairs.get((row["sequence"], row["fold"]), {})
+        pairs = {t: p for t, p in pairs.items() if t in tasks}
+        for task, pair in pairs.items():
+            row[task].update(pair)
+        row["flips"] = flips(pairs)
+        row["flipped"] = bool(row["flips"])
+
+    @functools.cached_property
+    def _video_pairs(self) -> dict[tuple[str, int], dict[str, dict]]:
+        return self.pair.video_pairs()
+
+    def comparison(self) -> dict | None:
+        """The two runs and their paired summary, or None with one run."""
+        return None if self.pair is None else self.pair.state()
 
     def sequence_rrd(self, sequence: str) -> bytes:
         """The recording of one test sequence (frames, both maps with their regions, the
@@ -191,15 +219,21 @@ class Workbench:
                 raise KeyError(f"{sequence} is a test video of no fold with networks")
 
             def make() -> bytes:
-                view = sequence_view_on(db, sequence, maps, session.rules)
+                if self.pair is not None:
+                    view = self.pair.sequence_view(sequence)
+                else:
+                    view = sequence_view_on(db, sequence, maps, session.rules)
                 return recording_bytes(sequence, [view], play_state=STILL)
 
             return self.recent.get(sequence, session.version.number, weight, make)
 
     def folds_rrd(self) -> bytes:
-        """The folds side by side, one tab per task, as the session holds the maps."""
+        """The folds side by side, one tab per task, as the session holds the maps; with
+        two runs, one tab per run and task, each run's entities under its root."""
         session = self.session
         with self._lock:
+            if self.pair is not None:
+                return recording_bytes(FOLDS_RECORDING, self.pair.folds_views(), OVERVIEW_APP_ID)
             views = []
             for task_maps in (session.shape, session.weight):
                 if not task_maps.maps:

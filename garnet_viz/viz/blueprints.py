@@ -47,27 +47,47 @@ def map_view(
     )
 
 
-def sequence_layout(tasks: Sequence[str], has_rgb: bool) -> rrb.Horizontal:
-    """Frames and info on the left; per task a map above its vote curves."""
-    frames = [rrb.Spatial2DView(origin=entities.CAMERA_DEPTH, name="depth")]
-    if has_rgb:
-        frames.append(rrb.Spatial2DView(origin=entities.CAMERA_RGB, name="rgb (grey)"))
+def sequence_layout(
+    tasks: Sequence[str],
+    has_rgb: bool,
+    *,
+    root: str = "",
+    title: str = "",
+    frames: bool = True,
+) -> rrb.Horizontal:
+    """Frames and info on the left; per task a map above its vote curves. ``root``: the
+    entities' prefix (the frames stay unprefixed); ``title`` begins every view's name (a
+    run's description, where two runs share a recording); ``frames=False`` leaves the
+    frames out (the other run's layout shows them)."""
+    named = (lambda name: f"{title}: {name}") if title else (lambda name: name)
+    shown = [rrb.Spatial2DView(origin=entities.CAMERA_DEPTH, name="depth")] if frames else []
+    if frames and has_rgb:
+        shown.append(rrb.Spatial2DView(origin=entities.CAMERA_RGB, name="rgb (grey)"))
     left = rrb.Vertical(
-        *frames,
-        rrb.TextDocumentView(origin=entities.SEQUENCE_INFO, name="sequence"),
-        row_shares=[2] * len(frames) + [2],
+        *shown,
+        rrb.TextDocumentView(origin=entities.sequence_info(root), name=named("sequence")),
+        row_shares=[2] * len(shown) + [2],
     )
-    columns = [_task_column(task) for task in tasks]
-    return rrb.Horizontal(left, *columns, column_shares=[2] + [3] * len(tasks), name="sequence")
+    columns = [_task_column(task, root, named) for task in tasks]
+    return rrb.Horizontal(
+        left, *columns, column_shares=[2] + [3] * len(tasks), name=title or "sequence"
+    )
 
 
-def _task_column(task: str) -> rrb.Vertical:
+def _task_column(task: str, root: str, named) -> rrb.Vertical:
     return rrb.Vertical(
-        map_view(entities.task_map(task), f"{task} similarity map"),
-        share_view(entities.votes(task), f"{task} vote shares"),
-        rrb.TextLogView(origin=entities.leading_class(task), name=f"{task} leading class"),
+        map_view(entities.task_map(task, root), named(f"{task} similarity map")),
+        share_view(entities.votes(task, root), named(f"{task} vote shares")),
+        rrb.TextLogView(
+            origin=entities.leading_class(task, root), name=named(f"{task} leading class")
+        ),
         row_shares=[4, 2, 1],
     )
+
+
+def side_by_side(*layouts, name: str) -> rrb.Horizontal:
+    """Layouts in one row, sharing the recording's time line (two runs of one sequence)."""
+    return rrb.Horizontal(*layouts, name=name)
 
 
 def share_view(origin: str, name: str) -> rrb.TimeSeriesView:

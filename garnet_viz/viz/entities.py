@@ -34,9 +34,14 @@ def map_centre(map_path: str, class_name: str) -> str:
     return f"{map_path}/centres/{class_name}"
 
 
-def sequence_points(task: str) -> str:
+def sequence_points(task: str, root: str = "") -> str:
     """The shown sequence's points, decision point and trail on a task's map."""
-    return f"{task_map(task)}/sequence"
+    return f"{task_map(task, root)}/sequence"
+
+
+def sequence_info(root: str = "") -> str:
+    """The sequence view's text panel (``SEQUENCE_INFO`` under ``root``)."""
+    return f"{root}{SEQUENCE_INFO}"
 
 
 def live_points(task: str) -> str:
@@ -44,14 +49,14 @@ def live_points(task: str) -> str:
     return f"{task_map(task)}/live"
 
 
-def votes(task: str) -> str:
+def votes(task: str, root: str = "") -> str:
     """A task's vote-share curves (one child per class), threshold and stop marker."""
-    return f"/{task}/votes"
+    return f"{root}/{task}/votes"
 
 
-def leading_class(task: str) -> str:
+def leading_class(task: str, root: str = "") -> str:
     """The log of which class leads the vote, frame by frame."""
-    return f"{votes(task)}/leading"
+    return f"{votes(task, root)}/leading"
 
 
 def latency(task: str) -> str:

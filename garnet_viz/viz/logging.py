@@ -148,12 +148,14 @@ def log_vote_curves(
     decision: VideoDecision,
     classes: Sequence[str],
     rules: DecisionRules,
+    root: str = "",
 ) -> None:
     """Per-class vote-share curves, the threshold line, the stop marker (at the last frame
-    under the ``final`` rule, when the winner then holds), the leading class."""
+    under the ``final`` rule, when the winner then holds), the leading class; under
+    ``root``."""
     n = len(decision.votes)
     time = _frames(n)
-    path = entities.votes(task)
+    path = entities.votes(task, root)
     log_series_styles(rec, path, classes, width=2.0)
     for k, name in enumerate(classes):
         rec.send_columns(f"{path}/{name}", time, rr.Scalars.columns(scalars=decision.shares[:, k]))
@@ -180,7 +182,7 @@ def log_vote_curves(
     for t in changes:
         rec.set_time(TIMELINE, sequence=t + 1)
         rec.log(
-            entities.leading_class(task),
+            entities.leading_class(task, root),
             rr.TextLog(f"{classes[leading[t]]} leads ({decision.shares[t, leading[t]]:.0%})"),
         )
 

@@ -47,8 +47,11 @@ def log_sequence_view(
     maps: dict[str, FoldMap],
     decisions: dict[str, VideoDecision],
     rules: DecisionRules,
+    root: str = "",
 ) -> None:
-    """Frames, each task's map with the sequence's points and decisions, vote curves, info."""
+    """Frames, each task's map with the sequence's points and decisions, vote curves, info;
+    all but the frames under ``root`` (e.g. ``/a``), so that two runs' maps of one sequence
+    share a recording and its frames."""
     if seq.depth is not None:
         log_depth_frames(rec, entities.CAMERA_DEPTH, seq.depth)
     if seq.rgb_png:
@@ -56,10 +59,10 @@ def log_sequence_view(
     for task, fold in maps.items():
         points = fold.test_points(seq.sequence)
         truth = fold.test_label(seq.sequence)
-        log_map(rec, entities.task_map(task), fold)
-        log_decisions(rec, entities.sequence_points(task), points, decisions[task], truth)
-        log_vote_curves(rec, task, decisions[task], fold.classes, rules)
-    log_text(rec, entities.SEQUENCE_INFO, seq.info)
+        log_map(rec, entities.task_map(task, root), fold)
+        log_decisions(rec, entities.sequence_points(task, root), points, decisions[task], truth)
+        log_vote_curves(rec, task, decisions[task], fold.classes, rules, root)
+    log_text(rec, entities.sequence_info(root), seq.info)
 
 
 def log_fold_grid(

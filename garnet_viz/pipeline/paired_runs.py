@@ -1,0 +1,155 @@
+"""Two runs side by side in the workbench: each run's maps and database (as ``compare``
+opens them), their paired decisions of every test video, and what the page shows of them
+(each video's flips, the McNemar summary, both runs' maps of one sequence or their folds).
+
+The runs are fixed when the workbench opens: a label edit in its Annotate tab changes the
+session's maps, not the two runs compared.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+from garnet_viz.analysis.evaluation import FoldMap, evaluate_maps
+from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.pipeline.compare import (
+    OpenedRun,
+    Run,
+    comparison_summary,
+    open_run,
+    paired_videos,
+)
+from garnet_viz.pipeline.evaluation import map_notes, usable_checkpoint_metas
+from garnet_viz.pipeline.views import folds_view, paired_sequence_view
+from garnet_viz.viz.view import View
+
+MODALITY, METHOD = "depth", "DP"  # what the workbench lists: depth maps, decision points
+RIGHT_TO_WRONG, WRONG_TO_RIGHT = "right->wrong", "wrong->right"  # A's decision -> B's
+
+
+@dataclass(frozen=True)
+class ShownRun:
+    """One run as the workbench shows it: its name ("A" or "B"), its entities' root in
+    the shared recordings, and what ``open_run`` made of it."""
+
+    name: str
+    run: Run
+    opened: OpenedRun
+
+    @property
+    def root(self) -> str:
+        return f"/{self.name.lower()}"
+
+    @property
+    def title(self) -> str:
+        return f"{self.name}: {self.run.describe()}"
+
+    def sequence_maps(self, sequence: str) -> dict[str, FoldMap]:
+        """Per task, this run's depth map of the fold testing ``sequence``."""
+        return {
+            task: m
+            for (task, _, modality), m in self.opened.maps.items()
+            if modality == MODALITY and m.tests(sequence)
+        }
+
+
+class PairedRuns:
+    """Runs A and B over the same test videos, paired video by video."""
+
+    def __init__(self, a: ShownRun, b: ShownRun, rules: DecisionRules) -> None:
+        self.a, self.b, self.rules = a, b, rules
+        self.pairs = paired_videos(
+            evaluate_maps(a.opened.maps, rules),
+            evaluate_maps(b.opened.maps, rules),
+            modality=MODALITY,
+            method=METHOD,
+        )
+        if self.pairs.empty:
+            raise ValueError(
+                f"no {MODALITY} test video is decided by both {a.run.describe()} and "
+                f"{b.run.describe()}"
+            )
+        self.summary = comparison_summary(self.pairs)
+
+    @classmethod
+    def open(cls, root: str | Path, a: Run, b: Run, rules: DecisionRules) -> PairedRuns:
+        """Both runs' databases, embeddings and maps, as ``garnet-viz compare`` opens them."""
+        return cls(
+            ShownRun("A", a, open_run(root, a, rules)),
+            ShownRun("B", b, open_run(root, b, rules)),
+            rules,
+        )
+
+    def video_pairs(self) -> dict[tuple[str, int], dict[str, dict]]:
+        """Per (sequence, fold), per task both runs decide: A's and B's truth (another
+        label version may move a garment), prediction and whether each is right."""
+        out: dict[tuple[str, int], dict[str, dict]] = {}
+        for r in self.pairs.to_dict("records"):
+            out.setdefault((r["sequence"], int(r["fold"])), {})[r["task"]] = {
+                "a_prediction": r["a_prediction"],
+                "b_prediction": r["b_prediction"],
+                "a_truth": r["truth"],
+                "b_truth": r["b_truth"],
+                "a_correct": bool(r["a_correct"]),
+                "b_correct": bool(r["b_correct"]),
+            }
+        return out
+
+    def state(self) -> dict:
+        """What the Videos tab shows above the list: the two runs and, per task, the
+        McNemar counts and p-value and B's accuracy minus A's with its interval."""
+        rows = [
+            {"task": str(task), **{k: _plain(v) for k, v in row.items()}}
+            for task, row in self.summary.to_dict("index").items()
+        ]
+        return {"a": self.a.title, "b": self.b.title, "summary": rows}
+
+    def sequence_view(self, sequence: str) -> View:
+        """``sequence`` on both runs' maps side by side, on one time line (A's entities
+        under ``/a``, B's under ``/b``; the frames once); KeyError when neither tests it."""
+        shown = [(r, r.sequence_maps(sequence)) for r in (self.a, self.b)]
+        runs = [(r.opened.db, maps, r.root, r.title) for r, maps in shown if maps]
+        if not runs:
+            raise KeyError(f"{sequence} is a test video of neither run's folds")
+        return paired_sequence_view(sequence, runs, self.rules)
+
+    def folds_views(self) -> list[View]:
+        """Each run's folds of each task, one tab each, under the run's root."""
+        views = []
+        for run in (self.a, self.b):
+            opened = run.opened
+            notes = map_notes(usable_checkpoint_metas(opened.db, run.run.checkpoints))
+            tasks = sorted({task for task, _, modality in opened.maps if modality == MODALITY})
+            views += [
+                folds_view(
+                    opened.db,
+                    opened.embeddings,
+                    task,
+                    rules=self.rules,
+                    made=opened.maps,
+                    name=f"{run.title}: {task} folds",
+                    root=f"{run.root}/{task}",
+                    note=notes.get(task, ""),
+                )
+                for task in tasks
+            ]
+        return views
+
+
+def flips(pairs: dict[str, dict]) -> list[str]:
+    """Which way a video's decisions moved from A to B, over its tasks (none, one, or
+    both ways where two tasks moved differently)."""
+    moved = {
+        RIGHT_TO_WRONG if p["a_correct"] else WRONG_TO_RIGHT
+        for p in pairs.values()
+        if p["a_correct"] != p["b_correct"]
+    }
+    return sorted(moved)
+
+
+def _plain(value):
+    """A summary cell as JSON takes it (numpy numbers as Python's; NaN as None)."""
+    value = value.item() if hasattr(value, "item") else value
+    return None if isinstance(value, float) and math.isnan(value) else value
