@@ -69,4 +69,4 @@ def test_the_bench_reports_the_training_seconds_the_default_networks_recorded(
     }
     assert found["networks"] == 4 and found["train_seconds"] == recorded
     assert found["total_s"] == pytest.approx(sum(recorded.values())) and found["total_s"] > 0
-    assert not found["within_budget"]  # four networks are not the eight the budget is for
+    assert not found["within_target"]  # four networks are not the eight the target is for

@@ -11,6 +11,7 @@ from garnet_viz.commands.reference import command_reference
 TOP = Path(__file__).resolve().parent.parent
 PAGES = [TOP / "README.md", TOP / "CHANGELOG.md", *sorted((TOP / "docs").rglob("*.md"))]
 PAGES += sorted((TOP / "experiments").glob("*.md")) + [TOP / "checkpoints" / "README.md"]
+PAGES += [TOP / "datasets" / "README.md"]
 
 
 def test_the_committed_command_reference_is_the_parsers():
@@ -118,3 +119,62 @@ def test_a_heading_anchor_is_the_one_github_makes(tmp_path):
     page = tmp_path / "page.md"
     page.write_text("# Top\n## 6. The authors' published maps\n## Top\n```\n# not a heading\n```\n")
     assert github_anchors(page) == {"top", "6-the-authors-published-maps", "top-1"}
+
+
+# Words of a development tracker, which a user of the tool has no use for.
+TRACKER_WORDS = re.compile(r"\bissues?\b|\bbars?\b|\bbudgets?\b", re.IGNORECASE)
+# What may remain: a link to a public tracker, and the interface's own bars (tqdm's
+# progress bar in the terminal, the interval drawn as an error bar in a figure).
+TRACKER_ALLOWED = re.compile(
+    r"https?://[^\s)>\]]+/issues\b[^\s)>\]]*|\bprogress bars?\b|\berror bars?\b",
+    re.IGNORECASE,
+)
+
+
+def tracker_words(text: str) -> list[str]:
+    """The tracker words ``text`` holds once its allowed phrases are taken out."""
+    return TRACKER_WORDS.findall(TRACKER_ALLOWED.sub("", text))
+
+
+def package_texts(path: Path) -> list[tuple[int, str]]:
+    """The prose of one package file a reader sees: a Python file's comments and strings
+    (docstrings, help texts, messages), or the whole of a page, script or style sheet."""
+    import io
+    import tokenize
+
+    if path.suffix != ".py":
+        return list(enumerate(path.read_text().splitlines(), 1))
+    prose = {tokenize.COMMENT, tokenize.STRING, getattr(tokenize, "FSTRING_MIDDLE", -1)}
+    tokens = tokenize.generate_tokens(io.StringIO(path.read_text()).readline)
+    return [(token.start[0], token.string) for token in tokens if token.type in prose]
+
+
+def test_a_tracker_word_is_found_and_an_allowed_phrase_is_not():
+    assert tracker_words("within the 30-minute Budget; see issue 4") == ["Budget", "issue"]
+    assert tracker_words("a tqdm progress bar; https://github.com/o/r/issues/12") == []
+    assert tracker_words("the sidebar and the budgeted issuer") == []
+
+
+def test_no_page_speaks_of_issues_bars_or_budgets():
+    found = [
+        f"{page.relative_to(TOP)}:{n}: {words}"
+        for page in PAGES
+        for n, line in enumerate(page.read_text().splitlines(), 1)
+        if (words := tracker_words(line))
+    ]
+    assert not found, f"tracker words on the pages: {found}"
+
+
+def test_no_comment_docstring_or_help_text_of_the_package_speaks_of_issues_bars_or_budgets():
+    files = [
+        path
+        for path in sorted((TOP / "garnet_viz").rglob("*"))
+        if path.suffix in (".py", ".html", ".js", ".css")
+    ]
+    found = [
+        f"{path.relative_to(TOP)}:{n}: {words}"
+        for path in files
+        for n, text in package_texts(path)
+        if (words := tracker_words(text))
+    ]
+    assert not found, f"tracker words in the package: {found}"

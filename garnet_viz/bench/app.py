@@ -146,13 +146,13 @@ def bench_peak_memory() -> dict | None:
 DEFAULT_NETWORKS = 8  # 2 tasks x the 4 leave-one-garment-out folds of the paper
 
 
-TRAINING_BUDGET_S = 1800  # for those 8 default networks, on 2 cores
+TRAINING_TARGET_S = 1800  # the target for those 8 default networks, on 2 cores
 
 
 def recorded_training_check() -> dict | None:
     """The seconds the default database's networks spent in their epochs, as each checkpoint
     recorded them while it trained (a full training is too long to repeat here), against
-    the project's budget for the 8; None where there are no checkpoints yet."""
+    the 30-minute target for the 8; None where there are no checkpoints yet."""
     from garnet_viz.model.checkpoints import read_checkpoint_meta
 
     found = default_database_checkpoints()
@@ -164,8 +164,8 @@ def recorded_training_check() -> dict | None:
         "networks": len(seconds),
         "train_seconds": seconds,
         "total_s": total,
-        "budget_s": TRAINING_BUDGET_S,
-        "within_budget": len(seconds) == DEFAULT_NETWORKS and total <= TRAINING_BUDGET_S,
+        "target_s": TRAINING_TARGET_S,
+        "within_target": len(seconds) == DEFAULT_NETWORKS and total <= TRAINING_TARGET_S,
         "note": "epochs only, as recorded in each checkpoint; loading the frames excluded",
     }
 

@@ -13,7 +13,9 @@ HELP = "write a simulated database (MuJoCo cloth) in the authors' layout"
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("out", type=Path, help="database root to write (resumed if present)")
-    parser.add_argument("--garments-per-shape", type=int, default=4, help="garments of each shape")
+    parser.add_argument(
+        "--garments-per-shape", type=int, default=4, help="garments of each shape (at least 2)"
+    )
     parser.add_argument("--captures", type=int, default=10, help="videos per garment")
     parser.add_argument("--frames", type=int, default=60, help="frames per video (10 Hz)")
     parser.add_argument("--size", type=size_arg, default=(160, 120), help="WIDTHxHEIGHT")

@@ -24,7 +24,7 @@ from garnet_viz.data.folds import Fold
 from garnet_viz.data.frames import load_frames_parallel, network_frame
 from garnet_viz.data.index import DatabaseIndex
 
-# The maps issue's "hanging" frames, 16-35 (1.5-3.4 s; frame N is at (N-1)/10 s): the
+# The "hanging" frames of the maps, 16-35 (1.5-3.4 s; frame N is at (N-1)/10 s): the
 # simulated gripper holds the garment at 1 m over all of them since simulator version 7
 # (until version 6 it reached 1 m at frame 21, and 16-20 were the end of its lift).
 HANGING = (16, 35)

@@ -61,7 +61,7 @@ def triplet_accuracy(points: np.ndarray, labels: np.ndarray, chunk: int = 256) -
     sample drew it (anchor a uniform frame; positive a uniform frame of its label, dropped
     when it is the anchor; negative a uniform frame, dropped when of the anchor's label),
     so the figure is that sample's expected value: the sample wandered by about +-0.005,
-    too much for a bar at 0.75 that folds missed by 0.001-0.002 (docs/research/training.md,
+    too much for a target of 0.75 that folds missed by 0.001-0.002 (docs/research/training.md,
     2026-12-16). No library counts these; each anchor's negatives are sorted once and its
     positives looked up in them.
     """

@@ -136,7 +136,7 @@ def gripper_height(t: float, duration: float, start_z: float) -> tuple[float, bo
 
     Phases, as fractions of the capture (6 s at 60 frames): rest to 1/20 (0.3 s), lift to
     1/4 (1.5 s), hold to 7/12 (3.5 s), then release and fall for the rest. Frame N is at
-    (N-1)/10 s, so frames 1-4 lie still, 16-35 hang (the probes' and the maps issue's
+    (N-1)/10 s, so frames 1-4 lie still, 16-35 hang (the probes' and the maps'
     "hanging" window) and the garment falls from frame 36.
     """
     rest, lift_end, release = duration / 20, duration / 4, duration * 7 / 12
