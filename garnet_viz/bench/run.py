@@ -22,6 +22,7 @@ from garnet_viz.bench.browser import bench_workbench_browser
 from garnet_viz.bench.live import bench_live_latency, live_agreement_check
 from garnet_viz.bench.maps import bench_import_map
 from garnet_viz.bench.measure import machine
+from garnet_viz.bench.nearest import bench_nearest_million, bench_workbench_nearest
 from garnet_viz.bench.network import (
     bench_embedding_precision,
     bench_inference,
@@ -101,6 +102,7 @@ def _app_figures() -> list[dict]:
     figures += bench_inspection_all_folds(3) or []
     figures += bench_app_serve_all_folds(3) or []
     figures += [f for f in (bench_workbench_server_memory(300),) if f]
+    figures += [f for f in (bench_workbench_nearest(), bench_nearest_million()) if f]
     return figures
 
 

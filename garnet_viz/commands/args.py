@@ -27,6 +27,42 @@ def add_checkpoints(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_seed(parser: argparse.ArgumentParser) -> None:
+    """``--seed S``: whose networks to use where a checkpoint folder holds several
+    training seeds."""
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        help="use the networks trained with this seed (garnet-viz train --seeds); default: "
+        "the config's own seed (42), or the folder's lowest where it has none of that",
+    )
+
+
+def add_seeds(parser: argparse.ArgumentParser) -> None:
+    """``--seeds S,T,...``: train one network per seed."""
+    parser.add_argument(
+        "--seeds",
+        type=seeds_arg,
+        default=None,
+        metavar="S,T,...",
+        help="train one network per seed for each task and fold, e.g. --seeds 0,1,2 (default: "
+        "the config's own seed, 42); the config's own seed keeps the plain file name, another "
+        "adds _seedS; evaluate then reports each seed and their mean and sd",
+    )
+
+
+def seeds_arg(text: str) -> list[int]:
+    """``S`` or ``S,T,...``: training seeds."""
+    try:
+        seeds = [int(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"seeds {text!r}: expected S or S,T,...") from None
+    if any(s < 0 for s in seeds):
+        raise argparse.ArgumentTypeError(f"seeds {text!r}: expected seeds of 0 or more")
+    return seeds
+
+
 def add_task(parser: argparse.ArgumentParser, default: str, every: bool = True) -> None:
     """``--task``: a registered task, or (``every``) all of them."""
     choices = (*task_names(), EVERY_TASK, "all") if every else task_names()

@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 import pandas as pd
 
+from garnet_viz.analysis.decisions import decision_points
 from garnet_viz.analysis.evaluation import (
     FoldDecisions,
     FoldMap,
@@ -49,7 +50,7 @@ from garnet_viz.data.labels import LabelSet, describe_bins
 from garnet_viz.data.problems import LabelError
 from garnet_viz.data.tasks import get_task, versioned_task
 from garnet_viz.pipeline.database import Database, data_kind, open_database
-from garnet_viz.pipeline.models import load_embeddings
+from garnet_viz.pipeline.models import load_embeddings, seed_text
 from garnet_viz.pipeline.relabel import commit_edit, open_store
 from garnet_viz.viz import entities
 from garnet_viz.viz.annotation import ANNOTATE_APP_ID, annotation_blueprint, log_highlight
@@ -115,6 +116,86 @@ def garment_of_selection(event: dict, garments_at: dict[str, np.ndarray]) -> str
     return None
 
 
+@dataclass(frozen=True)
+class MapPoint:
+    """The frame one shown point stands for: a training frame, a test frame, or a test
+    video's decision point at a frame (the running mean of its points up to it)."""
+
+    map: FoldMap
+    kind: str  # "train", "test" or "decision"
+    sequence: str
+    frame: int
+    garment: str
+    label: int  # the garment's class index on the map
+    x: float
+    y: float
+
+
+def map_point(
+    session: AnnotationSession, recording: str, path: str, instance: int, time: int | None
+) -> MapPoint | None:
+    """The point ``instance`` of entity ``path`` in the viewer's ``recording`` as a frame,
+    or None. A folds grid (the Annotate tab's, or the workbench's folds) holds each fold's
+    training points (instance = row of ``FoldMap.train``) and its test videos' decision
+    points (instance = video in name order, at time ``time``); a sequence's recording
+    holds the map of the fold testing it, and the sequence's own point and decision point
+    at time ``time`` (frame ``time`` of the sequence)."""
+    grids = [("", session.weight), (entities.READ_ONLY_MAPS, session.shape)]
+    grids += [(f"/{t.maps[0].task}", t) for t in (session.shape, session.weight) if t.maps]
+    for root, shown in grids:
+        for m, decided in zip(shown.maps, shown.decided, strict=True):
+            grid = entities.fold_map(m.fold, m.task, root)
+            if path == entities.map_train(grid):
+                return _train_point(m, instance)
+            if path == entities.fold_test_decisions(m.fold, m.task, root):
+                return _grid_decision(m, decided, instance, time)
+    for m in session.shape.maps + session.weight.maps:
+        if m.tests(recording):
+            return _sequence_point(m, recording, path, instance, time)
+    return None
+
+
+def _train_point(m: FoldMap, row: int) -> MapPoint | None:
+    if not 0 <= row < len(m.train):
+        return None
+    r = m.train.iloc[row]
+    garment, label = str(r.garment_id), int(r.label)
+    x, y = float(r.x), float(r.y)
+    return MapPoint(m, "train", str(r.sequence), int(r.frame), garment, label, x, y)
+
+
+def _test_frames(m: FoldMap, sequence: str) -> np.ndarray:
+    """The frame numbers of a test sequence in frame order (time t is the t-th)."""
+    return np.sort(m.test.frame[m.test.sequence == sequence].to_numpy())
+
+
+def _grid_decision(m: FoldMap, decided: FoldDecisions, video: int, time: int | None):
+    if time is None or not 0 <= video < len(m.test_videos):
+        return None
+    if not 1 <= time <= len(decided.decision_points):
+        return None
+    v = m.test_videos[video]
+    x, y = decided.decision_points[time - 1, video]
+    frame = int(_test_frames(m, v.sequence)[time - 1])
+    return MapPoint(m, "decision", v.sequence, frame, v.garment_id, v.label, float(x), float(y))
+
+
+def _sequence_point(m: FoldMap, sequence: str, path: str, instance: int, time: int | None):
+    map_path = entities.task_map(m.task)
+    if path == entities.map_train(map_path):
+        return _train_point(m, instance)
+    kinds = {"/points": "test", "/decision_point": "decision"}
+    kind = kinds.get(path.removeprefix(entities.sequence_points(m.task)))
+    points = m.test_points(sequence)
+    if kind is None or time is None or not 1 <= time <= len(points) or instance != 0:
+        return None
+    x, y = (points if kind == "test" else decision_points(points))[time - 1]
+    frame = int(_test_frames(m, sequence)[time - 1])
+    garment = str(m.test.garment_id[m.test.sequence == sequence].iloc[0])
+    label = m.test_label(sequence)
+    return MapPoint(m, kind, sequence, frame, garment, label, float(x), float(y))
+
+
 def weight_dp_mean(accuracy: pd.DataFrame) -> float | None:
     """The weight task's class-mean DP accuracy (%) from an accuracy table."""
     column = "depth DP"
@@ -132,9 +213,11 @@ class AnnotationSession:
         *,
         db: Database | None = None,
         embeddings: pd.DataFrame | None = None,
+        seed: int | None = None,
     ) -> None:
         """Load (or take, from a caller that has them: ``app.py``) the database and the
-        embeddings of every usable checkpoint; the labels are the store's current ones."""
+        embeddings of every usable checkpoint of one training seed (``seed``, by default
+        the config's own); the labels are the store's current ones."""
         self.root = Path(root)
         self.rules = rules
         self.task = versioned_task()
@@ -143,8 +226,9 @@ class AnnotationSession:
         self.db = db or open_database(root, self.version.labels)
         self.db.labels = self.version.labels
         if embeddings is None:
-            embeddings = load_embeddings(root, checkpoints, self.db, check_labels=False)
+            embeddings = load_embeddings(root, checkpoints, self.db, check_labels=False, seed=seed)
         self.embeddings = embeddings
+        self.seed = int(embeddings.seed.iloc[0]) if "seed" in embeddings else seed
         self.shape = self._read_only_maps()
         self.selected: str | None = None
         self.message: dict = {"kind": "info", "text": "click a point on a map to select a garment"}
@@ -258,14 +342,50 @@ class AnnotationSession:
         return urls
 
     # ---- what the researcher does --------------------------------------------------
-    def select_from_event(self, event: dict | str) -> dict:
-        """A viewer event: a click on a point selects its garment; others change nothing."""
+    def select_from_event(self, event: dict | str, frame: int | None = None) -> dict:
+        """A viewer event: a click on a point selects its garment; others change nothing.
+        ``point``: the frame the clicked point stands for (``point_of_event``), None for
+        a click on no map point; ``frame`` is the time cursor's frame at the click."""
         if isinstance(event, str):
             event = json.loads(event)
+        point = self.point_of_event(event, frame)
         gid = garment_of_selection(event, {**self.weight.garments_at, **self.shape.garments_at})
-        if gid is None:
-            return self.state()
-        return self.select(gid)
+        state = self.state() if gid is None else self.select(gid)
+        return {**state, "point": point}
+
+    def point_of_event(self, event: dict, frame: int | None = None) -> dict | None:
+        """The frame a ``selection_change`` event's first map point stands for, with its
+        garment, class, weight bin and the classes whose regions hold it; None where it
+        points at no map point (``frame`` is the time cursor, for points shown per frame)."""
+        if event.get("type") != "selection_change":
+            return None
+        recording = str(event.get("recording_id", ""))
+        for item in event.get("items", []):
+            if item.get("type") != "entity" or item.get("instance_id") is None:
+                continue
+            path = "/" + str(item.get("entity_path", "")).lstrip("/")
+            found = map_point(self, recording, path, int(item["instance_id"]), frame)
+            if found is not None:
+                return self._point_panel(found)
+        return None
+
+    def _point_panel(self, point: MapPoint) -> dict:
+        m = point.map
+        inside = m.regions.contains(np.array([[point.x, point.y]]))[0]
+        labels = self.version.labels
+        return {
+            "task": m.task,
+            "fold": m.fold,
+            "kind": point.kind,
+            "sequence": point.sequence,
+            "frame": point.frame,
+            "garment": point.garment,
+            "class": m.classes[point.label],
+            "bin": labels.weight.get(point.garment),
+            "x": point.x,
+            "y": point.y,
+            "regions": [c for c, held in zip(m.classes, inside, strict=True) if held],
+        }
 
     def select(self, gid: str | None) -> dict:
         """Select a garment (None clears the selection) and highlight it on every map."""
@@ -414,8 +534,9 @@ def session_info(session: AnnotationSession) -> str:
     version = session.version
     return (
         f"**Annotation session** on **{data_kind(session.root)}** data ({session.root}); "
-        f"{session.rules.describe()}; labels v{version.number} ({version.note}). "
-        f"{session.change or 'No edit yet.'} Click a point to select its garment."
+        f"{session.rules.describe()}; labels v{version.number} ({version.note})"
+        + (f"; {seed_text(session.embeddings)}. " if seed_text(session.embeddings) else ". ")
+        + f"{session.change or 'No edit yet.'} Click a point to select its garment."
     )
 
 

@@ -19,7 +19,7 @@ class NearestFrames:
     def __init__(self, session: AnnotationSession) -> None:
         self.session = session
         self._trees: dict[tuple[str, int], MapNeighbours] = {}
-        self._files: dict[tuple[str, int], Path] | None = None
+        self._files: dict[tuple[str, str, int], Path] | None = None
         self._lock = threading.Lock()
 
     def fold_map(self, task: str, fold: int) -> FoldMap:
@@ -40,7 +40,6 @@ class NearestFrames:
         m = self.fold_map(task, fold)
         distances, rows = self._tree(m).nearest(x, y, k)
         train = m.train.iloc[rows]
-        files = self.frame_files()
         return [
             {
                 "sequence": str(row.sequence),
@@ -50,20 +49,25 @@ class NearestFrames:
                 "x": float(row.x),
                 "y": float(row.y),
                 "distance": float(d),
-                "file": files[(str(row.sequence), int(row.frame))],
+                "file": self.frame_file("depth", str(row.sequence), int(row.frame)),
             }
             for row, d in zip(train.itertuples(), distances, strict=True)
         ]
 
-    def frame_files(self) -> dict[tuple[str, int], Path]:
-        """(sequence, frame) -> the database's depth PNG of that frame."""
+    def frame_file(self, modality: str, sequence: str, frame: int) -> Path | None:
+        """The database's PNG of one frame in ``modality`` (``depth``, ``rgb``: the grey
+        frames), or None where the index has none: only files of the index are named."""
         with self._lock:
             if self._files is None:
                 frames = self.session.db.index.frames
-                depth = frames[frames.modality == "depth"]
-                keys = zip(depth.sequence.astype(str), depth.frame.astype(int), strict=True)
-                self._files = dict(zip(keys, map(Path, depth.path), strict=True))
-            return self._files
+                keys = zip(
+                    frames.modality.astype(str),
+                    frames.sequence.astype(str),
+                    frames.frame.astype(int),
+                    strict=True,
+                )
+                self._files = dict(zip(keys, map(Path, frames.path), strict=True))
+            return self._files.get((modality, sequence, int(frame)))
 
     def _tree(self, m: FoldMap) -> MapNeighbours:
         key = (m.task, m.fold)

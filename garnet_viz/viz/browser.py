@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from garnet_viz.data.atomic import write_bytes_atomic
+from garnet_viz.viz import entities
 from garnet_viz.viz.sinks import free_port, serve_file, viewer_url
 from garnet_viz.viz.style import PALETTE
 
@@ -199,3 +200,99 @@ def capture(page, out: Path) -> bytes:
     session.detach()
     write_bytes_atomic(out, png)
     return png
+
+
+def click_a_training_point(page, fold_map, box, png, tries: int = 4) -> tuple[int, str]:
+    """Click the most isolated training point of ``fold_map``, drawn within ``box`` (x0, y0,
+    x1, y1 on the screen), found from its map coordinates, and return its index (or that
+    of a frame mapped to the very same place) and its garment.
+
+    The viewer picks what it drew under the cursor at its last frame, so a click right
+    after the cursor arrives may pick nothing or the cursor's previous place: the click
+    is repeated, at most ``tries`` times, until the viewer reports this very point.
+    """
+    map_path = entities.fold_map(fold_map.fold, fold_map.task)
+    to_screen = calibrate(page, png, map_path, box)
+    xy = fold_map.train[["x", "y"]].to_numpy()
+    screen = to_screen(xy)
+    index = isolated_point(screen, png, box)
+    x, y = screen[index]
+    same = set(np.flatnonzero(np.linalg.norm(screen - screen[index], axis=1) < 0.5))
+    page.mouse.move(x, y, steps=5)
+    seen = []
+    for _ in range(tries):
+        item = entity_item(click_for_selection(page, x, y))
+        seen.append(item)
+        if item and item["path"] == entities.map_train(map_path) and item["instance"] in same:
+            return item["instance"], str(fold_map.train.garment_id.iloc[item["instance"]])
+    raise AssertionError(f"{tries} clicks at ({x:.0f}, {y:.0f}) on point {index}: {seen}")
+
+
+def calibrate(page, png, map_path: str, box, wanted: int = 2):
+    """The map-to-screen transform of one map view, per axis, from clicks on drawn blobs
+    of it and the scene positions the viewer reports for them."""
+    screen, scene = [], []
+    for x, y in drawn_blobs(png, box):
+        if screen and min(abs(x - sx) + abs(y - sy) for sx, sy in screen) < 60:
+            continue  # a far-apart pair gives the transform to a fraction of a pixel
+        item = entity_item(click_for_selection(page, x, y, timeout_s=20))
+        if item and item["path"].startswith(map_path) and item["position"]:
+            screen.append((x, y))
+            scene.append(item["position"][:2])
+        if len(screen) == wanted:
+            break
+    assert len(screen) == wanted, f"clicks on {map_path} gave positions at {screen} only"
+    screen_, scene_ = np.array(screen), np.array(scene)
+    fits = [np.polyfit(scene_[:, k], screen_[:, k], 1) for k in (0, 1)]
+    return lambda xy: np.stack([np.polyval(fits[k], xy[:, k]) for k in (0, 1)], axis=1)
+
+
+def entity_item(event: dict | None) -> dict | None:
+    """The first entity of a selection event: its path, instance and scene position."""
+    for item in (event or {}).get("items", []):
+        if item.get("type") == "entity":
+            return {
+                "path": "/" + str(item.get("entity_path", "")).lstrip("/"),
+                "instance": item.get("instance_id"),
+                "position": item.get("position"),
+            }
+    return None
+
+
+def drawn_blobs(png, box) -> list[tuple[float, float]]:
+    """Centres of small blobs of class colours within ``box`` (points, or bits of contour:
+    either reports a position), corners first, so that two are far apart."""
+    image = cv2.imread(str(png))[:, :, ::-1].astype(int)
+    x0, y0, x1, y1 = box
+    part = image[y0:y1, x0:x1]
+    centres = []
+    for colour in PALETTE[:3]:
+        mask = (np.abs(part - np.array(colour)).max(axis=2) <= 40).astype(np.uint8)
+        count, _, stats, found = cv2.connectedComponentsWithStats(mask)
+        centres += [found[i] + (x0, y0) for i in range(1, count) if 3 <= stats[i][4] <= 60]
+    middle = np.array([(x0 + x1) / 2, (y0 + y1) / 2])
+    return [tuple(c) for c in sorted(centres, key=lambda c: -np.abs(c - middle).sum())]
+
+
+def isolated_point(screen: np.ndarray, png, box) -> int:
+    """The training point within ``box`` whose nearest other drawn thing (a point, contour,
+    centre or label) is farthest on screen, at least 4 pixels from its centre."""
+    image = cv2.imread(str(png))[:, :, ::-1].astype(int)
+    drawn = np.abs(image - 255).max(axis=2) > 40  # anything but the white
+    x0, y0, x1, y1 = box
+    inside = (
+        (screen[:, 0] > x0 + 10)
+        & (screen[:, 0] < x1 - 10)
+        & (screen[:, 1] > y0 + 10)
+        & (screen[:, 1] < y1 - 10)
+    )
+    gaps = np.linalg.norm(screen[:, None] - screen[None], axis=2)
+    gaps[gaps < 0.5] = np.inf  # itself, and the frames mapped to the very same place
+    room = np.where(inside, gaps.min(axis=1), -1.0)
+    for i in np.flatnonzero(inside):  # the drawn pixel nearest beyond the point's own disc
+        x, y = np.round(screen[i]).astype(int)
+        offsets = np.hypot(*(np.argwhere(drawn[y - 12 : y + 13, x - 12 : x + 13]) - 12).T)
+        room[i] = min(room[i], offsets[offsets > 3].min(initial=12))
+    best = int(np.argmax(room))
+    assert room[best] >= 4, f"no training point stands alone on the map (best {room[best]:.1f} px)"
+    return best

@@ -16,6 +16,9 @@ from http import HTTPStatus
 from typing import Any, Protocol
 
 from garnet_viz.pipeline.map_session import MapSession
+from garnet_viz.viz.style import class_colour
+
+NEAREST_K = 8  # training frames the panel shows beside a place
 
 
 class Page(Protocol):
@@ -23,8 +26,11 @@ class Page(Protocol):
 
     session: Any  # an AnnotationSession, or a MapSession on a database of maps
     workbench: Any  # the Workbench, or None on the Annotate page alone
+    frames: Any  # the session's NearestFrames, or None on a database of maps
 
     def videos(self) -> dict: ...
+
+    def frame_url(self, modality: str, sequence: str, frame: int) -> str | None: ...
 
 
 class RequestError(ValueError):
@@ -82,6 +88,24 @@ class Body:
             raise bad(f"{name} {value!r}: expected a whole number")
         return int(number)
 
+    def count(self, name: str, *, default: int | None = None) -> int:
+        """A whole number, or the text of one (as a query sends it); absent: ``default``."""
+        value = self.data.get(name)
+        if value is None and default is not None:
+            return default
+        number = _number(value)
+        if number is None or not number.is_integer():
+            raise bad(f"{name} {value!r}: expected a whole number")
+        return int(number)
+
+    def number(self, name: str) -> float:
+        """A finite number, or the text of one (as a query sends it)."""
+        value = self.data.get(name)
+        number = _number(value)
+        if number is None:
+            raise bad(f"{name} {value!r}: expected a finite number")
+        return number
+
     def flag(self, name: str) -> bool:
         """A true/false field; absent reads as false."""
         value = self.data.get(name, False)
@@ -135,7 +159,7 @@ def _event_item_ok(item: Any) -> bool:
 class Action:
     """One call of the page: what it does, and whether this server offers it."""
 
-    call: Callable[[Page, Body], dict]
+    call: Callable[[Page, Body], dict | list]
     offered: Callable[[Page], bool] = lambda page: True
 
 
@@ -147,10 +171,81 @@ def _shows_maps(page: Page) -> bool:
     return isinstance(page.session, MapSession)
 
 
+def _shows_frames(page: Page) -> bool:
+    return page.frames is not None
+
+
+def _cursor(page: Page, frame: int | None) -> dict:
+    """The time cursor's frame, for a session that places points by it."""
+    return {} if page.frames is None else {"frame": frame}
+
+
+def _with_point_images(page: Page, state: dict) -> dict:
+    """The clicked point's panel with its depth and grey frames' addresses."""
+    point = state.get("point")
+    if point is not None:
+        for key, modality in (("image", "depth"), ("grey", "rgb")):
+            point[key] = page.frame_url(modality, point["sequence"], point["frame"])
+        point["colours"] = class_colours(page.frames.fold_map(point["task"], point["fold"]))
+    return state
+
+
+def class_colours(m) -> dict[str, str]:
+    """Each class of a map with its colour on the maps (#rrggbb), for the panel."""
+    return {c: "#" + bytes(class_colour(k)).hex() for k, c in enumerate(m.classes)}
+
+
+def nearest_frames(page: Page, body: Body) -> list[dict]:
+    """``k`` (default 8) training frames nearest (x, y) on the map of ``task`` on
+    ``fold``, nearest first, each with its depth PNG's address (and its grey one's)."""
+    task, fold = body.text("task"), body.count("fold")
+    x, y, k = body.number("x"), body.number("y"), body.count("k", default=NEAREST_K)
+    try:
+        found = page.frames.nearest(task, fold, x, y, k)
+    except ValueError as err:
+        raise bad(str(err)) from None
+    for f in found:
+        del f["file"]  # a path of this machine: the page gets its address instead
+        f["image"] = page.frame_url("depth", f["sequence"], f["frame"])
+        f["grey"] = page.frame_url("rgb", f["sequence"], f["frame"])
+    return found
+
+
+def sequence_points(page: Page, sequence: str) -> dict:
+    """A test sequence's own point per frame on each task's map of the fold testing it
+    (time t is the t-th), for the nearest frames at the time cursor."""
+    session = page.session
+    maps = [m for m in session.shape.maps + session.weight.maps if m.tests(sequence)]
+    if not maps:
+        raise bad(f"sequence {sequence!r} is a test video of no fold with networks")
+    return {
+        "sequence": sequence,
+        "tasks": {
+            m.task: {
+                "fold": m.fold,
+                "points": m.test_points(sequence).tolist(),
+                "colours": class_colours(m),
+            }
+            for m in maps
+        },
+    }
+
+
 ACTIONS: dict[str, Action] = {
     "state": Action(lambda page, body: page.session.state()),
     "videos": Action(lambda page, body: page.videos(), _has_workbench),
-    "event": Action(lambda page, body: page.session.select_from_event(body.event("event"))),
+    "event": Action(
+        lambda page, body: _with_point_images(
+            page,
+            page.session.select_from_event(
+                body.event("event"), **_cursor(page, body.whole("frame", optional=True))
+            ),
+        )
+    ),
+    "nearest": Action(lambda page, body: nearest_frames(page, body), _shows_frames),
+    "sequence_points": Action(
+        lambda page, body: sequence_points(page, body.text("sequence")), _shows_frames
+    ),
     "select": Action(lambda page, body: page.session.select(body.text("garment", optional=True))),
     "select_video": Action(
         lambda page, body: page.session.select_video(
@@ -180,7 +275,7 @@ ACTIONS: dict[str, Action] = {
 }
 
 
-def act(page: Page, name: str, data: Any) -> dict:
+def act(page: Page, name: str, data: Any) -> dict | list:
     """Run the call ``name`` with the request's JSON ``data``; an unknown call is 404, and
     arguments of the wrong type are 400, before the session sees them."""
     action = ACTIONS.get(name)

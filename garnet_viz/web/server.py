@@ -37,10 +37,11 @@ from collections.abc import Iterator
 from http import HTTPStatus
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from urllib.parse import parse_qs, unquote, urlsplit
+from urllib.parse import parse_qs, quote, unquote, urlsplit
 
 from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
 from garnet_viz.pipeline.map_session import MapSession, connect_map_session
+from garnet_viz.pipeline.nearest import NearestFrames
 from garnet_viz.pipeline.workbench import FOLDS_RECORDING, Workbench
 from garnet_viz.viz.sinks import free_port, grpc_url, reachable_host, start_grpc_server
 from garnet_viz.web.api import RequestError, act, bad
@@ -102,6 +103,8 @@ class AnnotationServer(ThreadingHTTPServer):
         super().__init__((bind, port), _Handler)
         self.session = session
         self.workbench = workbench  # None: the Annotate tab alone (garnet-viz annotate)
+        # the frames of the maps' points and the nearest ones (a database of maps has none)
+        self.frames = None if isinstance(session, MapSession) else NearestFrames(session)
         self.grpc_url = grpc_url
         self.token = secrets.token_urlsafe(24)
         self.assets = viewer_assets()
@@ -174,12 +177,26 @@ class AnnotationServer(ThreadingHTTPServer):
         return act(self, action, body)
 
     def videos(self) -> dict:
-        """The Videos tab: every test video, the folds and the classes to filter by."""
+        """The Videos tab: every test video, the folds and the classes to filter by, and
+        the two runs' paired summary where two are compared (else null)."""
         rows = self.workbench.videos()
         classes = [
             c for m in self.session.shape.maps[:1] + self.session.weight.maps[:1] for c in m.classes
         ]
-        return {"videos": rows, "folds": sorted({r["fold"] for r in rows}), "classes": classes}
+        return {
+            "videos": rows,
+            "folds": sorted({r["fold"] for r in rows}),
+            "classes": classes,
+            "comparison": self.workbench.comparison(),
+        }
+
+    def frame_url(self, modality: str, sequence: str, frame: int) -> str | None:
+        """The address of one frame's PNG on this server (``/frame/TOKEN/MODALITY/SEQUENCE/
+        FRAME.png``), or None where the database's index has no such file."""
+        if self.frames is None or self.frames.frame_file(modality, sequence, frame) is None:
+            return None
+        parts = (self.token, modality, sequence, f"{int(frame)}.png")
+        return "/frame/" + "/".join(quote(p, safe="") for p in parts)
 
     def recording(self, name: str) -> bytes:
         """An .rrd the viewer opens by URL: the folds, or one test sequence."""
@@ -214,6 +231,14 @@ def session_servers(
             rec.disconnect()
         viewer_server.terminate()
         viewer_server.wait(10)
+
+
+def _query_fields(query: dict[str, list[str]]) -> dict[str, str]:
+    """A GET request's query as a call's fields, each given once."""
+    for name, values in query.items():
+        if len(values) > 1:
+            raise bad(f"{name} is given {len(values)} times")
+    return {name: values[0] for name, values in query.items()}
 
 
 def _turn_away(request: socket.socket) -> None:
@@ -328,6 +353,10 @@ class _Handler(BaseHTTPRequestHandler):
             self._asset(path[1:])
         elif path in ("/api/state", "/api/videos"):
             self._api(host, path.removeprefix("/api/"), {})
+        elif path == "/api/nearest":
+            self._api(host, "nearest", _query_fields(query))
+        elif path.startswith("/frame/") and self.server.frames is not None:
+            self._frame(path.removeprefix("/frame/"))
         elif path.startswith("/rrd/") and self.server.workbench is not None:
             self._rrd(path.removeprefix("/rrd/"))
         else:
@@ -376,6 +405,22 @@ class _Handler(BaseHTTPRequestHandler):
         except KeyError as err:
             raise RequestError(HTTPStatus.NOT_FOUND, str(err).strip("'\"")) from None
         self._send(HTTPStatus.OK, data, "application/octet-stream")
+
+    def _frame(self, rest: str) -> None:
+        """``/frame/TOKEN/MODALITY/SEQUENCE/FRAME.png`` (decoded): the PNG file the
+        database's index holds for that frame, byte for byte; the request names a frame,
+        never a path, and a frame the index lacks is 404."""
+        token, _, rest = rest.partition("/")
+        self._check_token(token)
+        modality, _, rest = rest.partition("/")
+        sequence, _, name = rest.rpartition("/")
+        number = name.removesuffix(".png")
+        file = None
+        if name.endswith(".png") and number.isascii() and number.isdigit():
+            file = self.server.frames.frame_file(modality, sequence, int(number))
+        if file is None:
+            raise RequestError(HTTPStatus.NOT_FOUND, f"no {modality} frame {name} of {sequence!r}")
+        self._send(HTTPStatus.OK, file.read_bytes(), "image/png")
 
     def _asset(self, name: str) -> None:
         path = self.server.assets / name
