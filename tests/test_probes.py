@@ -7,6 +7,7 @@ from garnet_viz.data.folds import make_folds
 from garnet_viz.data.probes import (
     ProbeFrames,
     accuracy_by_frame,
+    chance_accuracy,
     held_out_frames,
     run_probes,
     silhouette_features,
@@ -56,6 +57,14 @@ def test_accuracy_by_frame_shows_where_in_the_capture_the_class_is_visible():
         assert 0.2 <= by_frame.loc[:20, probe].mean() <= 0.8  # noise only: chance is 0.5
 
 
+def test_chance_counts_only_the_classes_the_held_out_garments_have():
+    data, labels = frames_with(np.random.default_rng(2), False)
+    folds = make_folds(GARMENTS)[:2]
+    assert chance_accuracy(data, labels, folds) == 0.5  # jeans and towels
+    one_class = np.zeros_like(labels)
+    assert chance_accuracy(data, one_class, folds) == 1.0
+
+
 def test_silhouette_features_of_a_rectangle():
     image = np.zeros((20, 30), np.uint8)
     image[5:15, 10:16] = 200
@@ -84,3 +93,4 @@ def test_probe_command_reads_the_garment_window_only_for_the_pixels(tmp_path, ca
     out = capsys.readouterr().out
     assert "pixels of the garment window 0.5" in out and "silhouette" in out
     assert "by frame number" in out
+    assert "chance 50%" in out  # two shapes in the database, not GarNet's five

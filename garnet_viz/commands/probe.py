@@ -34,11 +34,11 @@ def run(args: argparse.Namespace) -> int:
 
     from garnet_viz.data.probes import (
         accuracy_by_frame,
+        chance_accuracy,
         fold_accuracies,
         held_out_frames,
         probe_frames,
     )
-    from garnet_viz.data.tasks import get_task
     from garnet_viz.pipeline.database import data_kind, open_database
 
     db = open_database(args.root)
@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     labels = np.array([db.labels.label(args.task, g) for g in data.garment_id])
     held_out = held_out_frames(data, labels, folds)  # each probe trained once a fold
     table = fold_accuracies(held_out)
-    chance = 1 / len(get_task(args.task).classes)
+    chance = chance_accuracy(data, labels, folds)
     print(
         f"{args.task} from {args.modality} frames of held-out garments, {data_kind(args.root)} "
         f"data ({args.root}); chance {chance:.0%}; hanging = frames 16-35"

@@ -110,6 +110,13 @@ def held_out_frames(
     return pd.concat(parts, ignore_index=True)
 
 
+def chance_accuracy(data: ProbeFrames, labels: np.ndarray, folds: Sequence[Fold]) -> float:
+    """The accuracy of a uniform guess: 1 over the number of classes the folds' held-out
+    garments have (a database of two shapes has chance 1/2, not 1/5)."""
+    test = np.isin(data.garment_id, [g for fold in folds for g in fold.test])
+    return 1 / max(len(np.unique(labels[test])), 1)
+
+
 def fold_accuracies(held_out: pd.DataFrame) -> pd.DataFrame:
     """One row per probe and fold, and a mean row per probe; accuracies in 0..1, of all
     held-out frames and of the hanging ones."""
