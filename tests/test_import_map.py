@@ -81,21 +81,31 @@ def test_a_folder_that_is_not_a_database_of_maps_is_not_replaced(tmp_path, capsy
 
 
 def _write_hard_map(path, fold):
-    """A fold whose shape 5 overlaps shape 3 (some videos decided wrong) and whose shape 2
-    lies along a diagonal line (strongly correlated x and y), in the published layout."""
+    """A fold whose shape 5 overlaps shape 3 (some videos decided wrong), whose shape 2
+    lies along a diagonal line (x and y correlated past 0.99: a kernel too narrow across
+    it for tiles of the grid) and shape 4 along the other diagonal (past 0.9: tiles with a
+    large cross term), in the published layout."""
     rng = np.random.default_rng(fold)
+    lines = {2: (2.0, 1.0, 0.04), 4: (-2.0, -1.0, 0.2)}  # offset, slope, spread across
+    centres = {1: (-2.0, 0.0), 3: (2.0, 0.0), 5: (1.6, 0.2)}
     rows = []
     for shape in range(1, 6):
         for _garment in range(3):
             for video in range(1, 4):
-                if shape == 2:
+                if shape in lines:
+                    offset, slope, across = lines[shape]
                     along = rng.normal(0.0, 0.8, 22)
-                    points = np.c_[along, 2.0 + along] + rng.normal(0.0, 0.04, (22, 2))
+                    points = np.c_[along, offset + slope * along]
+                    points += rng.normal(0.0, across, (22, 2))
                 else:
-                    centre = {1: (-2.0, 0.0), 3: (2.0, 0.0), 4: (0.0, -2.0), 5: (1.6, 0.2)}
-                    points = rng.normal(centre[shape], 0.35, (22, 2))
+                    points = rng.normal(centres[shape], 0.35, (22, 2))
                 rows += [f"{shape},{x:.10f},{y:.10f},{shape},{video}" for x, y in points]
     return _write(path, rows)
+
+
+def _correlation(region):
+    cov = region.kde.covariance
+    return cov[0, 1] / np.sqrt(cov[0, 0] * cov[1, 1])
 
 
 MAPS = {
@@ -128,8 +138,8 @@ def test_the_fold_at_once_gives_each_video_the_decision_of_its_own_refit(tmp_pat
         np.testing.assert_array_equal(decisions.votes[:, i], one.votes[: len(decisions.votes)])
     if make is MAPS["overlapping and correlated"]:
         assert 0 < per_video.correct.sum() < len(per_video)  # right and wrong decisions alike
-        line = fold.regions.regions[1].kde.covariance
-        assert abs(line[0, 1]) / np.sqrt(line[0, 0] * line[1, 1]) > 0.99
+        regions = fold.regions.regions
+        assert _correlation(regions[1]) > 0.99 and -0.99 < _correlation(regions[3]) < -0.9
 
 
 def test_the_report_made_in_two_processes_equals_the_one_made_here(tmp_path):

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pandas as pd
+from threadpoolctl import threadpool_limits
 
 from garnet_viz.analysis.evaluation import (
     FoldDecisions,
@@ -259,8 +260,14 @@ def _run(work, jobs: list[tuple], workers: int | None) -> list:
         return [work(*job) for job in jobs]
     # Forked workers start at once and never run the caller's script again (as spawned
     # ones would, one without a ``__main__`` guard included).
-    with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+    fork = multiprocessing.get_context("fork")
+    with ProcessPoolExecutor(workers, mp_context=fork, initializer=_one_thread) as pool:
         return list(pool.map(work, *zip(*jobs, strict=True)))
+
+
+def _one_thread() -> None:
+    """A worker's numerical libraries on one thread: the workers share out the cores."""
+    threadpool_limits(1)
 
 
 def evaluate_published(
