@@ -117,6 +117,7 @@ RULES = {
     "exact": DecisionRules(mode="exact"),
     "kcnet": DecisionRules(mode="paper", mass=0.94, grid="authors-folds", stop_rule="first"),
     "final": DecisionRules(mode="paper", grid="authors", stop_rule="final"),
+    "resample seed 3": DecisionRules(mode="paper", resample_seed=3),
 }
 
 
@@ -153,3 +154,28 @@ def test_the_report_made_in_two_processes_equals_the_one_made_here(tmp_path):
     pd.testing.assert_frame_equal(map_report(maps, workers=2), here)
     pd.testing.assert_frame_equal(pd.read_csv(tmp_path / "maps" / "map_report.csv"), here)
     assert (here[["lovo_dp_paper", "lovo_dp_exact"]] < 100).any(axis=None)
+
+
+def test_evaluate_gives_paper_modes_spread_over_resample_seeds_on_imported_maps(tmp_path):
+    files = [write_published_map(tmp_path / f"embeddings_no_0{k}.csv", k) for k in (1, 2)]
+    assert main(["import-map", *map(str, files), "--out", str(tmp_path / "maps")]) == 0
+    maps = open_map_database(tmp_path / "maps")
+    levels = [
+        [
+            r.level
+            for r in maps.fold_map(1, DecisionRules(mode="paper", resample_seed=s)).regions.regions
+        ]
+        for s in (0, 1)
+    ]
+    assert levels[0] != levels[1]  # another resample draws other levels
+    out = tmp_path / "results"
+    argv = ["evaluate", str(tmp_path / "maps"), "--mode", "paper", "--out", str(out)]
+    assert main([*argv, "--resample-seeds", "3"]) == 0
+    spread = pd.read_csv(out / "resample_seeds.csv")
+    assert sorted(spread.resample_seed.unique()) == [0, 1, 2]
+    assert sorted(spread.fold.astype(str).unique()) == ["1", "2", "all"]
+    one = pd.read_csv(out / "accuracy_shape_lovo.csv", index_col=0)
+    seed_0 = spread[spread.resample_seed == 0].set_index("fold").accuracy
+    assert seed_0["1"] == one.loc["1", "average"] and seed_0["all"] == one.loc["mean", "average"]
+    exact = ["evaluate", str(tmp_path / "maps"), "--out", str(out), "--resample-seeds", "2"]
+    assert main(exact) == 2  # exact mode draws no resample

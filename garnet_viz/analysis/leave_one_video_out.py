@@ -117,7 +117,7 @@ class LeftOut:
                 rest, np.zeros(len(rest), int), (name,), rules.mode, rules.mass
             ).regions[0]
         if rules.mode == "paper":
-            return _paper_membership(name, rest, rules, label, self.fold.fold)
+            return _paper_membership(name, rest, rules, rules.resample_seed + label, self.fold.fold)
         kde = _class_kde(name, rest)
         grid = binned_kde_grid(rest, kde)
         return ClassRegion(name, rest.mean(0), mass_level(grid, rules.mass), [], kde, grid=grid)
@@ -126,9 +126,9 @@ class LeftOut:
 def _paper_membership(
     name: str, points: np.ndarray, rules: DecisionRules, seed: int, fold: int
 ) -> ClassRegion:
-    """The paper-mode region of ``confidence_regions`` (its seed the class index, as the
-    whole map's) from the same KDE and resample, its density at the resampled points and
-    on the grid by matrix products (``kde_grid``: scipy's values to ~1e-13, in a tenth of
+    """The paper-mode region of ``confidence_regions`` (its seed the rules' resample seed
+    plus the class index, as the whole map's) from the same KDE and resample, its density
+    at the resampled points and on the grid by matrix products (``kde_grid``: scipy's values to ~1e-13, in a tenth of
     the time, which a region refitted for each of a fold's videos needs)."""
     scaled = points * PAPER_SCALE
     kde = _class_kde(name, scaled)
@@ -161,7 +161,7 @@ def regions_without(fold: FoldMap, sequence: str, label: int, rules: DecisionRul
         (fold.classes[label],),
         rules.mode,
         rules.mass,
-        seed=label,  # the seed the whole map's region of this class had
+        seed=rules.resample_seed + label,  # the seed the whole map's region of this class had
         grid=rules.grid,
         fold=fold.fold,
     )

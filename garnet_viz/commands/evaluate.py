@@ -109,14 +109,16 @@ def _evaluate_published(args: argparse.Namespace) -> int:
 
     from garnet_viz.data.atomic import write_text_atomic
     from garnet_viz.pipeline.maps import evaluate_published, open_map_database
+    from garnet_viz.pipeline.spread import (
+        RESAMPLE_FILE,
+        check_resample_seeds,
+        published_resample_accuracies,
+        resample_range,
+    )
 
     maps = open_map_database(args.root)
     rules = rules_from_args(args)
-    if args.resample_seeds > 1:
-        raise ValueError(
-            f"{args.root} is a database of maps: --resample-seeds is offered on a database "
-            "of frames and networks (the leave-one-video-out regions draw their own resample)"
-        )
+    check_resample_seeds(rules, args.resample_seeds)
     per_video, table, warnings = evaluate_published(maps, rules)
     for line in warnings:
         print(f"warning: {line}", file=sys.stderr)
@@ -129,6 +131,12 @@ def _evaluate_published(args: argparse.Namespace) -> int:
     write_text_atomic(args.out / "per_video.csv", per_video.to_csv(index=False))
     write_text_atomic(args.out / "accuracy_shape_lovo.csv", table.to_csv())
     meta = {"root": str(args.root), **maps.meta, **rules.as_dict(), "warnings": warnings}
+    meta["resample_seeds"] = list(range(args.resample_seeds))
     write_text_atomic(args.out / "evaluation.json", json.dumps({"meta": meta}, indent=1))
+    if args.resample_seeds > 1:
+        spread = published_resample_accuracies(maps, rules, args.resample_seeds, per_video)
+        print("decision points, % right over the resample seeds:")
+        print(resample_range(spread).to_string())
+        write_text_atomic(args.out / RESAMPLE_FILE, spread.to_csv(index=False))
     print(f"wrote {args.out}")
     return 0

@@ -279,9 +279,15 @@ def evaluate_published(
     decided = left_out_decisions(maps, rules)
     per_video = pd.concat([found[1] for found in decided.values()], ignore_index=True)
     warnings = clipping_warnings({(m.task, m.fold, m.modality): m for m, _, _ in decided.values()})
+    return per_video, lovo_table(per_video), warnings
+
+
+def lovo_table(per_video: pd.DataFrame) -> pd.DataFrame:
+    """Per fold and shape the share of videos decided right (%), the class mean of each
+    fold (``average``) and the mean of the folds (row ``mean``)."""
     right = per_video.assign(correct=per_video.correct * 100.0)
     table = right.pivot_table(index="fold", columns="truth", values="correct", aggfunc="mean")
     table = table.reindex(columns=[s for s in SHAPES if s in table.columns])
     table["average"] = table.mean(axis=1)
     table.loc["mean"] = table.mean()
-    return per_video, table.round(1), warnings
+    return table.round(1)

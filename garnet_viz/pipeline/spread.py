@@ -96,3 +96,34 @@ def resample_range(table: pd.DataFrame) -> pd.DataFrame:
     """Per task, modality and fold: the lowest and highest DP accuracy over the seeds."""
     ranged = accuracy_range(table.assign(method="DP"), "resample_seed")
     return ranged.droplevel("method")
+
+
+def published_resample_accuracies(
+    maps, rules, count: int, per_video: pd.DataFrame | None = None
+) -> pd.DataFrame:
+    """The same table as ``resample_accuracies`` for a database of imported maps: each
+    fold's leave-one-video-out class-mean DP accuracy (and the folds' mean, fold ``all``)
+    with paper mode's regions resampled with seeds 0 to ``count`` - 1 (the authors' level
+    comes from an unseeded resample, so their own code's answer moves with it).
+    ``per_video``: the rules' own seed's decisions, when already made."""
+    from garnet_viz.pipeline.maps import evaluate_published, lovo_table
+
+    check_resample_seeds(rules, count)
+    rows = []
+    for seed in range(count):
+        seeded = dataclasses.replace(rules, resample_seed=seed)
+        if seeded == rules and per_video is not None:
+            table = lovo_table(per_video)
+        else:
+            table = evaluate_published(maps, seeded)[1]
+        for fold, accuracy in table["average"].items():
+            rows.append(
+                {
+                    "task": "shape",
+                    "modality": "depth",
+                    "fold": "all" if fold == "mean" else int(fold),
+                    "resample_seed": seed,
+                    "accuracy": float(accuracy),
+                }
+            )
+    return pd.DataFrame(rows)
