@@ -147,3 +147,16 @@ def test_a_relabel_makes_the_kept_recordings_again_under_the_new_labels(
     session.undo()
     assert f"weight bin {old}" in info_text(workbench.sequence_rrd(sequence), tmp_path)
     assert len(counted) == 3
+
+
+def test_toggling_the_test_decisions_twenty_times_leaves_no_thread_behind(trained):
+    from garnet_viz.web.server import session_servers
+
+    session = AnnotationSession(*trained)
+    with session_servers(session):
+        session.show_test_decisions(True)  # the first layout sent: streams settle
+        before = threads()
+        for k in range(20):
+            session.show_test_decisions(k % 2 == 0)
+        after = threads()
+    assert after <= before + 2, f"{before} threads before 20 layouts, {after} after"

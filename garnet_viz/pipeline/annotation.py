@@ -54,6 +54,7 @@ from garnet_viz.pipeline.models import load_embeddings, seed_text
 from garnet_viz.pipeline.relabel import commit_edit, open_store
 from garnet_viz.viz import entities
 from garnet_viz.viz.annotation import ANNOTATE_APP_ID, annotation_blueprint, log_highlight
+from garnet_viz.viz.streams import release_closed_streams, send_blueprint
 
 THUMBNAILS = 4  # frames of the selected garment shown in the panel
 
@@ -556,7 +557,8 @@ def log_session(rec, session: AnnotationSession, what: str) -> None:
     from garnet_viz.viz.recordings import log_fold_grid
 
     if what == "layout":
-        rec.send_blueprint(session_blueprint(session), make_active=True)
+        send_blueprint(rec, session_blueprint(session))
+        release_closed_streams()
         rec.flush()
         return
     if what in ("all", "labels"):

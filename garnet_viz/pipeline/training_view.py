@@ -19,6 +19,7 @@ from garnet_viz.viz.sinks import (
     start_server,
     wait_for_ctrl_c,
 )
+from garnet_viz.viz.streams import release_closed_streams, send_blueprint
 from garnet_viz.viz.training import log_epoch, network_path, training_blueprint
 from garnet_viz.viz.view import recording
 
@@ -45,7 +46,8 @@ class EpochRecorder:
         if key not in self.steps:
             self.steps[key] = 0
             layout = training_blueprint(list(self.steps))
-            self.rec.send_blueprint(layout, make_active=True, make_default=True)
+            send_blueprint(self.rec, layout)
+            release_closed_streams()
         log_epoch(
             self.rec,
             network_path(*key),

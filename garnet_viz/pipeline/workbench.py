@@ -9,7 +9,7 @@ answered at once, until the labels change.
 A served workbench makes hundreds of recordings in one process, so each is made without
 leaving anything behind: rerun 0.41 keeps every recording stream (two threads each, and
 its buffers) until it is released explicitly, and its ``send_blueprint`` keeps the
-blueprint's own stream open besides (``_send_blueprint``, ``_release_closed_streams``).
+blueprint's own stream open besides (``viz.streams``).
 """
 
 from __future__ import annotations
@@ -20,9 +20,6 @@ from collections import OrderedDict
 from collections.abc import Callable
 
 import pandas as pd
-import rerun as rr
-import rerun.blueprint as rrb
-from rerun import bindings
 
 from garnet_viz.analysis.evaluation import evaluate_maps
 from garnet_viz.data.tasks import task_names
@@ -31,6 +28,7 @@ from garnet_viz.pipeline.evaluation import map_notes, usable_checkpoint_metas
 from garnet_viz.pipeline.paired_runs import PairedRuns, flips
 from garnet_viz.pipeline.views import folds_view, sequence_view_on, video_index
 from garnet_viz.viz.blueprints import STILL, blueprint
+from garnet_viz.viz.streams import release_closed_streams, send_blueprint
 from garnet_viz.viz.view import APP_ID, OVERVIEW_APP_ID, View, recording
 
 FOLDS_RECORDING = "folds"
@@ -49,7 +47,7 @@ def recording_bytes(
     try:
         return _logged_bytes(name, views, application, play_state)
     finally:
-        _release_closed_streams()  # the streams of _logged_bytes are unreferenced by now
+        release_closed_streams()  # the streams of _logged_bytes are unreferenced by now
 
 
 def _logged_bytes(name: str, views: list[View], application: str, play_state: str | None):
@@ -57,51 +55,13 @@ def _logged_bytes(name: str, views: list[View], application: str, play_state: st
     try:
         storage = rec.memory_recording()
         layout = blueprint(*(v.layout for v in views), play_state=play_state)
-        _send_blueprint(rec, layout)
+        send_blueprint(rec, layout)
         for view in views:
             view.log(rec)
         rec.flush()
         return storage.drain_as_bytes()
     finally:
         rec.disconnect()  # the memory sink refers back to its stream: this ends the cycle
-
-
-def _send_blueprint(rec: rr.RecordingStream, layout: rrb.Blueprint) -> None:
-    """``rec.send_blueprint(layout, make_active=True, make_default=True)``, the same
-    messages, with the blueprint's stream closed after: rerun 0.41 builds it the same way
-    (``rerun.blueprint.api.create_in_memory_blueprint``) but leaves it open, its memory
-    sink and the stream referring to each other, so that nothing ever releases it."""
-    stream = rr.RecordingStream._from_native(
-        bindings.new_blueprint(
-            application_id=rec.get_application_id(),
-            make_default=False,
-            make_thread_default=False,
-            default_enabled=True,
-        )
-    )
-    try:
-        stream.set_time("blueprint", sequence=0)
-        layout._log_to_stream(stream)
-        storage = stream.memory_recording().storage
-        bindings.send_blueprint(storage, True, True, recording=rec.to_native())
-    finally:
-        stream.disconnect()
-
-
-def _release_closed_streams() -> None:
-    """End the threads and free the buffers of every recording stream nothing refers to
-    any more, as ``rr.init`` does before it starts a recording (rerun 0.41 keeps a dropped
-    stream otherwise, for the life of the process). That call also flushes the streams
-    still open and clears the global recording: the global one is put back; where an open
-    stream cannot flush (its viewer gone), the closed ones wait for the next call."""
-    kept = rr.get_global_data_recording()
-    try:
-        bindings.flush_and_cleanup_orphaned_recordings()
-    except RuntimeError:
-        pass  # rerun reports that stream's failure itself; the bytes are made
-    finally:
-        if kept is not None:
-            rr.set_global_data_recording(kept)
 
 
 class RecentRecordings:

@@ -32,6 +32,7 @@ from garnet_viz.viz.sinks import (
     start_server,
     wait_for_ctrl_c,
 )
+from garnet_viz.viz.streams import release_closed_streams, send_blueprint
 
 APP_ID = "garnet_viz"
 # The viewer keeps one blueprint per application, so the overview (videos' table, folds)
@@ -70,7 +71,8 @@ def open_views(
     layout = blueprint(*(v.layout for v in views)) if with_blueprint else None
     path = open_sink(rec, sink, None if replace_layout else layout)
     if replace_layout and layout is not None:
-        rec.send_blueprint(layout, make_active=True, make_default=True)
+        send_blueprint(rec, layout)
+        release_closed_streams()
     for view in views:
         view.log(rec)
     return path
