@@ -128,8 +128,9 @@ def _paper_membership(
 ) -> ClassRegion:
     """The paper-mode region of ``confidence_regions`` (its seed the rules' resample seed
     plus the class index, as the whole map's) from the same KDE and resample, its density
-    at the resampled points and on the grid by matrix products (``kde_grid``: scipy's values to ~1e-13, in a tenth of
-    the time, which a region refitted for each of a fold's videos needs)."""
+    at the resampled points and on the grid by matrix products (``kde_grid``: scipy's
+    values to ~1e-13, in a tenth of the time, which a region refitted for each of a fold's
+    videos needs)."""
     scaled = points * PAPER_SCALE
     kde = _class_kde(name, scaled)
     sample = kde.resample(1000, seed=np.random.default_rng(seed))
