@@ -1,5 +1,7 @@
 """import-map checks every file before it writes, and replaces a database of maps whole."""
 
+import json
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -173,6 +175,9 @@ def test_evaluate_gives_paper_modes_spread_over_resample_seeds_on_imported_maps(
     assert main([*argv, "--resample-seeds", "3"]) == 0
     spread = pd.read_csv(out / "resample_seeds.csv")
     assert sorted(spread.resample_seed.unique()) == [0, 1, 2]
+    meta = json.loads((out / "evaluation.json").read_text())["meta"]
+    assert meta["resample_seeds"] == [0, 1, 2] and meta["versions"]["numpy"] == np.__version__
+    assert meta["machine"]["kernels"]  # what made the result, as for a database of frames
     assert sorted(spread.fold.astype(str).unique()) == ["1", "2", "all"]
     one = pd.read_csv(out / "accuracy_shape_lovo.csv", index_col=0)
     seed_0 = spread[spread.resample_seed == 0].set_index("fold").accuracy

@@ -108,6 +108,7 @@ def _evaluate_published(args: argparse.Namespace) -> int:
     import sys
 
     from garnet_viz.data.atomic import write_text_atomic
+    from garnet_viz.model.provenance import library_versions, machine
     from garnet_viz.pipeline.maps import evaluate_published, open_map_database
     from garnet_viz.pipeline.spread import (
         RESAMPLE_FILE,
@@ -132,6 +133,7 @@ def _evaluate_published(args: argparse.Namespace) -> int:
     write_text_atomic(args.out / "accuracy_shape_lovo.csv", table.to_csv())
     meta = {"root": str(args.root), **maps.meta, **rules.as_dict(), "warnings": warnings}
     meta["resample_seeds"] = list(range(args.resample_seeds))
+    meta["machine"], meta["versions"] = machine(), library_versions()
     write_text_atomic(args.out / "evaluation.json", json.dumps({"meta": meta}, indent=1))
     if args.resample_seeds > 1:
         spread = published_resample_accuracies(maps, rules, args.resample_seeds, per_video)
