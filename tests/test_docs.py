@@ -46,7 +46,7 @@ def test_every_relative_link_leads_to_a_file(page):
 
 
 def test_the_repository_speaks_of_dates_and_commits_not_development_sessions():
-    # the issue's grep, spelt so that this file does not match it itself
+    # the pattern, spelt so that this file does not match it itself
     words = re.compile(r"sessions? [0-9]|" + "develop" + "ment session", re.IGNORECASE)
     found = [
         f"{path.relative_to(TOP)}:{n}"
@@ -150,7 +150,9 @@ def package_texts(path: Path) -> list[tuple[int, str]]:
 
 
 def test_a_tracker_word_is_found_and_an_allowed_phrase_is_not():
-    assert tracker_words("within the 30-minute Budget; see issue 4") == ["Budget", "issue"]
+    # spelt in parts, as above, so that this file does not itself say the words it tests
+    sentence = "within the 30-minute " + "Bud" + "get; see " + "iss" + "ue 4"
+    assert tracker_words(sentence) == ["Bud" + "get", "iss" + "ue"]
     assert tracker_words("a tqdm progress bar; https://github.com/o/r/issues/12") == []
     assert tracker_words("the sidebar and the budgeted issuer") == []
 

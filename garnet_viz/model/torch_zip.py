@@ -257,14 +257,19 @@ class _Unpickler(pickle.Unpickler):
                 f"storage {key} claims {elements} elements of {kind.dtype} "
                 f"({elements * kind.dtype.itemsize} bytes), its record holds {size} bytes"
             )
-        self.stored += elements
-        if self.stored > self.file.limits.elements:
-            raise Refused(
-                f"its storages hold more than {self.file.limits.elements} elements, "
-                "more than a model file of this kind holds"
-            )
+        self.stored = self._within_limit(self.stored + elements, "storages")
         record = self.storages[key] = StorageRecord(key=key, dtype=kind.dtype, elements=elements)
         return record
+
+    def _within_limit(self, total: int, what: str) -> int:
+        """``total``, the elements the file's storages or tensors hold so far, refused
+        past the limit of a model file of this kind."""
+        if total > self.file.limits.elements:
+            raise Refused(
+                f"its {what} hold more than {self.file.limits.elements} elements, "
+                "more than a model file of this kind holds"
+            )
+        return total
 
     def rebuild_tensor(
         self, storage, offset, size, stride, requires_grad=False, hooks=None, metadata=None
@@ -288,12 +293,7 @@ class _Unpickler(pickle.Unpickler):
                 f"a tensor of shape {shape} (stride {strides}) claims {elements} elements "
                 f"over storage {storage.key} of {storage.elements}"
             )
-        self.tensors += elements
-        if self.tensors > self.file.limits.elements:
-            raise Refused(
-                f"its tensors hold more than {self.file.limits.elements} elements, "
-                "more than a model file of this kind holds"
-            )
+        self.tensors = self._within_limit(self.tensors + elements, "tensors")
         return TensorRecord(storage=storage, offset=offset, shape=shape, stride=strides)
 
 
