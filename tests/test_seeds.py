@@ -104,6 +104,23 @@ def test_evaluate_reports_each_seed_and_their_mean_and_sd(two_seeds, tmp_path):
         assert summary["sd"] == pytest.approx(np.std(values, ddof=1), abs=0.005)
 
 
+def test_compare_pairs_two_seeds_of_one_folder_video_by_video(two_seeds, tmp_path, capsys):
+    root, checkpoints = two_seeds
+    argv = ["compare", str(root), "--checkpoints", str(checkpoints), "--out", str(tmp_path)]
+    assert main([*argv, "--seed", "42", "--against-seed", str(OTHER)]) == 0
+    assert "seed 42" in capsys.readouterr().out
+    pairs = pd.read_csv(tmp_path / "compare.csv")
+    for seed, column in ((42, "a_correct"), (OTHER, "b_correct")):
+        out = tmp_path / f"seed{seed}"
+        evaluated = ["evaluate", str(root), "--checkpoints", str(checkpoints), "--out", str(out)]
+        assert main([*evaluated, "--seed", str(seed)]) == 0
+        videos = pd.read_csv(out / "per_video.csv")
+        videos = videos[(videos.method == "DP") & (videos.modality == "depth")]
+        own = videos.set_index(["task", "sequence"]).correct.astype(bool)
+        paired = pairs.set_index(["task", "sequence"])[column]
+        assert paired.sort_index().equals(own.loc[paired.index].sort_index())
+
+
 def test_the_seed_summary_is_the_mean_and_sample_sd_of_each_groups_seeds():
     from garnet_viz.analysis.spread import with_seed_summary
 

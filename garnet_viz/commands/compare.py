@@ -11,20 +11,23 @@ from garnet_viz.commands.args import (
     add_modality,
     add_root,
     add_rule_args,
+    add_seed,
     rules_from_args,
 )
 
 NAME = "compare"
 HELP = (
     "the same test videos decided by two runs (two checkpoint folders, two label versions, "
-    "or both): what each gets right that the other gets wrong, McNemar's exact p-value and "
-    "the difference of accuracy with a paired garment bootstrap interval"
+    "two training seeds, or more of these at once): what each gets right that the other "
+    "gets wrong, McNemar's exact p-value and the difference of accuracy with a paired "
+    "garment bootstrap interval"
 )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_root(parser)
     add_checkpoints(parser)
+    add_seed(parser)
     add_run_arguments(parser)
     add_modality(parser)
     parser.add_argument(
@@ -38,8 +41,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_run_arguments(parser: argparse.ArgumentParser) -> None:
-    """``--against``, ``--labels``, ``--against-labels``: what runs B and A are, beside
-    ``--checkpoints`` (``workbench`` takes them too)."""
+    """``--against``, ``--labels``, ``--against-labels``, ``--against-seed``: what runs B
+    and A are, beside ``--checkpoints`` and ``--seed`` (``workbench`` takes them too)."""
     parser.add_argument(
         "--against",
         type=Path,
@@ -59,14 +62,23 @@ def add_run_arguments(parser: argparse.ArgumentParser) -> None:
         metavar="V",
         help="run B's label version (default: the same as --labels)",
     )
+    parser.add_argument(
+        "--against-seed",
+        type=int,
+        default=None,
+        metavar="T",
+        help="run B's training seed, of the networks in its folder (default: the same as "
+        "--seed), e.g. --seed 42 --against-seed 1 for two seeds of one folder",
+    )
 
 
 def runs_from_args(args: argparse.Namespace):
     """Runs A and B of ``add_run_arguments``' options."""
     from garnet_viz.pipeline.compare import Run
 
-    a = Run(args.checkpoints, args.labels)
-    return a, Run(args.against or args.checkpoints, args.against_labels or args.labels)
+    b_seed = args.seed if args.against_seed is None else args.against_seed
+    a = Run(args.checkpoints, args.labels, args.seed)
+    return a, Run(args.against or args.checkpoints, args.against_labels or args.labels, b_seed)
 
 
 def run(args: argparse.Namespace) -> int:

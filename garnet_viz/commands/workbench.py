@@ -13,13 +13,14 @@ NAME = "workbench"
 HELP = (
     "one browser page for the whole job: every test video of every fold (a click opens its "
     "sequence in the embedded viewer), the folds side by side, and the weight-bin annotation; "
-    "with --against or --against-labels, two runs side by side"
+    "with --against, --against-labels or --against-seed, two runs side by side"
 )
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The annotation page's: the database, its networks, the rules and the page's ports;
-    and, to compare two runs, ``compare``'s --against, --labels and --against-labels."""
+    and, to compare two runs, ``compare``'s --against, --labels, --against-labels and
+    --against-seed."""
     add_page_session_arguments(parser)
     add_run_arguments(parser)
 
@@ -40,11 +41,12 @@ def paired_runs(args: argparse.Namespace):
     """The two runs to show side by side, or None when no other run is named."""
     from garnet_viz.pipeline.paired_runs import PairedRuns
 
-    if args.against is None and args.against_labels is None:
+    if args.against is None and args.against_labels is None and args.against_seed is None:
         if args.labels is not None:
             raise ValueError(
                 f"--labels {args.labels}: run A's labels are compared only with another run "
-                "(--against DIR or --against-labels V); the Annotate tab edits the current ones"
+                "(--against DIR, --against-labels V or --against-seed T); the Annotate tab "
+                "edits the current ones"
             )
         return None
     a, b = runs_from_args(args)

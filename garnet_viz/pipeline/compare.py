@@ -39,16 +39,19 @@ PAIR_COLUMNS = [
 
 @dataclass(frozen=True)
 class Run:
-    """What decides the videos: a checkpoint folder and a label version (None: the
-    database's current labels)."""
+    """What decides the videos: a checkpoint folder, a label version (None: the
+    database's current labels) and a training seed of the folder's networks (None: the
+    folder's default, ``chosen_seed``)."""
 
     checkpoints: Path
     labels: str | None = None
+    seed: int | None = None
 
     def describe(self) -> str:
         """The run in a few words, as the summary names it."""
         labels = f"labels v{parse_version(self.labels)}" if self.labels else "current labels"
-        return f"{self.checkpoints}, {labels}"
+        seed = "" if self.seed is None else f", seed {self.seed}"
+        return f"{self.checkpoints}{seed}, {labels}"
 
 
 class OpenedRun(NamedTuple):
@@ -66,7 +69,7 @@ def open_run(root: str | Path, run: Run, rules: DecisionRules) -> OpenedRun:
     follow the labels."""
     labels = label_store(root).read(parse_version(run.labels)).labels if run.labels else None
     db = open_database(root, labels)
-    metas = usable_checkpoint_metas(db, run.checkpoints)
+    metas = usable_checkpoint_metas(db, run.checkpoints, run.seed)
     embeddings = load_embeddings(
         root, run.checkpoints, db, check_labels=labels is None, metas=metas
     )
