@@ -6,11 +6,16 @@ python experiments/make_screenshots.py datasets/garnet-sim --checkpoints checkpo
 import argparse
 import shutil
 import tempfile
-import time
 from pathlib import Path
 
 from garnet_viz.cli import main as garnet_viz
-from garnet_viz.viz.browser import capture, launch, local_page, screenshot_recording, settled
+from garnet_viz.viz.browser import (
+    capture_when,
+    launch,
+    local_page,
+    screenshot_recording,
+    settled,
+)
 
 
 def main() -> None:
@@ -59,8 +64,8 @@ def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
         page.click(f"#suggestion-{garment}")
         page.wait_for_selector("#selected-garment", timeout=30_000)
-        time.sleep(15)
-        capture(page, out)
+        if not capture_when(page, out, settled(), timeout_s=300):
+            raise TimeoutError(f"the annotation page did not settle within 300 s: {out}")
         browser.close()
     return out
 
