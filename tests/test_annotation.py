@@ -3,6 +3,7 @@ bad input, concurrent writers, and the page's API with its token."""
 
 import json
 import multiprocessing
+import re
 import urllib.error
 import urllib.request
 
@@ -83,6 +84,15 @@ def test_moving_a_garment_writes_a_version_and_recomputes_the_maps(session):
     assert store.head() == 2 and store.current().labels.weight["towels_1"] == "heavy"
     assert store.current().parent == 1
     assert state["version"]["number"] == 2 and "v1 -> v2 (towels_1=heavy)" in state["change"]
+    assert re.search(
+        r"paired over 18 videos: \d+ right only before, \d+ only after, "
+        r"McNemar p = [\d.e-]+, after - before [+-]\d",
+        state["change"],
+    )
+    average = dict(zip(state["accuracy"]["columns"], state["accuracy"]["rows"][-1], strict=True))
+    assert average["class"] == "average"
+    assert re.fullmatch(r"\d+\.\d \(\d+\.\d-\d+\.\d\)", average["depth DP"])
+    assert "garment bootstrap" in state["accuracy_note"]
     assert state["bins_from"] == "edited by hand: no thresholds give these bins"
     rows = session.weight.maps[0].train.garment_id == "towels_1"
     if rows.any():  # towels_1 trains this fold: its points moved class

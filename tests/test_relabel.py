@@ -1,5 +1,6 @@
 """Versioned weight labels: atomic history, revert, refusals, and exact recomputation."""
 
+import re
 from pathlib import Path
 
 import numpy as np
@@ -145,6 +146,8 @@ def test_relabel_command_versions_and_reports(trained_copy, capsys):
     assert "note: fold 2: light is trained on t-shirts alone (1 garment)" in out
     assert "knowing each garment's shape alone gives held-out triplet accuracy" in out
     assert "weight accuracy (%) per bin, before and after" in out
+    assert re.search(r"average +\d+\.\d \(\d+\.\d-\d+\.\d\)", out)  # with intervals
+    assert "garment bootstrap" in out and "McNemar p" in out
     assert main(["relabel", *common, "--list"]) == 0
     listing = capsys.readouterr().out
     assert "v1" in listing and "* v2" in listing and "thick" in listing

@@ -142,3 +142,24 @@ def test_a_class_with_one_test_garment_has_no_bootstrap_interval():
     intervals = garment_bootstrap(per_video, ["jeans", "towels"])
     assert intervals.loc["towels"].isna().all()
     assert tuple(intervals.loc["jeans"]) == (0.0, 100.0)
+
+
+def test_the_fold_summary_gives_each_fold_its_wilson_and_all_folds_the_bootstrap():
+    from garnet_viz.analysis.report import fold_summary
+
+    per_video = pd.DataFrame(
+        videos_of("jeans_1", 1, "jeans", 7, 3)
+        + videos_of("towels_1", 1, "towels", 7, 3)
+        + videos_of("jeans_2", 2, "jeans", 10, 0)
+        + videos_of("towels_2", 2, "towels", 2, 8)
+    )
+    table = fold_summary(per_video, lambda task: ("jeans", "towels"))
+    assert list(table.columns) == ["1", "2", "all"]
+    low, high = scipy_wilson(14, 20)
+    assert table.at["shape", "1"] == f"70.0 ({low:.1f}-{high:.1f})"
+    low, high = scipy_wilson(12, 20)
+    assert table.at["shape", "2"] == f"60.0 ({low:.1f}-{high:.1f})"
+    both = garment_bootstrap(per_video, ["jeans", "towels"])
+    assert table.at["shape", "all"] == (
+        f"65.0 ({both.low['average']:.1f}-{both.high['average']:.1f})"
+    )

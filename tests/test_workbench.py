@@ -30,6 +30,21 @@ def test_every_test_video_of_every_fold_is_listed_wrong_ones_first(workbench):
         assert set(row["shape"]) == {"truth", "prediction", "correct", "stop_frame", "share"}
 
 
+def test_the_videos_tab_gives_each_task_its_accuracy_per_fold_with_its_interval(workbench):
+    from garnet_viz.analysis.statistics import wilson
+
+    table = workbench.accuracy()
+    assert table["columns"] == ["task", "fold 1", "fold 2", "all"]
+    assert [r[0] for r in table["rows"]] == ["shape", "weight"]
+    results = workbench.shape_results
+    fold = results[(results.fold == 1) & (results.method == "DP")]
+    shape = dict(zip(table["columns"], table["rows"][0], strict=True))
+    # fold 1's three shapes have three videos each: the class mean is the share of videos
+    low, high = wilson(int(fold.correct.sum()), len(fold))
+    assert shape["fold 1"] == f"{100 * fold.correct.mean():.1f} ({low:.1f}-{high:.1f})"
+    assert "Wilson" in table["note"] and "garment bootstrap" in table["note"]
+
+
 def test_a_sequence_recording_is_made_on_demand_with_its_frames_and_maps(workbench, tmp_path):
     sequence = workbench.videos()[0]["sequence"]
     path = tmp_path / "one.rrd"

@@ -51,6 +51,42 @@ def accuracy_intervals(part: pd.DataFrame, rows: Sequence[str]) -> pd.DataFrame:
     return pd.DataFrame(columns).reindex(list(rows)).round(1)
 
 
+def accuracy_with_intervals(
+    per_video: pd.DataFrame, task: str, classes: tuple[str, ...]
+) -> pd.DataFrame:
+    """``accuracy_table`` with each accuracy column's ``C low`` and ``C high`` beside it
+    (``accuracy_intervals``: Wilson over one fold's videos, the garment bootstrap over
+    several)."""
+    ours = accuracy_table(per_video, task, classes)
+    part = per_video[per_video.task == task]
+    return with_intervals(ours, accuracy_intervals(part, list(ours.index)))
+
+
+def fold_summary(
+    per_video: pd.DataFrame,
+    classes_of: Callable[[str], tuple[str, ...]],
+    modality: str = "depth",
+    method: str = "DP",
+) -> pd.DataFrame:
+    """One row per task, one column per fold and ``all``: the class-mean accuracy of the
+    test videos (the tables' ``average`` row) as a cell ``70.0 (56.2-80.9)``, a fold's
+    with the Wilson interval of its videos, ``all`` with the garment bootstrap."""
+    chosen = per_video[(per_video.modality == modality) & (per_video.method == method)]
+    name = f"{modality} {method}"
+    rows = {}
+    for task, part in chosen.groupby("task", sort=True):
+        parts = [*((str(k), g) for k, g in part.groupby("fold", sort=True)), ("all", part)]
+        rows[task] = {
+            fold: interval_cells(
+                accuracy_with_intervals(group, task, classes_of(task))[
+                    [name, f"{name} low", f"{name} high"]
+                ]
+            ).at["average", name]
+            for fold, group in parts
+        }
+    return pd.DataFrame.from_dict(rows, orient="index").rename_axis("task")
+
+
 def paper_intervals(task: str, names: Sequence[str]) -> pd.DataFrame:
     """The paper's columns ``names`` for ``task``, each with ``C low`` and ``C high``
     beside it: the Wilson interval of the counts its percentages are of
@@ -108,8 +144,9 @@ def _bounds(low: float, high: float) -> str:
     return f"({low:.1f}-{high:.1f})" if pd.notna(low) and pd.notna(high) else ""
 
 
-def interval_note(table: pd.DataFrame, task: str) -> str:
-    """What the brackets of ``task``'s accuracy table are."""
+def interval_note(table: pd.DataFrame, task: str, paper: bool = True) -> str:
+    """What the brackets of ``task``'s accuracy table are (with ``paper``, the paper's
+    columns' too)."""
     level = f"{LEVEL:.0%}"
     if any(isinstance(c, str) and c.endswith(" videos low") for c in table.columns):
         ours = (
@@ -122,6 +159,8 @@ def interval_note(table: pd.DataFrame, task: str) -> str:
             f"{level} Wilson interval over the fold's test videos (one garment per class: "
             "the spread from garment to garment is not in it)"
         )
+    if not paper:
+        return f"(low-high): {ours}"
     return f"(low-high): {ours}; paper: Wilson over its test videos ({_paper_sizes(task)})"
 
 
@@ -148,10 +187,10 @@ def evaluation_report(
     tables: dict[str, pd.DataFrame] = {}
     for task in sorted(per_video.task.unique()):
         classes = classes_of(task)
-        ours = accuracy_table(per_video, task, classes)
         part = per_video[per_video.task == task]
-        paper = paper_intervals(task, list(ours.columns)).add_prefix("paper ")
-        ours = with_intervals(ours, accuracy_intervals(part, list(ours.index)))
+        ours = accuracy_with_intervals(per_video, task, classes)
+        names = [c for c in ours.columns if not c.endswith((" low", " high"))]
+        paper = paper_intervals(task, names).add_prefix("paper ")
         tables[f"accuracy_{task}"] = ours.join(paper)
         for (modality, method), _ in part.groupby(["modality", "method"]):
             tables[f"confusion_{task}_{modality}_{method}"] = confusion(

@@ -117,13 +117,16 @@ def _print_diff(store: LabelStore, a: int, b: int) -> None:
 
 
 def _print_report(report) -> None:
+    from garnet_viz.analysis.report import interval_cells, interval_note
+
     print(f"{len(report.moved)} garment(s) moved bin:")
     print(report.moved.to_string(index=False) if len(report.moved) else "  none")
     print(
         "weight accuracy (%) per bin, before and after (no retraining: the weight "
         "maps' points, new clusters):"
     )
-    print(report.accuracy.to_string())
+    print(interval_cells(report.accuracy).to_string())
+    print(interval_note(report.accuracy, "weight", paper=False))
     print(f"{len(report.changed_videos)} video result(s) changed")
     if len(report.changed_videos):
         print(report.changed_videos.to_string(index=False))

@@ -25,7 +25,6 @@ from garnet_viz.analysis.decisions import decision_points
 from garnet_viz.analysis.evaluation import (
     FoldDecisions,
     FoldMap,
-    accuracy_table,
     decide_fold,
     evaluate_maps,
     fold_map,
@@ -37,7 +36,9 @@ from garnet_viz.analysis.label_quality import (
     relabel_suggestions,
     shape_only_triplet_accuracy,
 )
+from garnet_viz.analysis.report import accuracy_with_intervals, interval_cells, interval_note
 from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.analysis.statistics import paired_comparison
 from garnet_viz.data.frames import load_frames
 from garnet_viz.data.label_store import (
     LabelStore,
@@ -282,7 +283,8 @@ class AnnotationSession:
                 for v in shape_only_triplet_accuracy(labels.weight, self.task.classes).values()
             ],
             "selected": self._selected_panel(),
-            "accuracy": _table_json(self.accuracy),
+            "accuracy": _table_json(interval_cells(self.accuracy)),
+            "accuracy_note": interval_note(self.accuracy, self.task.name, paper=False),
             "change": self.change,
             "message": self.message,
             "relog_seconds": self.relog_seconds,
@@ -455,12 +457,14 @@ class AnnotationSession:
                 self.message = {"kind": "info", "text": f"{note}: labels unchanged, no new version"}
                 return self._state()
             before, old = weight_dp_mean(self.accuracy), self.version.number
+            videos_before = self.per_video
             self.version = new
             self._recompute()
             after = weight_dp_mean(self.accuracy)
             self.change = (
                 f"v{old} -> v{new.number} ({note}): {self.task.name} DP class mean "
                 f"{_percent(before)} -> {_percent(after)}"
+                f"{paired_text(videos_before, self.per_video)}"
             )
             self.message = {"kind": "info", "text": f"wrote label version {new.number}"}
             self._emit("labels")
@@ -482,7 +486,7 @@ class AnnotationSession:
         )
         maps = {(m.task, m.fold, m.modality): m for m in self.weight.maps}
         self.per_video = evaluate_maps(maps, self.rules)
-        self.accuracy = accuracy_table(self.per_video, self.task.name, self.task.classes)
+        self.accuracy = accuracy_with_intervals(self.per_video, self.task.name, self.task.classes)
         self.suggestions = relabel_suggestions(
             self.per_video, self.version.labels.weight, self.task.classes
         )
@@ -509,14 +513,35 @@ def _percent(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.1f}%"
 
 
+def paired_text(before: pd.DataFrame, after: pd.DataFrame) -> str:
+    """The same test videos under the labels before and after (depth decision points), in
+    a few words: how many each gets right that the other does not, McNemar's p, and the
+    difference with its paired garment interval; "" where they share no video."""
+    from garnet_viz.pipeline.compare import paired_videos
+
+    pairs = paired_videos(before, after)
+    if pairs.empty:
+        return ""
+    c = paired_comparison(pairs)
+    return (
+        f"; paired over {c.videos} videos: {c.a_only} right only before, {c.b_only} only "
+        f"after, McNemar p = {c.p_value:.3g}, after - before {c.difference:+.1f} points "
+        f"({c.low:+.1f} to {c.high:+.1f})"
+    )
+
+
 def _table_json(table: pd.DataFrame) -> dict:
+    """A table for the page: its cells as text (``68.0 (54.2-79.2)``) or numbers."""
     return {
         "columns": ["class", *map(str, table.columns)],
-        "rows": [
-            [str(i), *(None if pd.isna(v) else float(v) for v in row)]
-            for i, row in table.iterrows()
-        ],
+        "rows": [[str(i), *(_cell(v) for v in row)] for i, row in table.iterrows()],
     }
+
+
+def _cell(value) -> str | float | None:
+    if isinstance(value, str):
+        return value
+    return None if pd.isna(value) else float(value)
 
 
 def highlight_points(session: AnnotationSession) -> dict[str, np.ndarray]:

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pandas as pd
 
-from garnet_viz.analysis.evaluation import accuracy_table, evaluate
+from garnet_viz.analysis.evaluation import evaluate
+from garnet_viz.analysis.report import accuracy_with_intervals
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.label_store import (
     ANY_HEAD,
@@ -91,7 +92,7 @@ class RelabelReport:
     """What changed between two label sets, on the same embeddings."""
 
     moved: pd.DataFrame  # garment, before, after
-    accuracy: pd.DataFrame  # accuracy per class, before and after
+    accuracy: pd.DataFrame  # accuracy per class before and after, each with its interval
     changed_videos: pd.DataFrame  # videos whose prediction changed
     before: pd.DataFrame  # per-video results, old labels
     after: pd.DataFrame  # per-video results, new labels
@@ -124,9 +125,9 @@ def compare(
     after = relabelled_results(embeddings, new, rules)
     task = versioned_task()
     accuracy = (
-        accuracy_table(before, task.name, task.classes)
-        .add_suffix(" before")
-        .join(accuracy_table(after, task.name, task.classes).add_suffix(" after"))
+        accuracy_with_intervals(before, task.name, task.classes)
+        .add_prefix("before ")
+        .join(accuracy_with_intervals(after, task.name, task.classes).add_prefix("after "))
     )
     keys = ["task", "modality", "fold", "method", "sequence"]
     both = before.merge(after, on=keys, suffixes=("_before", "_after"))

@@ -22,7 +22,9 @@ from collections.abc import Callable
 import pandas as pd
 
 from garnet_viz.analysis.evaluation import evaluate_maps
-from garnet_viz.data.tasks import task_names
+from garnet_viz.analysis.report import fold_summary
+from garnet_viz.analysis.statistics import LEVEL
+from garnet_viz.data.tasks import get_task, task_names
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.evaluation import map_notes, usable_checkpoint_metas
 from garnet_viz.pipeline.paired_runs import PairedRuns, flips
@@ -112,6 +114,23 @@ class Workbench:
         """The shape decisions of every test video (the shape maps never change here)."""
         shape = self.session.shape.maps
         return evaluate_maps({(m.task, m.fold, m.modality): m for m in shape}, self.session.rules)
+
+    def accuracy(self) -> dict:
+        """Each task's decision-point accuracy per fold and over the folds, each with its
+        95% interval, as a table for the Videos tab (cells ``70.0 (56.2-80.9)``)."""
+        results = pd.concat([self.shape_results, self.session.per_video], ignore_index=True)
+        modality = str(results.modality.iloc[0]) if len(results) else "depth"
+        table = fold_summary(results, lambda t: get_task(t).classes, modality, "DP")
+        table.columns = [c if c == "all" else f"fold {c}" for c in table.columns]
+        return {
+            "columns": ["task", *table.columns],
+            "rows": [[str(t), *row] for t, row in zip(table.index, table.values, strict=True)],
+            "note": (
+                f"{modality} decision points, class mean (%); a fold: {LEVEL:.0%} Wilson "
+                "interval over its test videos (one garment per class: the spread from "
+                f"garment to garment is not in it); all: {LEVEL:.0%} garment bootstrap"
+            ),
+        }
 
     def videos(self) -> list[dict]:
         """Every test video of every fold, one row each: per task truth, prediction, stop

@@ -177,8 +177,9 @@ class AnnotationServer(ThreadingHTTPServer):
         return act(self, action, body)
 
     def videos(self) -> dict:
-        """The Videos tab: every test video, the folds and the classes to filter by, and
-        the two runs' paired summary where two are compared (else null)."""
+        """The Videos tab: every test video, the folds and the classes to filter by, each
+        task's accuracy per fold with its interval, and the two runs' paired summary where
+        two are compared (else null)."""
         rows = self.workbench.videos()
         classes = [
             c for m in self.session.shape.maps[:1] + self.session.weight.maps[:1] for c in m.classes
@@ -188,6 +189,7 @@ class AnnotationServer(ThreadingHTTPServer):
             "folds": sorted({r["fold"] for r in rows}),
             "classes": classes,
             "comparison": self.workbench.comparison(),
+            "accuracy": self.workbench.accuracy(),
         }
 
     def frame_url(self, modality: str, sequence: str, frame: int) -> str | None:
