@@ -64,6 +64,7 @@ def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
         page.click(f"#suggestion-{garment}")
         page.wait_for_selector("#selected-garment", timeout=30_000)
+        page.evaluate("document.getElementById('panel').scrollTop = 0")  # the panel's top
         if not capture_when(page, out, settled(), timeout_s=300):
             raise TimeoutError(f"the annotation page did not settle within 300 s: {out}")
         browser.close()
