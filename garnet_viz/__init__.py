@@ -1,3 +1,3 @@
 """garnet_viz: visualise, train, evaluate and relabel GarNet with Rerun."""
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"

@@ -180,3 +180,17 @@ def test_no_comment_docstring_or_help_text_of_the_package_speaks_of_issues_bars_
         if (words := tracker_words(text))
     ]
     assert not found, f"tracker words in the package: {found}"
+
+
+def test_the_package_version_is_the_changelogs_newest():
+    import re
+
+    import garnet_viz
+
+    versions = re.findall(
+        r"^## \[(\d+\.\d+\.\d+)\] - \d{4}-\d{2}-\d{2}$",
+        (TOP / "CHANGELOG.md").read_text(),
+        flags=re.M,
+    )
+    pyproject = re.search(r'^version = "(.+)"$', (TOP / "pyproject.toml").read_text(), re.M)
+    assert versions and versions[0] == garnet_viz.__version__ == pyproject.group(1)
