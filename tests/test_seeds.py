@@ -102,6 +102,8 @@ def test_evaluate_reports_each_seed_and_their_mean_and_sd(two_seeds, tmp_path):
         summary = group.set_index("seed").accuracy
         assert summary["mean"] == pytest.approx(np.mean(values), abs=0.005)
         assert summary["sd"] == pytest.approx(np.std(values, ddof=1), abs=0.005)
+        if group.fold.iloc[0] == "all":  # the mean's interval brackets it (tables: 0.1)
+            assert summary["mean low"] - 0.05 <= summary["mean"] <= summary["mean high"] + 0.05
 
 
 def test_compare_pairs_two_seeds_of_one_folder_video_by_video(two_seeds, tmp_path, capsys):
@@ -119,6 +121,42 @@ def test_compare_pairs_two_seeds_of_one_folder_video_by_video(two_seeds, tmp_pat
         own = videos.set_index(["task", "sequence"]).correct.astype(bool)
         paired = pairs.set_index(["task", "sequence"])[column]
         assert paired.sort_index().equals(own.loc[paired.index].sort_index())
+
+
+def test_the_seed_means_interval_is_the_garment_bootstrap_of_each_videos_mean():
+    from garnet_viz.analysis.spread import seed_mean_interval
+    from garnet_viz.analysis.statistics import garment_bootstrap
+
+    def videos(right: dict[str, int]) -> pd.DataFrame:  # garment -> videos right of 10
+        return pd.DataFrame(
+            {
+                "task": "shape",
+                "modality": "depth",
+                "method": "DP",
+                "fold": 1 + i % 2,
+                "sequence": f"{garment}_video_{v:02d}",
+                "garment_id": garment,
+                "truth": garment.split("_")[0],
+                "correct": v <= right[garment],
+            }
+            for i, garment in enumerate(["jeans_1", "jeans_2", "towels_1", "towels_2"])
+            for v in range(1, 11)
+        )
+
+    classes = lambda task: ("jeans", "towels")  # noqa: E731
+    a = videos({"jeans_1": 10, "jeans_2": 4, "towels_1": 8, "towels_2": 0})
+    b = videos({"jeans_1": 6, "jeans_2": 4, "towels_1": 10, "towels_2": 2})
+    same = seed_mean_interval({1: a, 2: a}, classes).set_index("seed").accuracy
+    alone = garment_bootstrap(a, ["jeans", "towels"]).loc["average"]
+    assert same["mean low"] == round(alone.low, 2) and same["mean high"] == round(alone.high, 2)
+    mixed = seed_mean_interval({1: a, 2: b}, classes).set_index("seed").accuracy
+    halfway = a.assign(correct=(a.correct.astype(float) + b.correct) / 2)
+    expected = garment_bootstrap(halfway, ["jeans", "towels"]).loc["average"]
+    assert (mixed["mean low"], mixed["mean high"]) == (
+        round(expected.low, 2),
+        round(expected.high, 2),
+    )
+    assert mixed["mean low"] < (10 + 4 + 6 + 4 + 8 + 10 + 2) / 80 * 100 < mixed["mean high"]
 
 
 def test_the_seed_summary_is_the_mean_and_sample_sd_of_each_groups_seeds():

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 
 from garnet_viz.analysis.evaluation import accuracy_table
+from garnet_viz.analysis.statistics import garment_bootstrap
 
 KEYS = ["task", "modality", "fold", "method"]
 OVER_FOLDS = "all"  # the fold of a row over every fold
@@ -52,6 +53,37 @@ def with_seed_summary(table: pd.DataFrame, seed: str = "seed") -> pd.DataFrame:
             summary.append({**dict(zip(KEYS, key, strict=True)), seed: name, "accuracy": value})
     both = pd.concat([table.astype({seed: object}), pd.DataFrame(summary)], ignore_index=True)
     return both[[*KEYS, seed, "accuracy"]].round({"accuracy": 2})
+
+
+def seed_mean_interval(
+    per_video: dict, classes_of: Callable[[str], tuple[str, ...]]
+) -> pd.DataFrame:
+    """Rows (KEYS, ``seed``, accuracy) for fold ``all``: ``mean low`` and ``mean high``,
+    the 95% garment bootstrap of the seeds' mean. Each test video's correctness is
+    averaged over the seeds (``per_video``: seed -> per-video table, the same videos
+    each), and the test garments are drawn again within each class with their videos, so
+    that the interval holds the garment-to-garment spread that no number of seeds
+    removes; it holds the ``mean`` row's accuracy (the mean of the seeds' tables, which
+    are rounded to 0.1)."""
+    keys = ["task", "modality", "method", "fold", "sequence", "garment_id", "truth"]
+    both = pd.concat(list(per_video.values()), ignore_index=True)
+    mean = both.groupby(keys, as_index=False).correct.mean()
+    rows = []
+    for (task, modality, method), part in mean.groupby(["task", "modality", "method"]):
+        order = [c for c in classes_of(task) if (part.truth == c).any()]
+        bounds = garment_bootstrap(part, order).loc["average"]
+        for name in ("low", "high"):
+            rows.append(
+                {
+                    "task": task,
+                    "modality": modality,
+                    "fold": OVER_FOLDS,
+                    "method": method,
+                    "seed": f"mean {name}",
+                    "accuracy": round(float(bounds[name]), 2),
+                }
+            )
+    return pd.DataFrame(rows, columns=[*KEYS, "seed", "accuracy"])
 
 
 def accuracy_range(table: pd.DataFrame, seed: str = "resample_seed") -> pd.DataFrame:

@@ -82,7 +82,7 @@ def _write_spreads(result, args: argparse.Namespace, out: Path) -> None:
         (out / name).unlink(missing_ok=True)
     seeds = seed_accuracies(result, args.checkpoints)
     if seeds is not None:
-        summary = seeds[seeds.seed.isin(["mean", "sd"])]
+        summary = seeds[seeds.seed.isin(["mean", "sd", "mean low", "mean high"])]
         table = summary.pivot_table(
             index=["task", "modality", "fold", "method"],
             columns="seed",
@@ -90,7 +90,11 @@ def _write_spreads(result, args: argparse.Namespace, out: Path) -> None:
             sort=False,
         )
         print(f"\n== training seeds: accuracy (%) over seeds ({SEEDS_FILE} has each) ==")
-        print(table.to_string())
+        print(table.to_string(na_rep=""))
+        print(
+            "mean low-high: 95% garment bootstrap of the seeds' mean, each test video's "
+            "correctness averaged over the seeds (over the folds only)"
+        )
         write_text_atomic(out / SEEDS_FILE, seeds.to_csv(index=False))
     if args.resample_seeds > 1:
         spread = resample_accuracies(result, args.resample_seeds)

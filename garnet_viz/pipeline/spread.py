@@ -10,7 +10,12 @@ from pathlib import Path
 import pandas as pd
 
 from garnet_viz.analysis.evaluation import evaluate_maps, fold_maps
-from garnet_viz.analysis.spread import accuracy_range, category_accuracies, with_seed_summary
+from garnet_viz.analysis.spread import (
+    accuracy_range,
+    category_accuracies,
+    seed_mean_interval,
+    with_seed_summary,
+)
 from garnet_viz.data.labels import class_names
 from garnet_viz.pipeline.evaluation import Evaluation, label_functions
 from garnet_viz.pipeline.models import load_embeddings, trained_seeds, usable_checkpoint_metas
@@ -22,7 +27,9 @@ RESAMPLE_FILE = "resample_seeds.csv"
 def seed_accuracies(evaluation: Evaluation, checkpoints: str | Path) -> pd.DataFrame | None:
     """Per task, modality, fold (and ``all`` folds) and method, the accuracy of each
     training seed in ``checkpoints`` and their mean and sd (``seed`` ``mean``, ``sd``), on
-    the folds every seed has networks for; None where the folder holds one seed. The
+    the folds every seed has networks for, and over the folds the mean's garment
+    bootstrap interval (``mean low``, ``mean high``: ``seed_mean_interval``); None where
+    the folder holds one seed. The
     seed ``evaluation`` used is not evaluated again."""
     db = evaluation.db
     seeds = trained_seeds(db, checkpoints)
@@ -42,11 +49,13 @@ def seed_accuracies(evaluation: Evaluation, checkpoints: str | Path) -> pd.DataF
         maps = fold_maps(embeddings, *label_functions(db), evaluation.rules)
         results[seed] = evaluate_maps(maps, evaluation.rules)
     shared = _shared_folds(results.values())
+    results = {seed: _only(per_video, shared) for seed, per_video in results.items()}
     tables = [
-        category_accuracies(_only(per_video, shared), class_names).assign(seed=seed)
+        category_accuracies(per_video, class_names).assign(seed=seed)
         for seed, per_video in results.items()
     ]
-    return with_seed_summary(pd.concat(tables, ignore_index=True))
+    summary = with_seed_summary(pd.concat(tables, ignore_index=True))
+    return pd.concat([summary, seed_mean_interval(results, class_names)], ignore_index=True)
 
 
 def _shared_folds(tables) -> set[tuple]:
