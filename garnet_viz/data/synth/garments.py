@@ -15,8 +15,9 @@ import numpy as np
 from garnet_viz.data.layout import SHAPES, garment_id
 
 # Per shape: (width range m, length range m, areal density range g/m^2, layers).
-# Densities are fabric weights of real garments: shirting 100-140, jersey 140-220,
-# knitwear 250-450, denim 300-460, terry towelling 300-600 g/m^2. Sizes sit at the small end
+# Each density range covers the weights of its real fabric and a little beyond (shirting
+# 100-140, reaching into jersey; jersey 140-220; knitwear 250-450; denim 300-460; terry
+# towelling 300-600 g/m^2). Sizes sit at the small end
 # of adult size charts (docs/research/simulator.md, "Variants of version 7", cites two and says why
 # real S-XL spreads were not taken).
 _RANGES: dict[str, tuple[tuple[float, float], tuple[float, float], tuple[float, float], int]] = {
