@@ -86,7 +86,7 @@ def test_moving_a_garment_writes_a_version_and_recomputes_the_maps(session):
     assert state["version"]["number"] == 2 and "v1 -> v2 (towels_1=heavy)" in state["change"]
     assert re.search(
         r"paired over 18 videos: \d+ right only before, \d+ only after, "
-        r"McNemar p = [\d.e-]+, after - before [+-]\d",
+        r"McNemar p = [\d.e-]+, after - before [+-]\d+\.\d points of the videos \(",
         state["change"],
     )
     average = dict(zip(state["accuracy"]["columns"], state["accuracy"]["rows"][-1], strict=True))

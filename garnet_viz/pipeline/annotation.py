@@ -525,8 +525,8 @@ def paired_text(before: pd.DataFrame, after: pd.DataFrame) -> str:
     c = paired_comparison(pairs)
     return (
         f"; paired over {c.videos} videos: {c.a_only} right only before, {c.b_only} only "
-        f"after, McNemar p = {c.p_value:.3g}, after - before {c.difference:+.1f} points "
-        f"({c.low:+.1f} to {c.high:+.1f})"
+        f"after, McNemar p = {c.p_value:.3g}, after - before {c.difference:+.1f} points of "
+        f"the videos ({c.low:+.1f} to {c.high:+.1f})"
     )
 
 
