@@ -191,8 +191,9 @@ def add_output_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--bind",
         default="127.0.0.1",
-        help="address the web viewer and app's annotation page bind (default 127.0.0.1, "
-        "this machine only; bound to another, the page opens from its printed link alone, "
+        help="address the web viewer (and app's workbench page) binds (default 127.0.0.1, "
+        "this machine only; bound to another, the web viewer is open to that network, which "
+        "it does not ask for a token, and app's page opens from its printed link alone, "
         "which carries its token)",
     )
     parser.add_argument(
