@@ -10,6 +10,7 @@ from pathlib import Path
 
 from garnet_viz.cli import main as garnet_viz
 from garnet_viz.viz.browser import (
+    PAGE_SIZE,
     capture_when,
     launch,
     local_page,
@@ -59,7 +60,7 @@ def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path
     with session_servers(session) as page_server, sync_playwright() as playwright:
         page_server.start()
         browser = launch(playwright)
-        page = local_page(browser, (1600, 900))
+        page = local_page(browser, PAGE_SIZE)
         page.goto(page_server.url)
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
         page.click(f"#suggestion-{garment}")

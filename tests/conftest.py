@@ -1,6 +1,5 @@
 """Shared fixtures: the tiny trained database is made once per test session."""
 
-import shutil
 import sys
 from pathlib import Path
 
@@ -8,7 +7,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from trained_fixture import make_trained  # noqa: E402
+from trained_fixture import copy_trained, make_trained  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -27,10 +26,7 @@ def trained(tmp_path_factory):
 @pytest.fixture
 def trained_copy(trained, tmp_path):
     """A private copy of ``trained`` that a test may change."""
-    root, checkpoints = trained
-    shutil.copytree(root, tmp_path / "db")
-    shutil.copytree(checkpoints, tmp_path / "ck")
-    return tmp_path / "db", tmp_path / "ck"
+    return copy_trained(trained, tmp_path)
 
 
 def pytest_configure(config):

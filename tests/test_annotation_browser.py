@@ -12,12 +12,15 @@ import pytest
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
 from garnet_viz.viz.browser import (
+    MAPS_BOX,
+    PAGE_SIZE,
     all_of,
     capture_when,
     changed_from,
     chromium_path,
     click_a_training_point,
     colour_share,
+    first_map_box,
     launch,
     local_page,
     settled,
@@ -29,8 +32,6 @@ pytestmark = [
     pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed"),
     pytest.mark.slow,
 ]
-SIZE = (1600, 900)
-MAPS = (0, 60, SIZE[0] - 400, 420)  # the viewer's row of four maps, left of the panel
 LIGHT, HEAVY = PALETTE[0], PALETTE[2]
 
 
@@ -56,7 +57,7 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
     assert fold_1.fold == 1
     with sync_playwright() as playwright:
         browser = launch(playwright)
-        page = local_page(browser, SIZE)
+        page = local_page(browser, PAGE_SIZE)
         page.goto(server.url)
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
         page.wait_for_function(
@@ -65,7 +66,7 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
         )
         loaded = tmp_path / "loaded.png"
         assert capture_when(page, loaded, settled(), timeout_s=180), "the maps never settled"
-        box = map_box(len(session.weight.maps))
+        box = first_map_box(len(session.weight.maps))
         index, clicked = click_a_training_point(page, fold_1, box, loaded)
         page.wait_for_function(
             "g => document.querySelector('#selected-garment')?.innerText === g",
@@ -93,14 +94,9 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
     assert "v1 -> v2 (towels_1=heavy)" in change
     # the viewer got the new labels: on the maps, light's colour gave way to heavy's
     shares = {
-        name: [colour_share(tmp_path / f"{name}.png", c, box=MAPS) for c in (LIGHT, HEAVY)]
+        name: [colour_share(tmp_path / f"{name}.png", c, box=MAPS_BOX) for c in (LIGHT, HEAVY)]
         for name in ("before", "after")
     }
     assert shares["before"][0] > 0.0005, f"no light points on the maps: {shares}"
     assert shares["after"][0] < shares["before"][0], shares
     assert shares["after"][1] > shares["before"][1], shares
-
-
-def map_box(folds: int) -> tuple[int, int, int, int]:
-    """Fold 1's map on the screen: the leftmost of the viewer's row of ``folds`` maps."""
-    return (8, 100, (MAPS[2] - MAPS[0]) // folds - 8, MAPS[3])

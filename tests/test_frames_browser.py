@@ -12,9 +12,11 @@ import pytest
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.workbench import Workbench
 from garnet_viz.viz.browser import (
+    PAGE_SIZE,
     capture_when,
     chromium_path,
     click_a_training_point,
+    first_map_box,
     launch,
     local_page,
     settled,
@@ -25,8 +27,6 @@ pytestmark = [
     pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed"),
     pytest.mark.slow,
 ]
-SIZE = (1600, 900)
-MAPS = (0, 60, SIZE[0] - 400, 420)  # the viewer's row of four maps, left of the panel
 
 DECODED = """img => {
     const canvas = document.createElement("canvas");
@@ -48,7 +48,7 @@ def test_a_click_on_a_training_point_shows_that_frames_depth_image(trained, tmp_
     with session_servers(session) as server, sync_playwright() as playwright:
         server.start()
         browser = launch(playwright)
-        page = local_page(browser, SIZE)
+        page = local_page(browser, PAGE_SIZE)
         page.goto(server.url)
         page.wait_for_function(
             "(document.body.dataset.opened || '').split(' ').includes('annotate')",
@@ -56,7 +56,7 @@ def test_a_click_on_a_training_point_shows_that_frames_depth_image(trained, tmp_
         )
         loaded = tmp_path / "loaded.png"
         assert capture_when(page, loaded, settled(), timeout_s=180), "the maps never settled"
-        box = (8, 100, (MAPS[2] - MAPS[0]) // len(session.weight.maps) - 8, MAPS[3])
+        box = first_map_box(len(session.weight.maps))
         index, _ = click_a_training_point(page, fold_1, box, loaded)
         row = fold_1.train.iloc[index]
         shown = f"{row.sequence}:{int(row.frame)}"
@@ -87,7 +87,7 @@ def test_a_link_with_a_frame_opens_the_sequence_at_that_frame_with_its_nearest_f
     with session_servers(session, workbench=workbench) as server, sync_playwright() as playwright:
         server.start()
         browser = launch(playwright)
-        page = local_page(browser, SIZE)
+        page = local_page(browser, PAGE_SIZE)
         page.goto(f"{server.url}?sequence={sequence}&frame=12")
         page.wait_for_function(
             "s => document.body.dataset.frameOf === s && document.body.dataset.frame === '12'",

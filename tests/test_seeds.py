@@ -2,12 +2,12 @@
 
 import dataclasses
 import json
-import shutil
 
 import numpy as np
 import pandas as pd
 import pytest
 import torch
+from trained_fixture import copy_trained
 
 from garnet_viz.analysis.evaluation import fold_map
 from garnet_viz.analysis.rules import DecisionRules
@@ -28,15 +28,12 @@ TINY = {"steps_per_epoch": "2", "batch": "4", "input_size": "32"}
 @pytest.fixture(scope="module")
 def two_seeds(trained, tmp_path_factory):
     """(root, checkpoints) of the tiny database with networks of seeds 42 and ``OTHER``."""
-    root, checkpoints = trained
-    base = tmp_path_factory.mktemp("seeds")
-    shutil.copytree(root, base / "db")
-    shutil.copytree(checkpoints, base / "ck")
+    root, checkpoints = copy_trained(trained, tmp_path_factory.mktemp("seeds"))
     job = TrainJob(
-        ["shape", "weight"], [1, 2], epochs=2, out=base / "ck", overrides=TINY, seeds=[OTHER]
+        ["shape", "weight"], [1, 2], epochs=2, out=checkpoints, overrides=TINY, seeds=[OTHER]
     )
-    train_many(base / "db", job, progress=False)
-    return base / "db", base / "ck"
+    train_many(root, job, progress=False)
+    return root, checkpoints
 
 
 def test_two_seeds_give_two_checkpoints_that_name_their_seed_and_differ(two_seeds):

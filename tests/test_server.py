@@ -5,7 +5,6 @@ origin of either local name is accepted; requests served at once are bounded.
 Every connection goes to 127.0.0.1, even to a server bound to 0.0.0.0."""
 
 import json
-import shutil
 import socket
 import threading
 import time
@@ -14,6 +13,7 @@ import urllib.request
 
 import pytest
 from authors_files import write_published_map
+from trained_fixture import copy_trained
 
 from garnet_viz.cli import main
 from garnet_viz.pipeline.annotation import AnnotationSession
@@ -28,11 +28,7 @@ GRPC = "rerun+http://127.0.0.1:1/proxy"
 @pytest.fixture(scope="module")
 def copied(trained, tmp_path_factory):
     """A private copy of the trained database (its label store may change)."""
-    root, checkpoints = trained
-    folder = tmp_path_factory.mktemp("server")
-    shutil.copytree(root, folder / "db")
-    shutil.copytree(checkpoints, folder / "ck")
-    return folder / "db", folder / "ck"
+    return copy_trained(trained, tmp_path_factory.mktemp("server"))
 
 
 @pytest.fixture(scope="module")

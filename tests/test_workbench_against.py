@@ -2,11 +2,10 @@
 where they differ (as ``garnet-viz compare`` writes them), both runs' maps in a sequence's
 recording, and the same rows in a real browser."""
 
-import shutil
-
 import pandas as pd
 import pytest
 from rrd_table import read_rrd
+from trained_fixture import copy_trained
 
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.cli import main
@@ -25,13 +24,10 @@ MOVES = {"towels_2": "light", "jeans_2": "heavy", "t-shirts_1": "medium"}
 def relabelled(trained, tmp_path_factory):
     """(root, checkpoints) of a copy of the tiny database with a second label version
     that moves three garments to other weight bins."""
-    root, checkpoints = trained
-    base = tmp_path_factory.mktemp("against")
-    shutil.copytree(root, base / "db")
-    shutil.copytree(checkpoints, base / "ck")
-    store = open_store(base / "db")
+    root, checkpoints = copy_trained(trained, tmp_path_factory.mktemp("against"))
+    store = open_store(root)
     store.commit(with_overrides(store.current().labels, MOVES), "three garments move")
-    return base / "db", base / "ck"
+    return root, checkpoints
 
 
 @pytest.fixture(scope="module")

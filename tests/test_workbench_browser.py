@@ -8,6 +8,7 @@ from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
 from garnet_viz.pipeline.workbench import Workbench
 from garnet_viz.viz.browser import (
+    PAGE_SIZE,
     capture_when,
     chromium_path,
     class_colour_share,
@@ -21,7 +22,6 @@ pytestmark = [
     pytest.mark.skipif(chromium_path() is None, reason="Debian's chromium is not installed"),
     pytest.mark.slow,
 ]
-SIZE = (1600, 900)
 
 
 @pytest.fixture
@@ -42,7 +42,7 @@ def test_a_row_opens_its_sequence_and_the_annotate_tab_still_relabels(running_wo
     videos = workbench.videos()
     with sync_playwright() as playwright:
         browser = launch(playwright)
-        page = local_page(browser, SIZE)
+        page = local_page(browser, PAGE_SIZE)
         page.goto(server.url)
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
         page.wait_for_selector("body[data-videos]", timeout=30_000)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 
 from fake_database import make_fake_database
@@ -16,6 +17,15 @@ def tiny_config() -> TrainConfig:
     """The cpu config shrunk to 32x32 inputs and two steps of two epochs."""
     config = get_config("cpu", epochs=2)
     return TrainConfig(**{**config.as_dict(), "steps_per_epoch": 2, "batch": 4, "input_size": 32})
+
+
+def copy_trained(trained: tuple[Path, Path], folder: Path) -> tuple[Path, Path]:
+    """A private copy of the trained database and its checkpoints in ``folder`` (as
+    ``db`` and ``ck``), for tests that write labels, networks or caches."""
+    root, checkpoints = trained
+    shutil.copytree(root, folder / "db")
+    shutil.copytree(checkpoints, folder / "ck")
+    return folder / "db", folder / "ck"
 
 
 def make_trained(root: Path, checkpoints: Path, folds=(1, 2), videos=3, frames=24) -> Path:

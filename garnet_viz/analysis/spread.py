@@ -14,6 +14,8 @@ from garnet_viz.analysis.statistics import garment_bootstrap
 
 KEYS = ["task", "modality", "fold", "method"]
 OVER_FOLDS = "all"  # the fold of a row over every fold
+# the seed column of the summary rows: with_seed_summary's and seed_mean_interval's
+SUMMARY_SEEDS = ("mean", "sd", "mean low", "mean high")
 
 
 def category_accuracies(

@@ -19,8 +19,6 @@ import numpy as np
 from garnet_viz.bench.measure import _children, default_database_checkpoints, figure
 from garnet_viz.pipeline.database import DEFAULT_ROOT
 
-SIZE = (1600, 900)
-
 
 def _picture(page, clip: dict) -> np.ndarray:
     """The viewer's part of the page as the browser draws it next (a screenshot waits for
@@ -108,7 +106,7 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
     one after another, each drawn before the next click, to ``visits`` in all; the
     browser's memory then, with the last one drawn whole. None without Chromium,
     Playwright, or the default database's networks."""
-    from garnet_viz.viz.browser import chromium_path, launch, local_page
+    from garnet_viz.viz.browser import PAGE_SIZE, chromium_path, launch, local_page
 
     checkpoints = default_database_checkpoints()
     if not checkpoints or chromium_path() is None or not Path("/proc").is_dir():
@@ -127,7 +125,7 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
     with session_servers(session, workbench=workbench) as server, sync_playwright() as pw:
         server.start()
         browser = launch(pw)
-        page = local_page(browser, SIZE)
+        page = local_page(browser, PAGE_SIZE)
         page.goto(server.url)
         page.wait_for_selector("body[data-viewer=ready]", timeout=180_000)
         page.wait_for_selector("body[data-videos]", timeout=60_000)
@@ -135,7 +133,7 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
             "#viewer",
             "e => {const r = e.getBoundingClientRect(); return [r.x, r.y, r.width, r.height]}",
         )
-        clip = {"x": x, "y": y, "width": width, "height": min(height, SIZE[1] - y)}
+        clip = {"x": x, "y": y, "width": width, "height": min(height, PAGE_SIZE[1] - y)}
         samples, missed = _visit(page, clip, names, opens)
         whole = _settled(page, clip, 180.0)
         memory = browser_memory_mb(os.getpid())
@@ -143,7 +141,12 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
     inputs = {"root": str(DEFAULT_ROOT), "folds": sorted({v["fold"] for v in workbench.videos()})}
     return [
         figure(
-            "workbench_open_sequence_s", "s", samples, **inputs, viewport=SIZE, not_drawn=missed
+            "workbench_open_sequence_s",
+            "s",
+            samples,
+            **inputs,
+            viewport=PAGE_SIZE,
+            not_drawn=missed,
         ),
         figure(
             f"workbench_memory_after_{len(names)}_mb",  # the full run: 60

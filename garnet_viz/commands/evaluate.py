@@ -69,6 +69,7 @@ def _write_spreads(result, args: argparse.Namespace, out: Path) -> None:
     """seeds.csv where the folder holds several training seeds, resample_seeds.csv where
     several resample seeds were asked for; each printed, and one a run before this left
     removed (it would stand beside results it was not computed with)."""
+    from garnet_viz.analysis.spread import SUMMARY_SEEDS
     from garnet_viz.data.atomic import write_text_atomic
     from garnet_viz.pipeline.spread import (
         RESAMPLE_FILE,
@@ -82,7 +83,7 @@ def _write_spreads(result, args: argparse.Namespace, out: Path) -> None:
         (out / name).unlink(missing_ok=True)
     seeds = seed_accuracies(result, args.checkpoints)
     if seeds is not None:
-        summary = seeds[seeds.seed.isin(["mean", "sd", "mean low", "mean high"])]
+        summary = seeds[seeds.seed.isin(SUMMARY_SEEDS)]
         table = summary.pivot_table(
             index=["task", "modality", "fold", "method"],
             columns="seed",

@@ -50,6 +50,7 @@ from garnet_viz.data.label_store import (
 from garnet_viz.data.labels import LabelSet, describe_bins
 from garnet_viz.data.problems import LabelError
 from garnet_viz.data.tasks import get_task, versioned_task
+from garnet_viz.pipeline.compare import paired_videos
 from garnet_viz.pipeline.database import Database, data_kind, open_database
 from garnet_viz.pipeline.models import load_embeddings, seed_text
 from garnet_viz.pipeline.relabel import commit_edit, open_store
@@ -517,8 +518,6 @@ def paired_text(before: pd.DataFrame, after: pd.DataFrame) -> str:
     """The same test videos under the labels before and after (depth decision points), in
     a few words: how many each gets right that the other does not, McNemar's p, and the
     difference with its paired garment interval; "" where they share no video."""
-    from garnet_viz.pipeline.compare import paired_videos
-
     pairs = paired_videos(before, after)
     if pairs.empty:
         return ""

@@ -115,10 +115,15 @@ class Workbench:
         shape = self.session.shape.maps
         return evaluate_maps({(m.task, m.fold, m.modality): m for m in shape}, self.session.rules)
 
+    def results(self) -> pd.DataFrame:
+        """Per-video results of both tasks: the fixed shape decisions and the session's
+        weight decisions under its current labels."""
+        return pd.concat([self.shape_results, self.session.per_video], ignore_index=True)
+
     def accuracy(self) -> dict:
         """Each task's decision-point accuracy per fold and over the folds, each with its
         95% interval, as a table for the Videos tab (cells ``70.0 (56.2-80.9)``)."""
-        results = pd.concat([self.shape_results, self.session.per_video], ignore_index=True)
+        results = self.results()
         modality = str(results.modality.iloc[0]) if len(results) else "depth"
         table = fold_summary(results, lambda t: get_task(t).classes, modality, "DP")
         table.columns = [c if c == "all" else f"fold {c}" for c in table.columns]
@@ -138,7 +143,7 @@ class Workbench:
         task also both runs' predictions, whether each is right and B's truth, and per row
         ``flipped`` (a task A and B decide one right, one wrong) and ``flips`` (which way:
         ``right->wrong``, ``wrong->right``)."""
-        results = pd.concat([self.shape_results, self.session.per_video], ignore_index=True)
+        results = self.results()
         tasks = [t for t in task_names() if t in set(results.task)]
         rows = []
         for r in video_index(results, tasks).to_dict("records"):  # wrong ones first

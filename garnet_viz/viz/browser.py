@@ -38,6 +38,16 @@ CHROMIUM_FLAGS = [
 
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost")
+PAGE_SIZE = (1600, 900)  # the viewport of the pages' screenshots, browser tests and bench
+# the viewer's row of fold maps on the workbench and annotation page at PAGE_SIZE, left of
+# the 400 px panel: (left, top, right, bottom)
+MAPS_BOX = (0, 60, PAGE_SIZE[0] - 400, 420)
+
+
+def first_map_box(folds: int) -> tuple[int, int, int, int]:
+    """Fold 1's map on the screen at PAGE_SIZE: the leftmost of the viewer's row of
+    ``folds`` maps."""
+    return (8, 100, (MAPS_BOX[2] - MAPS_BOX[0]) // folds - 8, MAPS_BOX[3])
 
 
 def chromium_path() -> str | None:
@@ -49,7 +59,7 @@ def screenshot_recording(
     rrd: Path,
     out: Path,
     wait_s: float = 15.0,
-    size: tuple[int, int] = (1600, 900),
+    size: tuple[int, int] = PAGE_SIZE,
     ready: Callable[[Path], bool] | None = None,
     timeout_s: float = 120.0,
 ) -> Path:
