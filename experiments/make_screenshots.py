@@ -43,6 +43,36 @@ def main() -> None:
         print(f"wrote {out}")
     out = screenshot_annotation(args.root, args.checkpoints, args.out / "annotate.png", folder)
     print(f"wrote {out}")
+    out = screenshot_workbench(args.root, args.checkpoints, args.out / "workbench_videos.png")
+    print(f"wrote {out}")
+
+
+def screenshot_workbench(root: Path, checkpoints: Path, out: Path) -> Path:
+    """The workbench's Videos tab at its top (the accuracy table above the list), with
+    jeans_1_video_01 open at frame 30."""
+    from playwright.sync_api import sync_playwright
+
+    from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.pipeline.workbench import Workbench
+    from garnet_viz.web.server import session_servers
+
+    session = AnnotationSession(root, checkpoints)
+    workbench = Workbench(session, checkpoints)
+    with session_servers(session, workbench=workbench) as server, sync_playwright() as pw:
+        server.start()
+        browser = launch(pw)
+        page = local_page(browser, PAGE_SIZE)
+        page.goto(f"{server.url}?sequence=jeans_1_video_01&frame=30")
+        page.wait_for_function(
+            "(document.body.dataset.opened || '').includes('jeans_1_video_01')",
+            timeout=180_000,
+        )
+        page.wait_for_selector("#video-accuracy table", timeout=60_000)
+        page.evaluate("document.getElementById('panel').scrollTop = 0")
+        if not capture_when(page, out, settled(), timeout_s=300):
+            raise TimeoutError(f"the workbench did not settle within 300 s: {out}")
+        browser.close()
+    return out
 
 
 def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path) -> Path:
