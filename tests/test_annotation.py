@@ -172,7 +172,7 @@ def test_the_panel_follows_an_edit_made_outside_the_session(session):
 
 def _commit_many(folder: str, writer: int, count: int, start) -> None:
     store = LabelStore(folder)
-    start.wait()  # both writers begin together
+    start.wait(timeout=120)  # both writers begin together
     for i in range(count):
         labels = store.current().labels
         weight = {**labels.weight, "jeans_1": ("light", "medium", "heavy")[(writer + i) % 3]}
@@ -191,7 +191,9 @@ def test_two_writers_at_once_lose_no_version(tmp_path):
     for p in writers:
         p.start()
     for p in writers:
-        p.join(60)
+        p.join(120)
+        if p.exitcode is None:  # still running: killed, not awaited
+            p.kill()
         assert p.exitcode == 0
     assert store.numbers() == list(range(1, 82))
     notes = {store.read(n).note for n in store.numbers()}

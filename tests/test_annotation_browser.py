@@ -36,8 +36,8 @@ LIGHT, HEAVY = PALETTE[0], PALETTE[2]
 
 
 @pytest.fixture
-def running_session(trained_copy):
-    root, checkpoints = trained_copy
+def running_session(laid_out_copy):
+    root, checkpoints = laid_out_copy
     session = AnnotationSession(root, checkpoints)
     with session_servers(session) as page:
         page.start()

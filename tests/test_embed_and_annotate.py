@@ -3,11 +3,12 @@
 import json
 import re
 import signal
-import subprocess
+import socket
 import sys
 import urllib.request
 
 import pandas as pd
+from processes import lines_until, started, stop
 
 from garnet_viz.cli import main
 from garnet_viz.pipeline.models import load_embeddings
@@ -29,33 +30,46 @@ def test_embed_writes_the_point_of_every_frame_of_every_network(trained, tmp_pat
     assert (merged.x - merged.x_expected).abs().max() < 1e-4
 
 
-def test_the_annotate_command_serves_the_labels_until_interrupted(trained):
+def _port_free(port: int) -> bool:
+    with socket.socket() as probe:
+        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            probe.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def test_the_annotate_command_serves_the_labels_until_terminated(trained):
+    """Started as a background job is (SIGINT ignored), stopped as a service manager
+    stops it (SIGTERM): it exits 0, and its page and viewer ports are free again."""
     root, checkpoints = trained
     port, grpc_port = free_port(), free_port()
     argv = [str(root), "--checkpoints", str(checkpoints), "--port", str(port)]
     command = [sys.executable, "-m", "garnet_viz.cli", "annotate", *argv]
-    with subprocess.Popen(
-        [*command, "--grpc-port", str(grpc_port)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    ) as served:
-        try:
-            lines = []
-            for line in served.stdout:  # until the page's address is printed
-                lines.append(line)
-                if line.startswith("annotating"):
-                    break
-            link = re.search(r"at (http://127\.0\.0\.1:\d+/)", lines[-1])
-            assert link, "".join(lines)
-            page = urllib.request.urlopen(link.group(1), timeout=60).read().decode()
-            token = json.loads(re.search(r"const TOKEN = (\S+) \?\?", page).group(1))
-            request = urllib.request.Request(
-                f"{link.group(1)}api/state", headers={TOKEN_HEADER: token}
-            )
-            state = json.loads(urllib.request.urlopen(request, timeout=60).read())
-            assert state["root"] == str(root) and state["task"] == "weight"
-            assert {g["garment"] for g in state["garments"]} >= {"jeans_1", "towels_1"}
-        finally:
-            served.send_signal(signal.SIGINT)
-        assert served.wait(timeout=120) == 0
+    with started([*command, "--grpc-port", str(grpc_port)], ignore_sigint=True) as served:
+        lines = lines_until(served, lambda line: line.startswith("annotating"), timeout_s=300)
+        link = re.search(r"at (http://127\.0\.0\.1:\d+/)", lines[-1])
+        assert link, "".join(lines)
+        page = urllib.request.urlopen(link.group(1), timeout=60).read().decode()
+        token = json.loads(re.search(r"const TOKEN = (\S+) \?\?", page).group(1))
+        request = urllib.request.Request(f"{link.group(1)}api/state", headers={TOKEN_HEADER: token})
+        state = json.loads(urllib.request.urlopen(request, timeout=60).read())
+        assert state["root"] == str(root) and state["task"] == "weight"
+        assert {g["garment"] for g in state["garments"]} >= {"jeans_1", "towels_1"}
+        assert not _port_free(grpc_port)  # its viewer server is up
+        assert stop(served, signal.SIGTERM) == 0
+    assert _port_free(port) and _port_free(grpc_port)
+
+
+def test_a_served_view_stops_on_sigterm_and_frees_its_ports(trained):
+    root, checkpoints = trained
+    web_port, grpc_port = free_port(), free_port()
+    command = [sys.executable, "-m", "garnet_viz.cli", "view", str(root)]
+    command += ["--checkpoints", str(checkpoints), "--sequence", "jeans_1_video_01", "--serve"]
+    command += ["--web-port", str(web_port), "--grpc-port", str(grpc_port)]
+    with started(command, ignore_sigint=True) as served:
+        lines_until(served, lambda line: "Ctrl-C to stop" in line, timeout_s=300)
+        assert not _port_free(web_port)
+        assert stop(served, signal.SIGTERM) == 0
+    assert _port_free(web_port) and _port_free(grpc_port)

@@ -39,11 +39,11 @@ DECODED = """img => {
 }"""
 
 
-def test_a_click_on_a_training_point_shows_that_frames_depth_image(trained, tmp_path):
+def test_a_click_on_a_training_point_shows_that_frames_depth_image(laid_out, tmp_path):
     pytest.importorskip("playwright")
     from playwright.sync_api import sync_playwright
 
-    session = AnnotationSession(*trained)
+    session = AnnotationSession(*laid_out)
     fold_1 = session.weight.maps[0]
     with session_servers(session) as server, sync_playwright() as playwright:
         server.start()

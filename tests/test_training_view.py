@@ -6,6 +6,7 @@ import hashlib
 import rerun as rr
 import torch
 from fake_database import make_fake_database
+from processes import lines_until, rest_of_output, started
 
 from garnet_viz.cli import main
 
@@ -46,7 +47,6 @@ def test_train_save_logs_every_epoch_and_trains_the_same_weights(tmp_path):
 
 
 def test_two_train_processes_on_one_folder_train_each_network_once(tmp_path):
-    import subprocess
     import sys
     import threading
 
@@ -62,12 +62,12 @@ def test_two_train_processes_on_one_folder_train_each_network_once(tmp_path):
     both_wait = threading.Barrier(3)
 
     def run(k: int) -> None:
-        job = subprocess.Popen(command, stdout=subprocess.PIPE, text=True)
-        for line in job.stdout:
-            outputs[k].append(line)
-            if line.startswith("waiting for shape_fold1"):
-                both_wait.wait(timeout=300)
-        outputs[k].append(f"rc {job.wait()}")
+        with started(command) as job:
+            waiting = lines_until(job, lambda line: line.startswith("waiting for shape_fold1"), 300)
+            outputs[k] += waiting
+            both_wait.wait(timeout=300)
+            outputs[k] += rest_of_output(job, 600)
+            outputs[k].append(f"rc {job.wait(timeout=60)}")
 
     with file_lock(out / "shape_fold1_cpu_depth.pt.lock"):  # both start, and both wait
         threads = [threading.Thread(target=run, args=(k,)) for k in (0, 1)]

@@ -5,6 +5,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from processes import lines_until, started
 from rrd_table import read_rrd, values
 
 from garnet_viz.cli import main
@@ -176,7 +177,6 @@ def test_a_failing_worker_is_reported():
 
 def test_a_viewer_server_does_not_outlive_a_killed_app():
     import os
-    import subprocess
     import sys
     import time
 
@@ -190,10 +190,10 @@ def test_a_viewer_server_does_not_outlive_a_killed_app():
         "print(server.pid, flush=True)\n"
         "import time; time.sleep(60)\n"
     )
-    app = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
-    server = int(app.stdout.readline())
-    app.kill()  # no handler runs: only the kernel can stop the server now
-    app.wait()
+    with started([sys.executable, "-c", code]) as app:
+        server = int(lines_until(app, str.strip, timeout_s=120)[-1])
+        app.kill()  # no handler runs: only the kernel can stop the server now
+        app.wait(timeout=30)
     deadline = time.monotonic() + 10
     while time.monotonic() < deadline:
         try:

@@ -1,12 +1,17 @@
-"""A tiny database with tiny trained networks (both tasks, two folds), made in seconds."""
+"""A tiny database with tiny trained networks (both tasks, two folds), made in seconds;
+and the same with its cached map points laid out by the test (``lay_out``), for the tests
+whose outcome depends on where the points fall on the screen."""
 
 from __future__ import annotations
 
 import shutil
 from pathlib import Path
 
+import numpy as np
+import pandas as pd
 from fake_database import make_fake_database
 
+from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.model.checkpoints import checkpoint_name
 from garnet_viz.model.configs import TrainConfig, get_config
 from garnet_viz.model.training import TrainRequest, train
@@ -62,3 +67,46 @@ def make_trained(root: Path, checkpoints: Path, folds=(1, 2), videos=3, frames=2
                 progress=False,
             )
     return root
+
+
+# The laid-out maps: every garment on a place of its own, its frames on a grid of unit
+# pitch, the places PLACE_PITCH units apart in rows of PLACES_PER_ROW. What a network
+# learns on a CPU decides nothing here: the browser tests click these points.
+PLACE_PITCH = 16.0
+PLACES_PER_ROW = 3
+
+
+def garment_places(garments: list[str]) -> dict[str, np.ndarray]:
+    """The centre of each garment's place (sorted names, row by row)."""
+    return {
+        g: PLACE_PITCH * np.array([i % PLACES_PER_ROW, -(i // PLACES_PER_ROW)], float)
+        for i, g in enumerate(sorted(garments))
+    }
+
+
+def laid_out_points(table: pd.DataFrame) -> np.ndarray:
+    """(N, 2) points for one network's cached table: the frames of each garment, in
+    sequence and frame order, fill a square grid of unit pitch centred on its place."""
+    places = garment_places(list(table.garment_id.unique()))
+    points = np.zeros((len(table), 2))
+    for garment, rows in table.groupby("garment_id").groups.items():
+        ordered = table.loc[rows].sort_values(["sequence", "frame"]).index
+        side = int(np.ceil(np.sqrt(len(ordered))))
+        cells = np.arange(len(ordered))
+        grid = np.stack([cells % side, -(cells // side)], axis=1) - (side - 1) / 2 * np.array(
+            [1, -1]
+        )
+        points[table.index.get_indexer(ordered)] = places[garment] + grid
+    return points
+
+
+def lay_out(checkpoints: Path) -> None:
+    """Rewrite every cached points table under ``checkpoints/embeddings`` with the
+    laid-out points (the networks themselves stay as trained)."""
+    caches = sorted((checkpoints / "embeddings").glob("embeddings_*.parquet"))
+    assert caches, f"no cached points under {checkpoints}: embed before laying out"
+    for cache in caches:
+        table = pd.read_parquet(cache)
+        xy = laid_out_points(table)
+        table = table.assign(x=xy[:, 0].astype("float32"), y=xy[:, 1].astype("float32"))
+        write_bytes_atomic(cache, table.to_parquet(index=False))

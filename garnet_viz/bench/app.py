@@ -25,9 +25,11 @@ from garnet_viz.pipeline.database import DEFAULT_ROOT
 
 
 def _interrupt(process: subprocess.Popen) -> bool:
-    """Ctrl-C a started app as a user stops it; True where it ended within 30 s, else it is
-    killed (a stuck Ctrl-C is a finding, not a lost run) and False."""
-    process.send_signal(signal.SIGINT)
+    """Stop a started app with SIGTERM, which it takes as Ctrl-C (and which reaches it
+    also where the bench was started with SIGINT ignored, as a background job is); True
+    where it ended within 30 s, else it is killed (a stuck stop is a finding, not a lost
+    run) and False."""
+    process.send_signal(signal.SIGTERM)
     try:
         process.wait(30)
         return True

@@ -8,6 +8,7 @@ import sys
 from collections.abc import Sequence
 from types import ModuleType
 
+from garnet_viz.commands.stopping import exit_status, stop_on_sigterm
 from garnet_viz.data.problems import DatabaseError, LabelError
 
 ERRORS = (DatabaseError, LabelError, FileNotFoundError, ValueError, KeyError)
@@ -16,11 +17,17 @@ ERRORS = (DatabaseError, LabelError, FileNotFoundError, ValueError, KeyError)
 def run_parsed(args: argparse.Namespace, name: str, *, own_process: bool = False) -> int:
     """Run a parsed command, turning the library's errors into one clear line; a command
     with a ``kernels`` setting runs torch at that kernel level (``own_process``: this
-    process was started for the command, and may start again to set it)."""
+    process was started for the command, and may start again to set it). SIGTERM stops
+    it as Ctrl-C does: a server closes, and either signal ends other commands with one
+    line and the shell's status for it."""
     try:
         if getattr(args, "kernels", "default") != "default":
             pin_kernels(args.kernels, own_process=own_process)
-        return int(args.run(args) or 0)
+        with stop_on_sigterm():
+            return int(args.run(args) or 0)
+    except KeyboardInterrupt as stop:
+        print(f"{name}: stopped ({stop or 'Ctrl-C'})", file=sys.stderr)
+        return exit_status(stop)
     except ERRORS as err:
         message = err.args[0] if isinstance(err, KeyError) and err.args else err
         print(f"{name}: error: {message}", file=sys.stderr)

@@ -10,6 +10,7 @@ from garnet_viz.analysis.regions import confidence_regions
 from garnet_viz.data.labels import GARMENTS_FILE
 from garnet_viz.data.synth.database import CaptureWritten
 from garnet_viz.model.training import EpochReport
+from garnet_viz.viz import sinks
 from garnet_viz.viz.simulation import log_capture, simulation_blueprint
 from garnet_viz.viz.sinks import (
     Sink,
@@ -154,7 +155,6 @@ class Building:
             self.recorder.close()
             self.recorder = None
         if stop_server and self.server is not None:
-            self.server.terminate()
-            self.server.wait(timeout=10)
+            sinks.stop_server(self.server)
             self.server = None
             self.sink = None

@@ -20,7 +20,7 @@ import numpy as np
 
 from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.viz import entities
-from garnet_viz.viz.sinks import free_port, serve_file, viewer_url
+from garnet_viz.viz.sinks import free_port, serve_file, stop_server, viewer_url
 from garnet_viz.viz.style import PALETTE
 
 CHROMIUM_FLAGS = [
@@ -80,8 +80,7 @@ def screenshot_recording(
             capture_when(page, out, ready or (lambda _: True), timeout_s)
             browser.close()
     finally:
-        server.terminate()
-        server.wait(timeout=10)
+        stop_server(server)
     return out
 
 
@@ -219,13 +218,17 @@ def click_a_training_point(page, fold_map, box, png, tries: int = 4) -> tuple[in
 
     The viewer picks what it drew under the cursor at its last frame, so a click right
     after the cursor arrives may pick nothing or the cursor's previous place: the click
-    is repeated, at most ``tries`` times, until the viewer reports this very point.
+    is repeated, at most ``tries`` times, until the viewer reports this very point. The
+    garments whose points the calibrating clicks hit are left out: the page highlights a
+    selected garment over its points, and a click there picks the highlight.
     """
     map_path = entities.fold_map(fold_map.fold, fold_map.task)
-    to_screen = calibrate(page, png, map_path, box)
+    to_screen, hits = calibrate(page, png, map_path, box)
+    garments = fold_map.train.garment_id.to_numpy()
+    hit = {garments[i["instance"]] for i in hits if i["path"] == entities.map_train(map_path)}
     xy = fold_map.train[["x", "y"]].to_numpy()
     screen = to_screen(xy)
-    index = isolated_point(screen, png, box)
+    index = isolated_point(screen, png, box, candidates=~np.isin(garments, list(hit)))
     x, y = screen[index]
     same = set(np.flatnonzero(np.linalg.norm(screen - screen[index], axis=1) < 0.5))
     page.mouse.move(x, y, steps=5)
@@ -240,8 +243,9 @@ def click_a_training_point(page, fold_map, box, png, tries: int = 4) -> tuple[in
 
 def calibrate(page, png, map_path: str, box, wanted: int = 2):
     """The map-to-screen transform of one map view, per axis, from clicks on drawn blobs
-    of it and the scene positions the viewer reports for them."""
-    screen, scene = [], []
+    of it and the scene positions the viewer reports for them; and the entities those
+    clicks hit (``entity_item``s)."""
+    screen, scene, hits = [], [], []
     for x, y in drawn_blobs(png, box):
         if screen and min(abs(x - sx) + abs(y - sy) for sx, sy in screen) < 60:
             continue  # a far-apart pair gives the transform to a fraction of a pixel
@@ -249,12 +253,13 @@ def calibrate(page, png, map_path: str, box, wanted: int = 2):
         if item and item["path"].startswith(map_path) and item["position"]:
             screen.append((x, y))
             scene.append(item["position"][:2])
+            hits.append(item)
         if len(screen) == wanted:
             break
     assert len(screen) == wanted, f"clicks on {map_path} gave positions at {screen} only"
     screen_, scene_ = np.array(screen), np.array(scene)
     fits = [np.polyfit(scene_[:, k], screen_[:, k], 1) for k in (0, 1)]
-    return lambda xy: np.stack([np.polyval(fits[k], xy[:, k]) for k in (0, 1)], axis=1)
+    return lambda xy: np.stack([np.polyval(fits[k], xy[:, k]) for k in (0, 1)], axis=1), hits
 
 
 def entity_item(event: dict | None) -> dict | None:
@@ -284,9 +289,10 @@ def drawn_blobs(png, box) -> list[tuple[float, float]]:
     return [tuple(c) for c in sorted(centres, key=lambda c: -np.abs(c - middle).sum())]
 
 
-def isolated_point(screen: np.ndarray, png, box) -> int:
-    """The training point within ``box`` whose nearest other drawn thing (a point, contour,
-    centre or label) is farthest on screen, at least 4 pixels from its centre."""
+def isolated_point(screen: np.ndarray, png, box, candidates: np.ndarray | None = None) -> int:
+    """The training point within ``box`` (and among ``candidates``, a mask, if given)
+    whose nearest other drawn thing (a point, contour, centre or label) is farthest on
+    screen, at least 4 pixels from its centre."""
     image = cv2.imread(str(png))[:, :, ::-1].astype(int)
     drawn = np.abs(image - 255).max(axis=2) > 40  # anything but the white
     x0, y0, x1, y1 = box
@@ -296,6 +302,8 @@ def isolated_point(screen: np.ndarray, png, box) -> int:
         & (screen[:, 1] > y0 + 10)
         & (screen[:, 1] < y1 - 10)
     )
+    if candidates is not None:
+        inside &= candidates
     gaps = np.linalg.norm(screen[:, None] - screen[None], axis=2)
     gaps[gaps < 0.5] = np.inf  # itself, and the frames mapped to the very same place
     room = np.where(inside, gaps.min(axis=1), -1.0)

@@ -163,8 +163,19 @@ def _start_listening(
                 return process
         except OSError:
             time.sleep(0.1)
-    process.terminate()
+    stop_server(process)
     raise RuntimeError(f"the viewer server did not open port {port} in {timeout_s} s")
+
+
+def stop_server(process: subprocess.Popen, timeout_s: float = 10.0) -> None:
+    """Stop a viewer server and wait until it has gone (its port free again); one that
+    does not end within ``timeout_s`` of SIGTERM is killed."""
+    process.terminate()
+    try:
+        process.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        process.wait(timeout=timeout_s)
 
 
 def _spawn(command: list[str]) -> subprocess.Popen:
@@ -215,13 +226,14 @@ def serving_line(sink: Sink) -> str:
 
 
 def wait_for_ctrl_c(process: subprocess.Popen, sink: Sink) -> None:
-    """Print the viewer's address and keep serving until Ctrl-C or the server exits."""
+    """Print the viewer's address and keep serving until Ctrl-C (or SIGTERM, which the
+    command runner makes the same) or the server exits; the server has gone on return."""
     print(f"{serving_line(sink)}; Ctrl-C to stop")
     try:
         while process.poll() is None:
             time.sleep(0.5)
     except KeyboardInterrupt:
-        process.terminate()
+        stop_server(process)
 
 
 def viewer_url(bind: str, web_port: int, grpc_port: int) -> str:

@@ -30,6 +30,7 @@ from garnet_viz.viz.sinks import (
     open_sink,
     serving_line,
     start_server,
+    stop_server,
     wait_for_ctrl_c,
 )
 from garnet_viz.viz.streams import release_closed_streams, send_blueprint
@@ -160,7 +161,7 @@ class ViewerSession:
         if self.server is None:
             return
         if kind is not None:
-            self.server.terminate()
+            stop_server(self.server)
             return
         wait_for_ctrl_c(self.server, self.sink)
 
