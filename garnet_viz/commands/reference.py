@@ -13,6 +13,11 @@ PAGE_HEADER = """# Command reference
 Generated from the command line's parsers by `python -m garnet_viz.commands.reference >
 docs/reference/commands.md`; a test fails when this page and the parsers differ. Every
 command is `garnet-viz COMMAND`; `python app.py` is `garnet-viz app`.
+
+Every command stops on Ctrl-C and on SIGTERM alike, also where it was started with SIGINT
+ignored (`nohup`, a background job, a job runner): a server closes its page and its viewer
+server, frees its ports and exits 0; any other command removes what it was writing, says
+`stopped` in one line and exits 130 (Ctrl-C) or 143 (SIGTERM).
 """
 WIDTH = 92  # the usage lines' width, fixed so that the page does not depend on the terminal
 
