@@ -91,8 +91,12 @@ def test_moving_a_garment_writes_a_version_and_recomputes_the_maps(session):
     )
     average = dict(zip(state["accuracy"]["columns"], state["accuracy"]["rows"][-1], strict=True))
     assert average["class"] == "average"
-    assert re.fullmatch(r"\d+\.\d \(\d+\.\d-\d+\.\d\)", average["depth DP"])
+    # two test garments a bin at most: no garment interval, its videos' beside it
+    assert average["garments"] == "6" and re.fullmatch(r"\d+\.\d", average["depth DP"])
+    assert re.fullmatch(r"\(\d+\.\d-\d+\.\d\)", average["depth DP videos"])
     assert "garment bootstrap" in state["accuracy_note"]
+    assert "fewer than 5 test garments over the folds" in state["accuracy_note"]
+    assert "(no garment interval: " in state["change"]
     assert state["bins_from"] == "edited by hand: no thresholds give these bins"
     rows = session.weight.maps[0].train.garment_id == "towels_1"
     if rows.any():  # towels_1 trains this fold: its points moved class

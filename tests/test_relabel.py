@@ -146,7 +146,9 @@ def test_relabel_command_versions_and_reports(trained_copy, capsys):
     assert "note: fold 2: light is trained on t-shirts alone (1 garment)" in out
     assert "knowing each garment's shape alone gives held-out triplet accuracy" in out
     assert "weight accuracy (%) per bin, before and after" in out
-    assert re.search(r"average +\d+\.\d \(\d+\.\d-\d+\.\d\)", out)  # with intervals
+    # six test garments, too few a class for a garment interval: the videos' beside it
+    assert re.search(r"\naverage +6 +\d+\.\d +\(\d+\.\d-\d+\.\d\)", out)
+    assert "fewer than 5 test garments over the folds (before " in out
     assert "garment bootstrap" in out and "McNemar p" in out
     assert main(["relabel", *common, "--list"]) == 0
     listing = capsys.readouterr().out

@@ -82,11 +82,12 @@ def test_a_seed_the_folder_lacks_is_refused_naming_its_seeds(two_seeds):
         load_embeddings(root, checkpoints, seed=5)
 
 
-def test_evaluate_reports_each_seed_and_their_mean_and_sd(two_seeds, tmp_path):
+def test_evaluate_reports_each_seed_and_their_mean_and_sd(two_seeds, tmp_path, capsys):
     root, checkpoints = two_seeds
     out = tmp_path / "results"
     argv = ["evaluate", str(root), "--checkpoints", str(checkpoints), "--out", str(out)]
     assert main([*argv, "--seed", str(OTHER)]) == 0
+    printed = capsys.readouterr().out
     meta = json.loads((out / "evaluation.json").read_text())["meta"]
     assert meta["seed"] == OTHER
     assert all(f"_seed{OTHER}.pt" in c["path"] for c in meta["checkpoints"])
@@ -99,8 +100,10 @@ def test_evaluate_reports_each_seed_and_their_mean_and_sd(two_seeds, tmp_path):
         summary = group.set_index("seed").accuracy
         assert summary["mean"] == pytest.approx(np.mean(values), abs=0.005)
         assert summary["sd"] == pytest.approx(np.std(values, ddof=1), abs=0.005)
-        if group.fold.iloc[0] == "all":  # the mean's interval brackets it (tables: 0.1)
-            assert summary["mean low"] - 0.05 <= summary["mean"] <= summary["mean high"] + 0.05
+        if group.fold.iloc[0] == "all":  # two test garments a class: too few for one
+            assert np.isnan(summary["mean low"]) and np.isnan(summary["mean high"])
+    assert "mean low" in printed and "mean high" in printed  # the blank columns kept
+    assert "fewer than 5 test garments over the folds (shape: 2 a class; weight: " in printed
 
 
 def test_compare_pairs_two_seeds_of_one_folder_video_by_video(two_seeds, tmp_path, capsys):
@@ -120,31 +123,47 @@ def test_compare_pairs_two_seeds_of_one_folder_video_by_video(two_seeds, tmp_pat
         assert paired.sort_index().equals(own.loc[paired.index].sort_index())
 
 
+def seed_videos(right: dict[str, int]) -> pd.DataFrame:
+    """Per-video rows of one seed: garment -> videos right of 10, garment n of each class
+    tested in fold 1 + (n - 1) % 2."""
+    return pd.DataFrame(
+        {
+            "task": "shape",
+            "modality": "depth",
+            "method": "DP",
+            "fold": 1 + (int(garment.split("_")[1]) - 1) % 2,
+            "sequence": f"{garment}_video_{v:02d}",
+            "garment_id": garment,
+            "truth": garment.split("_")[0],
+            "correct": v <= k,
+        }
+        for garment, k in right.items()
+        for v in range(1, 11)
+    )
+
+
 def test_the_seed_means_interval_is_the_garment_bootstrap_of_each_videos_mean():
     from garnet_viz.analysis.spread import seed_mean_interval
     from garnet_viz.analysis.statistics import garment_bootstrap
 
-    def videos(right: dict[str, int]) -> pd.DataFrame:  # garment -> videos right of 10
-        return pd.DataFrame(
-            {
-                "task": "shape",
-                "modality": "depth",
-                "method": "DP",
-                "fold": 1 + i % 2,
-                "sequence": f"{garment}_video_{v:02d}",
-                "garment_id": garment,
-                "truth": garment.split("_")[0],
-                "correct": v <= right[garment],
-            }
-            for i, garment in enumerate(["jeans_1", "jeans_2", "towels_1", "towels_2"])
-            for v in range(1, 11)
-        )
-
     classes = lambda task: ("jeans", "towels")  # noqa: E731
-    a = videos({"jeans_1": 10, "jeans_2": 4, "towels_1": 8, "towels_2": 0})
-    b = videos({"jeans_1": 6, "jeans_2": 4, "towels_1": 10, "towels_2": 2})
+    jeans_a, towels_a, jeans_b, towels_b = (
+        [10, 4, 7, 2, 9],
+        [8, 0, 5, 6, 3],
+        [6, 4, 7, 5, 9],
+        [10, 2, 5, 6, 1],
+    )
+    a = seed_videos(
+        {f"jeans_{n}": k for n, k in enumerate(jeans_a, 1)}
+        | {f"towels_{n}": k for n, k in enumerate(towels_a, 1)}
+    )
+    b = seed_videos(
+        {f"jeans_{n}": k for n, k in enumerate(jeans_b, 1)}
+        | {f"towels_{n}": k for n, k in enumerate(towels_b, 1)}
+    )
     same = seed_mean_interval({1: a, 2: a}, classes).set_index("seed").accuracy
     alone = garment_bootstrap(a, ["jeans", "towels"]).loc["average"]
+    assert not np.isnan(alone.low)  # five garments a class: an interval is shown
     assert same["mean low"] == round(alone.low, 2) and same["mean high"] == round(alone.high, 2)
     mixed = seed_mean_interval({1: a, 2: b}, classes).set_index("seed").accuracy
     halfway = a.assign(correct=(a.correct.astype(float) + b.correct) / 2)
@@ -153,7 +172,22 @@ def test_the_seed_means_interval_is_the_garment_bootstrap_of_each_videos_mean():
         round(expected.low, 2),
         round(expected.high, 2),
     )
-    assert mixed["mean low"] < (10 + 4 + 6 + 4 + 8 + 10 + 2) / 80 * 100 < mixed["mean high"]
+    pooled = sum(jeans_a + towels_a + jeans_b + towels_b) / 200 * 100
+    assert mixed["mean low"] < pooled < mixed["mean high"]
+
+
+def test_the_seed_means_interval_is_blank_for_a_class_of_too_few_garments():
+    from garnet_viz.analysis.spread import seed_mean_interval
+
+    classes = lambda task: ("jeans", "towels")  # noqa: E731
+    a = seed_videos({"jeans_1": 10, "jeans_2": 4, "towels_1": 8, "towels_2": 0})
+    b = seed_videos({"jeans_1": 6, "jeans_2": 4, "towels_1": 10, "towels_2": 2})
+    mixed = seed_mean_interval({1: a, 2: b}, classes).set_index("seed").accuracy
+    assert list(mixed.index) == ["mean low", "mean high"]
+    assert mixed.isna().all()  # two garments a class
+    five = {f"jeans_{n}": 7 for n in range(1, 6)} | {f"towels_{n}": 3 for n in range(1, 6)}
+    alike = seed_mean_interval({1: seed_videos(five), 2: seed_videos(five)}, classes)
+    assert alike.accuracy.isna().all()  # garments alike, videos not: zero width left out
 
 
 def test_the_seed_summary_is_the_mean_and_sample_sd_of_each_groups_seeds():

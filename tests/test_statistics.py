@@ -1,6 +1,9 @@
 """Intervals beside the accuracies: Wilson over videos, the garment bootstrap, the paper's
 counts."""
 
+import json
+import re
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -133,7 +136,7 @@ def test_the_paper_counts_are_whole_videos_and_give_its_intervals():
     assert tuple(weight.loc["medium", ["depth DP low", "depth DP high"]]) == scipy_wilson(75, 80)
 
 
-def test_a_class_with_one_test_garment_has_no_bootstrap_interval():
+def test_a_class_with_one_or_two_test_garments_has_no_bootstrap_interval():
     per_video = pd.DataFrame(
         videos_of("jeans_1", 1, "jeans", 10, 0)
         + videos_of("jeans_2", 2, "jeans", 0, 10)
@@ -141,25 +144,147 @@ def test_a_class_with_one_test_garment_has_no_bootstrap_interval():
     )
     intervals = garment_bootstrap(per_video, ["jeans", "towels"])
     assert intervals.loc["towels"].isna().all()
-    assert tuple(intervals.loc["jeans"]) == (0.0, 100.0)
+    # the two jeans' draws spread from 0 to 100, but two garments are too few to tell
+    draws = garment_bootstrap_draws(per_video, ["jeans", "towels"])
+    assert (draws[:, 0].min(), draws[:, 0].max()) == (0.0, 100.0)
+    assert intervals.loc["jeans"].isna().all()
+    assert intervals.loc["average"].isna().all()
 
 
 def test_the_fold_summary_gives_each_fold_its_wilson_and_all_folds_the_bootstrap():
     from garnet_viz.analysis.report import fold_summary
 
+    # five folds, each testing one jeans and one towel: five test garments a class
+    right = {1: (7, 7), 2: (10, 2), 3: (4, 9), 4: (6, 5), 5: (8, 3)}
     per_video = pd.DataFrame(
-        videos_of("jeans_1", 1, "jeans", 7, 3)
-        + videos_of("towels_1", 1, "towels", 7, 3)
-        + videos_of("jeans_2", 2, "jeans", 10, 0)
-        + videos_of("towels_2", 2, "towels", 2, 8)
+        [
+            row
+            for fold, (jeans, towels) in right.items()
+            for row in videos_of(f"jeans_{fold}", fold, "jeans", jeans, 10 - jeans)
+            + videos_of(f"towels_{fold}", fold, "towels", towels, 10 - towels)
+        ]
     )
     table = fold_summary(per_video, lambda task: ("jeans", "towels"))
-    assert list(table.columns) == ["1", "2", "all"]
+    assert list(table.columns) == ["1", "2", "3", "4", "5", "all", "garments"]
     low, high = scipy_wilson(14, 20)
     assert table.at["shape", "1"] == f"70.0 ({low:.1f}-{high:.1f})"
     low, high = scipy_wilson(12, 20)
     assert table.at["shape", "2"] == f"60.0 ({low:.1f}-{high:.1f})"
     both = garment_bootstrap(per_video, ["jeans", "towels"])
     assert table.at["shape", "all"] == (
-        f"65.0 ({both.low['average']:.1f}-{both.high['average']:.1f})"
+        f"61.0 ({both.low['average']:.1f}-{both.high['average']:.1f})"
     )
+    assert table.at["shape", "garments"] == "5 a class"
+    # the first two folds alone: two test garments a class, too few for an interval
+    two = fold_summary(per_video[per_video.fold <= 2], lambda task: ("jeans", "towels"))
+    assert two.at["shape", "all"] == "65.0"
+    assert two.at["shape", "garments"] == "2 a class"
+
+
+def weight_videos(right: dict[str, int], folds: int = 4) -> pd.DataFrame:
+    """Per-video weight rows (with stop frames) of garments ``class_n`` with ``right[garment]``
+    of 10 videos right, garment n tested in fold 1 + (n - 1) % ``folds``."""
+    rows = []
+    for garment, k in right.items():
+        number = int(garment.rsplit("_", 1)[1])
+        rows += videos_of(garment, 1 + (number - 1) % folds, garment.split("_")[0], k, 10 - k)
+    table = pd.DataFrame(rows).assign(task="weight", stop_frame=20, n_frames=60)
+    return table.assign(prediction=table.truth.where(table.correct, "unknown"))
+
+
+def test_two_garments_of_one_accuracy_give_a_blank_interval_in_every_output(tmp_path):
+    from garnet_viz.analysis.report import evaluation_report, format_report, write_report
+    from garnet_viz.analysis.rules import DecisionRules
+
+    # heavy as in a database with two heavy test garments, 7 of 10 right each; light has
+    # five of different accuracies
+    per_video = weight_videos(
+        {"heavy_1": 7, "heavy_2": 7} | {f"light_{n}": k for n, k in enumerate([3, 5, 7, 9, 10], 1)}
+    )
+    classes = lambda task: ("light", "medium", "heavy")  # noqa: E731
+    tables = evaluation_report(per_video, per_video, classes, None, DecisionRules(), ())
+    table = tables["accuracy_weight"]
+    assert table.at["heavy", "garments"] == 2 and table.at["light", "garments"] == 5
+    assert table.at["average", "garments"] == 7
+    assert table.loc["heavy", ["depth DP low", "depth DP high"]].isna().all()
+    assert table.loc["average", ["depth DP low", "depth DP high"]].isna().all()  # draws on heavy
+    wilson_heavy = tuple(table.loc["heavy", ["depth DP videos low", "depth DP videos high"]])
+    assert wilson_heavy == scipy_wilson(14, 20) == (48.1, 85.5)
+    text = format_report(tables, "")
+    assert re.search(r"\nheavy +2 +70\.0 +\(48\.1-85\.5\)", text)
+    assert "fewer than 5 test garments over the folds (heavy 2)" in text
+    assert "'videos' interval beside it leaves out" in text
+    out = write_report(tables, per_video, {}, tmp_path)
+    csv = pd.read_csv(out / "accuracy_weight.csv", index_col="truth")
+    assert csv.at["heavy", "garments"] == 2
+    assert csv.loc["heavy", ["depth DP low", "depth DP high"]].isna().all()
+    rows = json.loads((out / "evaluation.json").read_text())["tables"]["accuracy_weight"]
+    heavy = next(r for r in rows if r["truth"] == "heavy")
+    assert heavy["garments"] == 2 and heavy["depth DP low"] is None
+    assert heavy["depth DP high"] is None
+
+
+def test_five_garments_of_different_accuracies_give_the_bootstrap_interval():
+    from garnet_viz.analysis.report import accuracy_with_intervals
+    from garnet_viz.analysis.statistics import MIN_GARMENTS, percentile_interval
+
+    right = {f"light_{n}": k for n, k in enumerate([3, 5, 7, 9, 10], 1)}
+    assert len(right) == MIN_GARMENTS
+    per_video = weight_videos(right)
+    table = accuracy_with_intervals(per_video, "weight", ("light", "medium", "heavy"))
+    low, high = percentile_interval(garment_bootstrap_draws(per_video, ["light"]))
+    assert table.at["light", "garments"] == 5
+    shown = tuple(table.loc["light", ["depth DP low", "depth DP high"]])
+    assert shown == (round(low[0], 1), round(high[0], 1))
+    assert shown[0] < table.at["light", "depth DP"] < shown[1]
+    # one garment fewer, and the class is too few to tell
+    fewer = accuracy_with_intervals(
+        per_video[per_video.garment_id != "light_5"], "weight", ("light", "medium", "heavy")
+    )
+    assert fewer.loc["light", ["depth DP low", "depth DP high"]].isna().all()
+
+
+def random_tables(rng: np.random.Generator, count: int) -> list[pd.DataFrame]:
+    """``count`` per-video tables of two classes with 1-7 garments each over 4 folds, of
+    10 videos a garment; a garment's videos right drawn so that garments often agree."""
+    tables = []
+    for _ in range(count):
+        right = {}
+        for shape in ("jeans", "towels"):
+            pool = rng.choice(11, size=2)  # few accuracies, so that garments agree
+            for n in range(1, rng.integers(1, 8) + 1):
+                right[f"{shape}_{n}"] = int(rng.choice(pool))
+        tables.append(weight_videos(right).assign(task="shape"))
+    return tables
+
+
+def test_a_printed_interval_has_zero_width_only_for_unanimous_videos_of_five_garments():
+    from garnet_viz.analysis.report import accuracy_with_intervals, interval_cells
+    from garnet_viz.analysis.statistics import MIN_GARMENTS
+
+    agreeing = {f"jeans_{n}": 7 for n in range(1, 6)} | {f"towels_{n}": 10 for n in range(1, 6)}
+    tables = [weight_videos(agreeing).assign(task="shape")]
+    tables += random_tables(np.random.default_rng(5), 60)
+    seen = {"zero width": 0, "wide": 0, "blank": 0}
+    for per_video in tables:
+        table = accuracy_with_intervals(per_video, "shape", ("jeans", "towels"))
+        cells = interval_cells(table)
+        for row in table.index:
+            classes = ["jeans", "towels"] if row == "average" else [row]
+            rows = per_video[per_video.truth.isin(classes)]
+            if pd.isna(table.at[row, "depth DP low"]):
+                seen["blank"] += 1
+                assert re.fullmatch(r"\d+\.\d", cells.at[row, "depth DP"])
+                continue
+            low, high = table.loc[row, ["depth DP low", "depth DP high"]]
+            if f"{low:.1f}" != f"{high:.1f}":
+                seen["wide"] += 1
+                continue
+            seen["zero width"] += 1
+            assert rows.groupby("truth").garment_id.nunique().min() >= MIN_GARMENTS
+            assert (rows.groupby("truth").correct.nunique() == 1).all(), (row, table)
+    # jeans of the first table (five at 70%) are blank; its towels (all right) shown at 100
+    first = accuracy_with_intervals(tables[0], "shape", ("jeans", "towels"))
+    assert first.loc["jeans", ["depth DP low", "depth DP high"]].isna().all()
+    assert tuple(first.loc["towels", ["depth DP low", "depth DP high"]]) == (100.0, 100.0)
+    assert min(seen.values()) > 0, seen

@@ -1,6 +1,7 @@
 """The workbench: every test video listed, each sequence's recording made on demand, and
 the page's server handing recordings to the viewer only with the session's token."""
 
+import re
 import urllib.error
 import urllib.request
 
@@ -34,7 +35,7 @@ def test_the_videos_tab_gives_each_task_its_accuracy_per_fold_with_its_interval(
     from garnet_viz.analysis.statistics import wilson
 
     table = workbench.accuracy()
-    assert table["columns"] == ["task", "fold 1", "fold 2", "all"]
+    assert table["columns"] == ["task", "fold 1", "fold 2", "all", "garments"]
     assert [r[0] for r in table["rows"]] == ["shape", "weight"]
     results = workbench.shape_results
     fold = results[(results.fold == 1) & (results.method == "DP")]
@@ -43,6 +44,9 @@ def test_the_videos_tab_gives_each_task_its_accuracy_per_fold_with_its_interval(
     low, high = wilson(int(fold.correct.sum()), len(fold))
     assert shape["fold 1"] == f"{100 * fold.correct.mean():.1f} ({low:.1f}-{high:.1f})"
     assert "Wilson" in table["note"] and "garment bootstrap" in table["note"]
+    # two test garments a class: over the folds the class mean alone, and the note says why
+    assert re.fullmatch(r"\d+\.\d", shape["all"]) and shape["garments"] == "2 a class"
+    assert "fewer than 5 test garments over the folds (shape: 2 a class; weight: " in table["note"]
 
 
 def test_a_sequence_recording_is_made_on_demand_with_its_frames_and_maps(workbench, tmp_path):

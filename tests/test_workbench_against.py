@@ -89,7 +89,10 @@ def test_the_comparison_summary_counts_the_flips_of_each_task(compared, compare_
         b_only = int((~part.a_correct & part.b_correct).sum())
         assert (summary[task]["a_only"], summary[task]["b_only"]) == (a_only, b_only)
         assert 0.0 <= summary[task]["p_value"] <= 1.0
-        assert summary[task]["low"] <= summary[task]["difference"] <= summary[task]["high"]
+        # two test garments a class (one light garment under v2): too few for an interval
+        assert summary[task]["low"] is None and summary[task]["high"] is None
+        assert summary[task]["fewest_garments"] < 5
+    assert "no interval for a class of fewer than 5 test garments (shape: " in state["note"]
 
 
 def test_a_paired_sequence_recording_holds_both_runs_maps_on_one_time_line(compared, tmp_path):
@@ -150,6 +153,8 @@ def test_the_pages_flipped_rows_and_filter_are_compare_csvs_flipped_videos(compa
         rows = "rows => rows.map(r => r.dataset.sequence).sort()"
         assert page.eval_on_selector_all("tr[data-flipped=true]", rows) == flipped
         assert page.locator("#comparison tr[data-task]").count() == 2
+        shown = page.inner_text("#comparison")  # too few garments: no interval, and why
+        assert "n/a" not in shown and "no interval for a class of fewer than 5" in shown
         page.select_option("#filter-flip", "right->wrong")
         page.wait_for_function(
             "n => document.querySelectorAll('tr[data-sequence]').length === n",

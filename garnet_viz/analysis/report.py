@@ -16,7 +16,16 @@ from garnet_viz.analysis.evaluation import (
     stop_statistics,
 )
 from garnet_viz.analysis.paper_numbers import paper_table
-from garnet_viz.analysis.statistics import LEVEL, RESAMPLES, garment_bootstrap, video_wilson, wilson
+from garnet_viz.analysis.statistics import (
+    LEVEL,
+    MIN_GARMENTS,
+    RESAMPLES,
+    class_garments,
+    garment_bootstrap,
+    too_few_garments,
+    video_wilson,
+    wilson,
+)
 from garnet_viz.data.atomic import write_text_atomic
 
 ABLATION_MASSES = (0.5, 0.6, 0.7, 0.8, 0.9, 0.95, 0.99)
@@ -51,15 +60,52 @@ def accuracy_intervals(part: pd.DataFrame, rows: Sequence[str]) -> pd.DataFrame:
     return pd.DataFrame(columns).reindex(list(rows)).round(1)
 
 
+def garment_counts(part: pd.DataFrame, rows: Sequence[str]) -> pd.Series:
+    """``garments``: the test garments over the folds of each class row of one task's
+    per-video rows ``part``, and (row ``average``) of all of them: what a garment
+    interval of the row rests on."""
+    classes = [r for r in rows if r != "average"]
+    counts = class_garments(part).garments.reindex(classes, fill_value=0)
+    if "average" in rows:
+        counts["average"] = counts.sum()
+    return counts.reindex(list(rows)).astype(int).rename("garments")
+
+
 def accuracy_with_intervals(
     per_video: pd.DataFrame, task: str, classes: tuple[str, ...]
 ) -> pd.DataFrame:
-    """``accuracy_table`` with each accuracy column's ``C low`` and ``C high`` beside it
-    (``accuracy_intervals``: Wilson over one fold's videos, the garment bootstrap over
-    several)."""
+    """``accuracy_table`` with its ``garments`` column first (``garment_counts``) and each
+    accuracy column's ``C low`` and ``C high`` beside it (``accuracy_intervals``: Wilson
+    over one fold's videos, the garment bootstrap over several)."""
     ours = accuracy_table(per_video, task, classes)
     part = per_video[per_video.task == task]
-    return with_intervals(ours, accuracy_intervals(part, list(ours.index)))
+    table = with_intervals(ours, accuracy_intervals(part, list(ours.index)))
+    table.insert(0, "garments", garment_counts(part, list(ours.index)))
+    return table
+
+
+def garment_columns(table: pd.DataFrame) -> list[str]:
+    """The columns of ``table`` that count test garments: ``garments``, or
+    ``before garments`` and the like in a table of two label sets."""
+    return [c for c in table.columns if isinstance(c, str) and c.split(" ")[-1] == "garments"]
+
+
+def short_classes(per_video: pd.DataFrame) -> dict[str, dict[str, int]]:
+    """Per task, the classes with too few test garments over the folds for a garment
+    interval (``too_few_garments``) and how many each has; a task with none left out."""
+    short = {
+        str(task): too_few_garments(class_garments(part).garments.to_dict())
+        for task, part in per_video.groupby("task", sort=True)
+    }
+    return {task: classes for task, classes in short.items() if classes}
+
+
+def listed_garments(counts: dict[str, int], *, every_class: bool = True) -> str:
+    """``counts`` (class -> test garments) in a few words: ``4 a class`` where they are
+    ``every_class`` of a task and each has the same, else ``light 10, medium 5, heavy 2``."""
+    if every_class and len(counts) > 1 and len(set(counts.values())) == 1:
+        return f"{next(iter(counts.values()))} a class"
+    return ", ".join(f"{c} {n}" for c, n in counts.items())
 
 
 def fold_summary(
@@ -70,7 +116,9 @@ def fold_summary(
 ) -> pd.DataFrame:
     """One row per task, one column per fold and ``all``: the class-mean accuracy of the
     test videos (the tables' ``average`` row) as a cell ``70.0 (56.2-80.9)``, a fold's
-    with the Wilson interval of its videos, ``all`` with the garment bootstrap."""
+    with the Wilson interval of its videos, ``all`` with the garment bootstrap (or none,
+    ``garment_interval_shown``); and ``garments``, the test garments of each class over
+    the folds (``listed_garments``)."""
     chosen = per_video[(per_video.modality == modality) & (per_video.method == method)]
     name = f"{modality} {method}"
     rows = {}
@@ -84,6 +132,8 @@ def fold_summary(
             ).at["average", name]
             for fold, group in parts
         }
+        counts = garment_counts(part, [c for c in classes_of(task) if (part.truth == c).any()])
+        rows[task]["garments"] = listed_garments(counts.to_dict())
     return pd.DataFrame.from_dict(rows, orient="index").rename_axis("task")
 
 
@@ -124,9 +174,12 @@ def interval_cells(table: pd.DataFrame) -> pd.DataFrame:
     if not bounded:
         return table
     shown = pd.DataFrame(index=table.index)
+    counts = garment_columns(table)
     for name in table.columns:
         base = name.rsplit(" ", 1)[0] if isinstance(name, str) else None
-        if base in bounded and name.endswith((" low", " high")):
+        if name in counts:  # whole garments, a class missing from one label set blank
+            shown[name] = [f"{int(n)}" if pd.notna(n) else "" for n in table[name]]
+        elif base in bounded and name.endswith((" low", " high")):
             if name.endswith(" low") and base not in names:
                 shown[base] = list(map(_bounds, table[name], table[f"{base} high"]))
         elif name in bounded:
@@ -154,6 +207,7 @@ def interval_note(table: pd.DataFrame, task: str, paper: bool = True) -> str:
             "garments, a garment's videos together); 'videos': the Wilson interval over the "
             "test videos, every video one draw"
         )
+        ours += "".join(f"; {note}" for note in blank_notes(table))
     else:
         ours = (
             f"{level} Wilson interval over the fold's test videos (one garment per class: "
@@ -162,6 +216,74 @@ def interval_note(table: pd.DataFrame, task: str, paper: bool = True) -> str:
     if not paper:
         return f"(low-high): {ours}"
     return f"(low-high): {ours}; paper: Wilson over its test videos ({_paper_sizes(task)})"
+
+
+def blank_notes(table: pd.DataFrame) -> list[str]:
+    """Why garment intervals of an accuracy table over several folds are blank: the
+    classes of fewer than ``MIN_GARMENTS`` test garments (its ``garments`` columns), and
+    any interval left out for a width of zero while the videos disagree."""
+    notes = []
+    listed = {c: _short_text(table[c]) for c in garment_columns(table)}
+    listed = {c: text for c, text in listed.items() if text}
+    if listed:
+        named = [f"{c.removesuffix('garments')}{text}" for c, text in listed.items()]
+        shown = next(iter(listed.values())) if len(set(listed.values())) == 1 else "; ".join(named)
+        notes.append(few_garments_sentence(shown, "the 'videos' interval beside it"))
+    if _agreeing_blanks(table):
+        notes.append(
+            "none either where the garments score alike while their videos do not (an "
+            "interval of zero width would claim a certainty their few videos cannot give)"
+        )
+    return notes
+
+
+def few_garments_sentence(listed: str, beside: str) -> str:
+    """The words for garment intervals left blank by too few garments: ``listed``, the
+    classes short and their counts; ``beside``, the interval a reader still has."""
+    return (
+        f"no garment interval for a class of fewer than {MIN_GARMENTS} test garments over the "
+        f"folds ({listed}) nor for an average over it: so few cannot show the spread from "
+        f"garment to garment, which {beside} leaves out"
+    )
+
+
+def few_garments_note(per_video: pd.DataFrame, beside: str) -> str:
+    """``few_garments_sentence`` for the tasks of ``per_video`` whose classes are short
+    (``short_classes``: ``shape: 4 a class; weight: heavy 2``), or "" where none is."""
+    counts = {t: class_garments(p).garments.to_dict() for t, p in per_video.groupby("task")}
+    listed = [
+        f"{task}: {listed_garments(short, every_class=len(short) == len(counts[task]))}"
+        for task, short in short_classes(per_video).items()
+    ]
+    return few_garments_sentence("; ".join(listed), beside) if listed else ""
+
+
+def _short_text(counts: pd.Series) -> str:
+    """The class rows of a ``garments`` column with too few test garments, in words
+    (``listed_garments``); "" where none is short."""
+    classes = counts.drop("average", errors="ignore").dropna().astype(int).to_dict()
+    short = too_few_garments(classes)
+    return listed_garments(short, every_class=len(short) == len(classes))
+
+
+def _agreeing_blanks(table: pd.DataFrame) -> bool:
+    """Whether a garment bootstrap column of ``table`` is blank on a row with garments
+    enough: an interval of zero width that ``garment_interval_shown`` left out."""
+    for column in garment_columns(table):
+        prefix = column.removesuffix("garments")
+        enough = table[column].drop("average", errors="ignore") >= MIN_GARMENTS
+        if "average" in table.index:
+            enough.loc["average"] = bool(enough.all())
+        enough = enough.reindex(table.index, fill_value=False)
+        for name in table.columns:
+            if not (isinstance(name, str) and name.startswith(prefix)):
+                continue
+            if f"{name} videos low" not in table.columns:
+                continue
+            blank = table[f"{name} low"].isna() & table[name].notna() & enough
+            if blank.any():
+                return True
+    return False
 
 
 def _paper_sizes(task: str) -> str:
@@ -189,7 +311,7 @@ def evaluation_report(
         classes = classes_of(task)
         part = per_video[per_video.task == task]
         ours = accuracy_with_intervals(per_video, task, classes)
-        names = [c for c in ours.columns if not c.endswith((" low", " high"))]
+        names = [c for c in ours.columns if c != "garments" and not c.endswith((" low", " high"))]
         paper = paper_intervals(task, names).add_prefix("paper ")
         tables[f"accuracy_{task}"] = ours.join(paper)
         for (modality, method), _ in part.groupby(["modality", "method"]):

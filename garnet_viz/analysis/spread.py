@@ -66,7 +66,8 @@ def seed_mean_interval(
     each), and the test garments are drawn again within each class with their videos, so
     that the interval holds the garment-to-garment spread that no number of seeds
     removes; it holds the ``mean`` row's accuracy (the mean of the seeds' tables, which
-    are rounded to 0.1)."""
+    are rounded to 0.1). Both nan where ``garment_interval_shown`` says no (a class of
+    too few test garments, or a width of zero while the videos' means differ)."""
     keys = ["task", "modality", "method", "fold", "sequence", "garment_id", "truth"]
     both = pd.concat(list(per_video.values()), ignore_index=True)
     mean = both.groupby(keys, as_index=False).correct.mean()

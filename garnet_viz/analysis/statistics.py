@@ -5,11 +5,15 @@ A fold tests 50 videos of 5 garments, and the videos of one garment are not inde
 draws: the unit that generalises is the garment. The Wilson interval treats every video as
 its own draw (the spread of the share of videos right, given the garments tested); the
 garment bootstrap resamples the test garments within each class, a garment's videos moving
-together, so that the spread from garment to garment is in it. Pure numpy and scipy.
+together, so that the spread from garment to garment is in it. Where a class has too few
+test garments for that spread to show, no garment interval is given
+(``garment_interval_shown``: the one rule every table, ``seeds.csv`` and ``compare``
+follow). Pure numpy and scipy.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +23,54 @@ from scipy.stats import binomtest
 LEVEL = 0.95  # the confidence level of every interval the tables report
 RESAMPLES = 2000  # bootstrap resamples
 SEED = 0  # the bootstrap's seed: the same results give the same intervals
+# The fewest test garments (over the folds) a class may have for a garment interval that
+# draws on it to be shown (method.md, "How far an accuracy can be trusted").
+MIN_GARMENTS = 5
+
+
+def garment_interval_shown(
+    garments: Iterable[int], *, low: float, high: float, unanimous: bool
+) -> bool:
+    """Whether a garment bootstrap interval ``low``-``high`` is shown: every class it draws
+    garments from has at least ``MIN_GARMENTS`` test garments (``garments``: each such
+    class's count), and it has a width as the tables print it (0.1 point) unless
+    ``unanimous``, every video of each class's garments scoring alike.
+
+    Each resample's class accuracy is an average of some of the class's k garments'
+    accuracies, so the interval never reaches past the lowest and highest of them: with
+    k = 2 garments that agree it has zero width while the class's true spread may be
+    wide. Garments that agree on a share short of all or none (five at 70% each) are a
+    coincidence of ten videos apiece, not a certainty either.
+    """
+    counts = list(garments)
+    if not counts or min(counts) < MIN_GARMENTS or np.isnan(low) or np.isnan(high):
+        return False
+    return unanimous or f"{low:.1f}" != f"{high:.1f}"
+
+
+def class_garments(rows: pd.DataFrame, value: str = "correct") -> pd.DataFrame:
+    """Per class (``truth``) of per-video ``rows``: ``garments``, its test garments over
+    the folds, and ``unanimous``, whether every one of its videos has the same ``value``
+    (all right, or all wrong)."""
+    grouped = rows.groupby("truth")
+    return pd.DataFrame(
+        {"garments": grouped.garment_id.nunique(), "unanimous": grouped[value].nunique() <= 1}
+    )
+
+
+def shown_interval(low: float, high: float, classes: pd.DataFrame) -> tuple[float, float]:
+    """``low``, ``high`` of a garment bootstrap drawing on ``classes`` (rows of
+    ``class_garments``), or nan, nan where ``garment_interval_shown`` says no."""
+    shown = garment_interval_shown(
+        classes.garments, low=low, high=high, unanimous=bool(classes.unanimous.all())
+    )
+    return (float(low), float(high)) if shown else (float("nan"), float("nan"))
+
+
+def too_few_garments(garments: Mapping[str, int]) -> dict[str, int]:
+    """The classes of ``garments`` (class -> test garments) with fewer than
+    ``MIN_GARMENTS``: those no garment interval can draw on."""
+    return {c: int(n) for c, n in garments.items() if n < MIN_GARMENTS}
 
 
 def interval_settings() -> dict:
@@ -30,6 +82,7 @@ def interval_settings() -> dict:
         "each class; 'videos' columns: Wilson over the test videos",
         "bootstrap_resamples": RESAMPLES,
         "bootstrap_seed": SEED,
+        "bootstrap_min_garments": MIN_GARMENTS,  # of each class drawn on, else no interval
     }
 
 
@@ -137,16 +190,24 @@ def garment_bootstrap(
     level: float = LEVEL,
 ) -> pd.DataFrame:
     """Columns ``low`` and ``high`` (%) of each class in ``order`` and of their mean
-    (row ``average``): the percentile interval of the garment bootstrap. A class with one
-    test garment has none (nan): drawing it again and again shows no spread, though its
-    garment-to-garment spread is unknown, not nil."""
+    (row ``average``): the percentile interval of the garment bootstrap, where
+    ``garment_interval_shown`` allows it (a class row: its own garments; ``average``:
+    every class's), else nan. A class of one or two test garments shows little or no
+    spread when drawn again, though its spread from garment to garment is unknown, not
+    nil."""
     low, high = percentile_interval(
         garment_bootstrap_draws(per_video, order, resamples, seed), level
     )
-    intervals = pd.DataFrame({"low": low, "high": high}, index=[*order, "average"])
-    garments = per_video.groupby("truth").garment_id.nunique().reindex(order)
-    intervals.loc[garments.index[garments < 2]] = float("nan")
-    return intervals
+    found = class_garments(per_video)
+    classes = pd.DataFrame(
+        {
+            "garments": found.garments.reindex(order, fill_value=0),
+            "unanimous": found.unanimous.reindex(order, fill_value=False),
+        }
+    )
+    rows = [classes.loc[[c]] for c in order] + [classes]
+    bounds = [shown_interval(lo, hi, part) for lo, hi, part in zip(low, high, rows, strict=True)]
+    return pd.DataFrame(bounds, index=[*order, "average"], columns=["low", "high"])
 
 
 def video_wilson(per_video: pd.DataFrame, order: list[str], level: float = LEVEL) -> pd.DataFrame:
@@ -174,8 +235,11 @@ class PairedComparison:
     b_only: int  # wrong in A, right in B
     p_value: float
     difference: float
-    low: float
+    low: float  # nan, with high, where garment_interval_shown says no
     high: float
+    garments: int  # the test garments drawn
+    fewest_class: str  # the class of fewest test garments
+    fewest_garments: int  # its test garments
 
 
 def paired_comparison(
@@ -186,7 +250,9 @@ def paired_comparison(
 ) -> PairedComparison:
     """The comparison of rows with ``a_correct``, ``b_correct``, ``garment_id`` and
     ``truth`` (the class a garment is drawn within); a garment's videos move together and
-    keep their pairing, so the interval holds the garment-to-garment spread."""
+    keep their pairing, so the interval holds the garment-to-garment spread; it is nan
+    where ``garment_interval_shown`` says no (a class of too few test garments, or a
+    width of zero while the videos' gains differ)."""
     a = pairs.a_correct.to_numpy(bool)
     b = pairs.b_correct.to_numpy(bool)
     a_only, b_only = int((a & ~b).sum()), int((~a & b).sum())
@@ -196,7 +262,8 @@ def paired_comparison(
     )
     weights = stratified_weights(garments.truth.to_numpy(), resamples, np.random.default_rng(seed))
     draws = 100 * (weights @ garments.gain.to_numpy()) / (weights @ garments.videos.to_numpy())
-    low, high = percentile_interval(draws, level)
+    classes = class_garments(units, "gain")
+    low, high = shown_interval(*percentile_interval(draws, level), classes)
     return PairedComparison(
         videos=len(pairs),
         a_right=int(a.sum()),
@@ -205,6 +272,9 @@ def paired_comparison(
         b_only=b_only,
         p_value=mcnemar_exact(a_only, b_only),
         difference=100 * (b_only - a_only) / len(pairs),
-        low=float(low),
-        high=float(high),
+        low=low,
+        high=high,
+        garments=len(garments),
+        fewest_class=str(classes.garments.idxmin()),
+        fewest_garments=int(classes.garments.min()),
     )

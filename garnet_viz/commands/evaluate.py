@@ -69,6 +69,7 @@ def _write_spreads(result, args: argparse.Namespace, out: Path) -> None:
     """seeds.csv where the folder holds several training seeds, resample_seeds.csv where
     several resample seeds were asked for; each printed, and one a run before this left
     removed (it would stand beside results it was not computed with)."""
+    from garnet_viz.analysis.report import few_garments_note
     from garnet_viz.analysis.spread import SUMMARY_SEEDS
     from garnet_viz.data.atomic import write_text_atomic
     from garnet_viz.pipeline.spread import (
@@ -89,12 +90,13 @@ def _write_spreads(result, args: argparse.Namespace, out: Path) -> None:
             columns="seed",
             values="accuracy",
             sort=False,
-        )
+        ).reindex(columns=list(SUMMARY_SEEDS))  # a blank interval keeps its column
         print(f"\n== training seeds: accuracy (%) over seeds ({SEEDS_FILE} has each) ==")
         print(table.to_string(na_rep=""))
+        few = few_garments_note(result.per_video, "the seeds' sd")
         print(
             "mean low-high: 95% garment bootstrap of the seeds' mean, each test video's "
-            "correctness averaged over the seeds (over the folds only)"
+            f"correctness averaged over the seeds (over the folds only){'; ' + few if few else ''}"
         )
         write_text_atomic(out / SEEDS_FILE, seeds.to_csv(index=False))
     if args.resample_seeds > 1:

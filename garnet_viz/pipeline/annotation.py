@@ -38,7 +38,7 @@ from garnet_viz.analysis.label_quality import (
 )
 from garnet_viz.analysis.report import accuracy_with_intervals, interval_cells, interval_note
 from garnet_viz.analysis.rules import DecisionRules
-from garnet_viz.analysis.statistics import paired_comparison
+from garnet_viz.analysis.statistics import MIN_GARMENTS, paired_comparison
 from garnet_viz.data.frames import load_frames
 from garnet_viz.data.label_store import (
     LabelStore,
@@ -517,15 +517,25 @@ def _percent(value: float | None) -> str:
 def paired_text(before: pd.DataFrame, after: pd.DataFrame) -> str:
     """The same test videos under the labels before and after (depth decision points), in
     a few words: how many each gets right that the other does not, McNemar's p, and the
-    difference with its paired garment interval; "" where they share no video."""
+    difference with its paired garment interval, or why it has none
+    (``garment_interval_shown``); "" where they share no video."""
     pairs = paired_videos(before, after)
     if pairs.empty:
         return ""
     c = paired_comparison(pairs)
+    if not np.isnan(c.low):
+        interval = f"({c.low:+.1f} to {c.high:+.1f})"
+    elif c.fewest_garments < MIN_GARMENTS:
+        interval = (
+            f"(no garment interval: {c.fewest_class} {c.fewest_garments} test garments over "
+            f"the folds, fewer than {MIN_GARMENTS})"
+        )
+    else:
+        interval = "(no garment interval: the garments' gains agree, their videos' do not)"
     return (
         f"; paired over {c.videos} videos: {c.a_only} right only before, {c.b_only} only "
         f"after, McNemar p = {c.p_value:.3g}, after - before {c.difference:+.1f} points of "
-        f"the videos ({c.low:+.1f} to {c.high:+.1f})"
+        f"the videos {interval}"
     )
 
 

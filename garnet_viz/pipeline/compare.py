@@ -17,7 +17,7 @@ import pandas as pd
 
 from garnet_viz.analysis.evaluation import FoldMap, evaluate_maps, fold_maps
 from garnet_viz.analysis.rules import DecisionRules
-from garnet_viz.analysis.statistics import LEVEL, paired_comparison
+from garnet_viz.analysis.statistics import LEVEL, MIN_GARMENTS, paired_comparison
 from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.label_store import parse_version
 from garnet_viz.pipeline.database import Database, label_store, open_database
@@ -107,7 +107,8 @@ def paired_videos(
 def comparison_summary(pairs: pd.DataFrame) -> pd.DataFrame:
     """Per task: videos, each run's right, A only / B only right, the exact McNemar
     p-value, and B's accuracy minus A's (points) with its paired garment bootstrap
-    interval (garments drawn within A's classes)."""
+    interval (garments drawn within A's classes; nan where a class has too few test
+    garments, ``garment_interval_shown``), the test garments and A's class of fewest."""
     rows = {
         task: dataclasses.asdict(paired_comparison(part))
         for task, part in pairs.groupby("task", sort=True)
@@ -126,19 +127,49 @@ def format_comparison(summary: pd.DataFrame, a: str, b: str) -> str:
             "B only": summary.b_only,
             "McNemar p": summary.p_value.map(lambda p: f"{p:.3g}"),
             f"B - A, points ({LEVEL:.0%})": [
-                f"{d:+.1f} ({lo:+.1f} to {hi:+.1f})"
+                difference_text(d, lo, hi)
                 for d, lo, hi in zip(summary.difference, summary.low, summary.high, strict=True)
             ],
         },
         index=summary.index,
     )
+    blank = interval_blank_note(summary)
     return (
         f"A: {a}\nB: {b}\n"
         "A only: videos A gets right and B wrong; B only: the reverse; McNemar p: exact, "
         "two-sided; B - A: accuracy over the videos, with a paired bootstrap of the test "
-        "garments within each class\n"
+        f"garments within each class{'; ' + blank if blank else ''}\n"
         f"{shown.to_string()}"
     )
+
+
+def difference_text(difference: float, low: float, high: float) -> str:
+    """B - A as the summary prints it: ``+2.0 (-1.5 to +6.0)``, or ``+2.0`` alone where the
+    interval is blank."""
+    if pd.isna(low) or pd.isna(high):
+        return f"{difference:+.1f}"
+    return f"{difference:+.1f} ({low:+.1f} to {high:+.1f})"
+
+
+def interval_blank_note(summary: pd.DataFrame) -> str:
+    """Why a task's paired interval in ``summary`` is blank, or "" where none is: a class
+    of fewer than ``MIN_GARMENTS`` test garments (naming it, per task), or garments whose
+    gains agree while their videos' do not."""
+    blank = summary[summary.low.isna()]
+    if blank.empty:
+        return ""
+    few = blank[blank.fewest_garments < MIN_GARMENTS]
+    named = [f"{t}: {r.fewest_class} {r.fewest_garments}" for t, r in few.iterrows()]
+    parts = []
+    if named:
+        parts.append(
+            f"a class of fewer than {MIN_GARMENTS} test garments ({', '.join(named)}): so few "
+            "cannot show the spread from garment to garment, which McNemar's p, every video "
+            "one draw, leaves out"
+        )
+    if len(few) < len(blank):
+        parts.append("garments whose gains agree while their videos' do not")
+    return f"no interval for {' or '.join(parts)}"
 
 
 def write_pairs(pairs: pd.DataFrame, out: str | Path) -> Path:

@@ -18,6 +18,7 @@ from garnet_viz.pipeline.compare import (
     OpenedRun,
     Run,
     comparison_summary,
+    interval_blank_note,
     open_run,
     paired_videos,
 )
@@ -99,12 +100,14 @@ class PairedRuns:
 
     def state(self) -> dict:
         """What the Videos tab shows above the list: the two runs and, per task, the
-        McNemar counts and p-value and B's accuracy minus A's with its interval."""
+        McNemar counts and p-value and B's accuracy minus A's with its interval (None
+        where blank, and ``note`` says why)."""
         rows = [
             {"task": str(task), **{k: _plain(v) for k, v in row.items()}}
             for task, row in self.summary.to_dict("index").items()
         ]
-        return {"a": self.a.title, "b": self.b.title, "summary": rows}
+        note = interval_blank_note(self.summary)
+        return {"a": self.a.title, "b": self.b.title, "summary": rows, "note": note}
 
     def sequence_view(self, sequence: str) -> View:
         """``sequence`` on both runs' maps side by side, on one time line (A's entities

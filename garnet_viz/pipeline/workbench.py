@@ -22,7 +22,7 @@ from collections.abc import Callable
 import pandas as pd
 
 from garnet_viz.analysis.evaluation import evaluate_maps
-from garnet_viz.analysis.report import fold_summary
+from garnet_viz.analysis.report import few_garments_note, fold_summary
 from garnet_viz.analysis.statistics import LEVEL
 from garnet_viz.data.tasks import get_task, task_names
 from garnet_viz.pipeline.annotation import AnnotationSession
@@ -122,18 +122,23 @@ class Workbench:
 
     def accuracy(self) -> dict:
         """Each task's decision-point accuracy per fold and over the folds, each with its
-        95% interval, as a table for the Videos tab (cells ``70.0 (56.2-80.9)``)."""
+        95% interval (over the folds none where ``garment_interval_shown`` says no, and the
+        note says why), and its test garments per class, as a table for the Videos tab
+        (cells ``70.0 (56.2-80.9)``)."""
         results = self.results()
         modality = str(results.modality.iloc[0]) if len(results) else "depth"
         table = fold_summary(results, lambda t: get_task(t).classes, modality, "DP")
-        table.columns = [c if c == "all" else f"fold {c}" for c in table.columns]
+        table.columns = [c if c in ("all", "garments") else f"fold {c}" for c in table.columns]
+        chosen = results[(results.modality == modality) & (results.method == "DP")]
+        few = few_garments_note(chosen, "a fold's Wilson interval")
         return {
             "columns": ["task", *table.columns],
             "rows": [[str(t), *row] for t, row in zip(table.index, table.values, strict=True)],
             "note": (
                 f"{modality} decision points, class mean (%); a fold: {LEVEL:.0%} Wilson "
                 "interval over its test videos (one garment per class: the spread from "
-                f"garment to garment is not in it); all: {LEVEL:.0%} garment bootstrap"
+                f"garment to garment is not in it); all: {LEVEL:.0%} garment bootstrap; "
+                f"garments: each class's test garments over the folds{'; ' + few if few else ''}"
             ),
         }
 
