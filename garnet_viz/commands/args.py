@@ -227,3 +227,60 @@ def sink_from_args(args: argparse.Namespace) -> Sink:
         web_port=args.web_port,
         grpc_port=args.grpc_port,
     )
+
+
+def add_bag_args(parser: argparse.ArgumentParser, *, live: bool = False) -> None:
+    """What to read from a recorded bag and how to store its depth (``import-bag`` and
+    ``live --bag``); ``--rate`` is ``live``'s own there."""
+    from garnet_viz.data.bag_options import DEPTH_TOPIC, RGB_TOPIC
+    from garnet_viz.data.depth_formats import DEPTH_FORMATS
+
+    bag = parser.add_argument_group("recorded bags")
+    bag.add_argument("--depth-topic", default=DEPTH_TOPIC, help="the depth image topic")
+    bag.add_argument(
+        "--rgb-topic",
+        default=RGB_TOPIC,
+        help="the colour image topic each depth frame is paired with ('none': depth alone)",
+    )
+    bag.add_argument(
+        "--slop",
+        type=float,
+        default=0.01,
+        help="seconds between a depth and a colour header stamp that still pair "
+        "(message_filters' ApproximateTimeSynchronizer, queue 10)",
+    )
+    if not live:
+        bag.add_argument(
+            "--rate", type=float, default=10.0, help="frames a second of the sequence written"
+        )
+    bag.add_argument("--frames", type=int, default=60, help="frames per sequence")
+    bag.add_argument(
+        "--start",
+        type=float,
+        default=0.0,
+        help="seconds after the bag's first depth message where the sequence starts",
+    )
+    bag.add_argument(
+        "--depth-format",
+        choices=DEPTH_FORMATS,
+        default="mm16",
+        help="mm16: 16-bit PNG millimetres, normalised per frame when read; ros-div3: the "
+        "authors' capture node's depth / 3 as uint8 (wraps above 765 mm); minmax: 8-bit "
+        "per-frame min-max",
+    )
+
+
+def bag_options_from_args(args: argparse.Namespace):
+    """The ``BagOptions`` of the parsed bag arguments."""
+    from garnet_viz.data.bag_options import BagOptions
+
+    rgb = None if args.rgb_topic.lower() in ("", "none") else args.rgb_topic
+    return BagOptions(
+        depth_topic=args.depth_topic,
+        rgb_topic=rgb,
+        slop_s=args.slop,
+        rate=args.rate,
+        frames=args.frames,
+        start_s=args.start,
+        depth_format=args.depth_format,
+    )

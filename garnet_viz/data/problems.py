@@ -23,3 +23,8 @@ class Problem:
 
     def __str__(self) -> str:
         return f"{self.kind}: {self.path}: {self.detail}"
+
+
+class BagError(ValueError):
+    """A recorded ROS bag cannot be read as asked (damaged, unindexed, not a bag, a topic
+    or encoding it lacks, too few frames); the message names the file."""
