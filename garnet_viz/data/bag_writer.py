@@ -24,7 +24,6 @@ from garnet_viz.data.bag_options import DEPTH_TOPIC, RGB_TOPIC
 from garnet_viz.data.bag_reader import COMPRESSED_IMAGE, IMAGE
 
 STORAGES = ("ros1", "sqlite3", "mcap")
-DEPTH_ENCODINGS = ("16UC1", "mono16", "32FC1", "compressedDepth", "compressedDepth32")
 
 
 def _header(types, stamp_ns: int):
@@ -73,7 +72,7 @@ def compressed_depth_message(types, stamp_ns: int, depth: np.ndarray):
 
 
 def _depth_message(types, stamp_ns: int, depth: np.ndarray, encoding: str):
-    if encoding.startswith("compressedDepth"):
+    if encoding == "compressedDepth":
         return compressed_depth_message(types, stamp_ns, depth)
     return image_message(types, stamp_ns, depth, encoding)
 
@@ -101,15 +100,16 @@ def write_bag(
     topics: tuple[str, str] = (DEPTH_TOPIC, RGB_TOPIC),
 ) -> Path:
     """Write ``(stamp_ns, frame)`` depth frames (uint16 millimetres; float32 metres for
-    ``32FC1`` and ``compressedDepth32``) and bgr8 colour frames as a bag at ``path`` (a
+    ``32FC1``; ``compressedDepth`` for image_transport's format of either; any other
+    ``sensor_msgs/Image`` encoding as given) and bgr8 colour frames as a bag at ``path`` (a
     ``.bag`` file for ``ros1``, else a folder); returns ``path``. rosbags refuses a path
     that exists."""
-    if storage not in STORAGES or depth_encoding not in DEPTH_ENCODINGS:
-        raise ValueError(f"storage {storage!r} / depth encoding {depth_encoding!r} unknown")
+    if storage not in STORAGES:
+        raise ValueError(f"storage {storage!r}: one of {', '.join(STORAGES)}")
     path = Path(path)
     writer, store = _open(path, storage, compressed)
     serialise = store.serialize_ros1 if storage == "ros1" else store.serialize_cdr
-    depth_type = COMPRESSED_IMAGE if depth_encoding.startswith("compressedDepth") else IMAGE
+    depth_type = COMPRESSED_IMAGE if depth_encoding == "compressedDepth" else IMAGE
     messages = [(s, 0, _depth_message(store.types, s, f, depth_encoding)) for s, f in depth]
     messages += [(s, 1, image_message(store.types, s, f, "bgr8")) for s, f in rgb]
     with writer:
