@@ -6,10 +6,12 @@ import argparse
 from pathlib import Path
 
 from garnet_viz.commands.args import (
+    add_bag_args,
     add_checkpoints,
     add_output_args,
     add_rule_args,
     add_task,
+    bag_options_from_args,
     chose_output,
     rules_from_args,
     sink_from_args,
@@ -17,7 +19,10 @@ from garnet_viz.commands.args import (
 )
 
 NAME = "live"
-HELP = "decide frames one by one as they arrive: a replayed sequence or a folder"
+HELP = (
+    "decide frames one by one as they arrive: a replayed sequence, a watched folder or a "
+    "recorded ROS bag"
+)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -28,7 +33,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--sequence", help="replay this recorded sequence")
     source.add_argument("--watch", type=Path, help="decide PNG frames written into this folder")
-    parser.add_argument("--rate", type=float, default=10.0, help="replay frames per second")
+    source.add_argument(
+        "--bag",
+        type=Path,
+        nargs="+",
+        help="play this recorded grasp (a ROS 1 .bag or its parts, a ROS 2 folder, a .db3 or "
+        ".mcap) by its header stamps, frames as import-bag would write them",
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=10.0,
+        help="frames per second: --sequence's replay; --bag's frames taken from the bag",
+    )
+    parser.add_argument(
+        "--speed", type=float, default=1.0, help="--bag: 1 real time, 2 twice as fast, 0 at once"
+    )
+    parser.add_argument(
+        "--csv", type=Path, default=None, help="write one row per frame and task to this file"
+    )
     add_task(parser, "both")
     parser.add_argument(
         "--fold",
@@ -50,12 +73,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_rule_args(parser)
     add_output_args(parser)
+    add_bag_args(parser, live=True)
 
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.live import LiveSource, live_session
 
-    source = LiveSource(args.sequence, args.watch, args.rate, args.timeout)
+    from garnet_viz.data.bag_options import BagOptions
+
+    source = LiveSource(
+        args.sequence,
+        args.watch,
+        args.rate,
+        args.timeout,
+        bag=tuple(args.bag) if args.bag else None,
+        bag_options=bag_options_from_args(args) if args.bag else BagOptions(),
+        speed=args.speed,
+    )
     perceiver, result = live_session(
         args.root,
         args.checkpoints,
@@ -66,10 +100,14 @@ def run(args: argparse.Namespace) -> int:
         runtime=args.runtime,
         sink=sink_from_args(args) if chose_output(args) else None,
         keep_observing=args.keep_observing,
+        csv=args.csv,
     )
     for task, (prediction, stop) in result.decisions.items():
         classes = perceiver.tasks[task].map.classes
         name = classes[prediction] if prediction >= 0 else "unknown"
         print(f"{task}: {name}" + (f" (decided at frame {stop})" if stop else " (no decision)"))
-    print(f"latency, frame read to vote: {result.latency_summary()}")
+    start = "message due" if args.bag else "frame read"
+    print(f"latency, {start} to vote: {result.latency_summary()}")
+    if args.csv is not None:
+        print(f"wrote {args.csv}")
     return 0

@@ -31,8 +31,6 @@ from garnet_viz.data.labels import GARMENTS_FILE
 from garnet_viz.data.layout import FrameName, parse_frame_name
 from garnet_viz.data.sequence_staging import Staging, commit, refuse_existing, staged
 
-# zlib level 1: a 640x480 16-bit frame in about a third of level 3's time, lossless alike
-PNG_OPTIONS = [cv2.IMWRITE_PNG_COMPRESSION, 1]
 QUEUED = 8  # frames read ahead of the PNG writers
 
 
@@ -82,7 +80,9 @@ def check_requests(requests: Sequence[BagImport]) -> dict[str, float | None]:
 
 
 def _encode(image: np.ndarray, path: Path) -> None:
-    ok, png = cv2.imencode(".png", image, PNG_OPTIONS)
+    """One PNG, encoded as OpenCV's ``imwrite`` does by default (zlib level 1, run-length
+    strategy: its fastest), as the authors' capture node wrote theirs."""
+    ok, png = cv2.imencode(".png", image)
     if not ok:  # pragma: no cover - OpenCV encodes any 2-D uint8 or uint16 array
         raise ValueError(f"{path}: PNG encoding failed")
     write_bytes_atomic(path, png.tobytes())

@@ -37,13 +37,20 @@ def read_frame(path: str | Path) -> np.ndarray:
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
     if image is None:
         raise FrameError(f"{path}: unreadable or not an image")
+    return grey_frame(image, path)
+
+
+def grey_frame(image: np.ndarray, name: str | Path) -> np.ndarray:
+    """A decoded frame as :func:`read_frame` gives it (uint8 grey; 16-bit depth
+    normalised, colour made grey), for frames that come as arrays (a bag's); FrameError
+    naming ``name`` for another pixel type."""
     if image.ndim == 3:
         code = cv2.COLOR_BGRA2GRAY if image.shape[2] == 4 else cv2.COLOR_BGR2GRAY
         image = cv2.cvtColor(image, code)
     if image.dtype == np.uint16:
         image = depth_to_uint8(image)
     elif image.dtype != np.uint8:
-        raise FrameError(f"{path}: unsupported pixel type {image.dtype}")
+        raise FrameError(f"{name}: unsupported pixel type {image.dtype}")
     return image
 
 

@@ -1,15 +1,17 @@
 """Continuous perception live: frames decided one by one as they arrive.
 
-``replay`` feeds a recorded sequence at the capture rate as if it came from the camera;
-``watch`` picks up PNG frames a capture process writes into a folder (hidden or ``.tmp``
-names, i.e. files still being written, are never read). Each frame is embedded, its
-decision point updated, voted and checked for the early stop, and logged per frame.
+The frames come from a source of ``garnet_viz.data.live_frames``: a recorded sequence
+replayed at the capture rate as if it came from the camera, PNG frames a capture process
+writes into a folder (hidden or ``.tmp`` names, i.e. files still being written, are never
+read), or a recorded ROS bag played by its header stamps (``garnet_viz.data.bag_playback``).
+Each frame is embedded, its decision point updated, voted and checked for the early stop,
+and logged per frame (and, with ``csv``, written as rows: ``live_csv``).
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,12 +21,20 @@ import rerun as rr
 from garnet_viz.analysis.decisions import UNKNOWN, OnlineDecider, decide_video
 from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.analysis.rules import DecisionRules
-from garnet_viz.data.frames import FrameError, network_frame, read_frame
+from garnet_viz.data.frames import FrameError, grey_frame, network_frame, read_frame
+from garnet_viz.data.live_frames import (  # noqa: F401 (the frame sources, imported from here too)
+    LiveFrame,
+    as_live_frame,
+    frames_in_folder,
+    frames_of_sequence,
+)
 from garnet_viz.data.tasks import task_names
 from garnet_viz.model.checkpoints import garment_window_of, load_checkpoint
 from garnet_viz.model.inference import PointNetwork, cached_onnx, point_network
-from garnet_viz.pipeline.database import fold_of_sequence, open_database
+from garnet_viz.pipeline.database import open_database
 from garnet_viz.pipeline.evaluation import view_maps
+from garnet_viz.pipeline.live_csv import LiveCsv
+from garnet_viz.pipeline.live_sources import LiveSource  # noqa: F401 (the commands' import)
 from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
 from garnet_viz.viz import entities
 from garnet_viz.viz.blueprints import live_layout
@@ -84,16 +94,23 @@ class LivePerceiver:
         self.frame = 0
         self.frame_shape: tuple[int, ...] | None = None
 
-    def step(self, path: Path) -> dict[str, LiveStep]:
-        """Read one frame and decide it for every task; FrameError, naming the file, for an
-        unreadable frame or one whose size differs from the stream's first frame."""
+    def step(self, frame: Path | LiveFrame) -> dict[str, LiveStep]:
+        """Read one frame (a file, or a LiveFrame's pixels) and decide it for every task;
+        FrameError, naming it, for an unreadable frame or one whose size differs from the
+        stream's first frame. The latency counts from the frame's ``due`` time where it
+        has one, else from now."""
         started = time.perf_counter()
-        raw = read_frame(path)
+        if isinstance(frame, LiveFrame) and frame.image is not None:
+            started = frame.due if frame.due is not None else started
+            raw, name = grey_frame(frame.image, frame.name), frame.name
+        else:
+            path = frame.path if isinstance(frame, LiveFrame) else frame
+            raw, name = read_frame(path), path
         if self.frame_shape is None:
             self.frame_shape = raw.shape
         elif raw.shape != self.frame_shape:
             raise FrameError(
-                f"{path}: {raw.shape[1]}x{raw.shape[0]}, the stream is "
+                f"{name}: {raw.shape[1]}x{raw.shape[0]}, the stream is "
                 f"{self.frame_shape[1]}x{self.frame_shape[0]}"
             )
         self.frame += 1
@@ -144,38 +161,6 @@ def log_step(rec: rr.RecordingStream, perceiver: LivePerceiver, steps: dict[str,
         rec.log(entities.latency(task), rr.Scalars(step.latency_ms))
 
 
-def frames_of_sequence(paths: list[Path], rate: float) -> Iterator[Path]:
-    """The recorded frames, paced at ``rate`` frames per second (0: as fast as possible)."""
-    start = time.perf_counter()
-    for i, path in enumerate(paths):
-        if rate > 0:
-            time.sleep(max(0.0, start + i / rate - time.perf_counter()))
-        yield path
-
-
-def frames_in_folder(folder: Path, timeout_s: float, poll_s: float = 0.02) -> Iterator[Path]:
-    """New ``*.png`` files in name order as they appear; hidden and temporary names are
-    skipped (a writer renames a finished file into place). Stops after ``timeout_s`` with
-    no new frame. A missing folder is refused at the call, not at the first frame."""
-    if not folder.is_dir():
-        raise FileNotFoundError(f"--watch {folder}: no such folder")
-    return _poll_folder(folder, timeout_s, poll_s)
-
-
-def _poll_folder(folder: Path, timeout_s: float, poll_s: float) -> Iterator[Path]:
-    seen: set[str] = set()
-    last = time.perf_counter()
-    while time.perf_counter() - last < timeout_s:
-        new = sorted(
-            p for p in folder.glob("*.png") if p.name not in seen and not p.name.startswith(".")
-        )
-        for path in new:
-            seen.add(path.name)
-            last = time.perf_counter()
-            yield path
-        time.sleep(poll_s)
-
-
 @dataclass
 class LiveResult:
     """Each task's (prediction, stop frame) and every decided frame's latency."""
@@ -211,18 +196,24 @@ def run_live(
     *,
     keep_observing: bool = False,
     report=print,
+    on_step: Callable[[LiveFrame, dict[str, LiveStep]], None] | None = None,
 ) -> LiveResult:
-    """Decide frames as they come, logging each to ``rec`` (whose static maps the live
-    view has logged); stops once every task is settled unless ``keep_observing``."""
+    """Decide frames (paths or LiveFrames) as they come, logging each to ``rec`` (whose
+    static maps the live view has logged) and handing it to ``on_step``; stops once every
+    task is settled unless ``keep_observing``."""
     latencies: dict[str, list[float]] = {task: [] for task in perceiver.tasks}
-    for path in frames:
+    origin = time.perf_counter()
+    for item in frames:
+        frame = as_live_frame(item, origin)
         try:
-            steps = perceiver.step(path)
+            steps = perceiver.step(frame)
         except FrameError as err:
             report(f"skipped {err}")
             continue
         if rec is not None:
             log_step(rec, perceiver, steps)
+        if on_step is not None:
+            on_step(frame, steps)
         for task, step in steps.items():
             latencies[task].append(step.latency_ms)
         _report_stops(perceiver, steps, report)
@@ -232,21 +223,6 @@ def run_live(
         t: (s.decider.prediction, s.decider.stop_frame) for t, s in perceiver.tasks.items()
     }
     return LiveResult(decisions, latencies)
-
-
-@dataclass(frozen=True)
-class LiveSource:
-    """Where frames come from: a recorded ``sequence`` replayed at ``rate`` frames per
-    second (0: as fast as possible), or PNGs written into ``watch``."""
-
-    sequence: str | None = None
-    watch: Path | None = None
-    rate: float = 10.0
-    timeout_s: float = 10.0
-
-    def __post_init__(self) -> None:
-        if (self.sequence is None) == (self.watch is None):
-            raise ValueError("live needs exactly one source: a sequence or a folder to watch")
 
 
 def live_session(
@@ -261,27 +237,33 @@ def live_session(
     sink: Sink | None = None,
     keep_observing: bool = False,
     report=print,
+    csv: Path | None = None,
 ) -> tuple[LivePerceiver, LiveResult]:
-    """Replay or watch, decide and log each frame through the live view at ``sink``."""
+    """Replay, watch or play, decide and log each frame through the live view at
+    ``sink``, and write its rows to ``csv``."""
     if sink is not None and sink.mode == "serve":
         raise ValueError("live streams frame by frame: use --connect, --spawn or --save FILE")
-    watched = frames_in_folder(source.watch, source.timeout_s) if source.watch else None
     db = open_database(root)
-    if watched is not None:
-        fold, frames = fold or 1, watched
-    else:
-        fold = fold or fold_of_sequence(db, source.sequence)
-        frames = frames_of_sequence(db.index.frame_paths(source.sequence), source.rate)
+    fold, frames = source.frames(db, fold, report)
     perceiver = build_perceiver(root, checkpoints, tasks, fold, "depth", rules, db, runtime)
-    rec = None
+    rec, table = None, LiveCsv(csv, perceiver) if csv is not None else None
     if sink is not None:
         rec = recording("live")
         open_views(rec, [live_view(perceiver)], sink)
-    try:  # stopped (Ctrl-C) or not, a saved stream keeps the frames logged so far
-        result = run_live(perceiver, frames, rec, keep_observing=keep_observing, report=report)
+    try:  # stopped (Ctrl-C) or not, a saved stream and table keep the frames so far
+        result = run_live(
+            perceiver,
+            frames,
+            rec,
+            keep_observing=keep_observing,
+            report=report,
+            on_step=table.add if table is not None else None,
+        )
     finally:
         if rec is not None:
             close_sink(rec)
+        if table is not None:
+            table.write()
     return perceiver, result
 
 
