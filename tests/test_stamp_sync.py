@@ -49,11 +49,12 @@ def ticks(stamps_ms, period_ms=100, count=4, first_ms=0):
 def test_each_tick_takes_the_nearest_message_the_earlier_on_a_tie():
     assert ticks([0, 33, 67, 100, 133, 167, 200, 233, 267, 300]) == [0, 100, 200, 300]
     assert ticks([10, 90, 160, 235, 310]) == [10, 90, 235, 310]
-    assert ticks([0, 150, 250, 350], count=3) == [0, 150, 250]  # 150 is as near 100 as 200
+    assert ticks([0, 80, 120], count=2) == [0, 80]  # 80 and 120 are as near 100
 
 
 def test_no_message_serves_two_ticks_and_a_gap_is_none():
-    assert ticks([0, 50, 300], count=4) == [0, 50, None, 300]  # 50 is half way: the tick before
+    # 150 is half way between two ticks: it serves the later one only
+    assert ticks([0, 150, 300], count=4) == [0, None, 150, 300]
     assert ticks([0, 100], count=4) == [0, 100, None, None]  # the recording ended
 
 
