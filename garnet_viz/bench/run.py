@@ -18,6 +18,7 @@ from garnet_viz.bench.app import (
     bench_workbench_sequence,
     recorded_training_check,
 )
+from garnet_viz.bench.bags import bench_bag_import, bench_live_bag_latency
 from garnet_viz.bench.browser import bench_workbench_browser
 from garnet_viz.bench.live import bench_live_latency, live_agreement_check
 from garnet_viz.bench.maps import bench_import_map
@@ -82,6 +83,8 @@ def _component_figures(quick: bool) -> tuple[list[dict], dict]:
         figures.append(bench_live_latency(256, 2, 5 if quick else 100, runtime))
     figures.append(bench_live_latency(64, 1, 5 if quick else 100, "onnx", 0.1))
     figures.append(bench_live_latency(256, 2, 5 if quick else 50, "onnx", 0.1))
+    figures.append(bench_live_bag_latency(5 if quick else 100))
+    figures += bench_bag_import(1 if quick else 5, 10 if quick else 60)
     if Path("/proc").is_dir():
         figures += bench_serve_idle(*((1.0, 2.0) if quick else (3.0, 10.0)))
     checks = {}

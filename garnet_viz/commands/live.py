@@ -77,9 +77,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from garnet_viz.pipeline.live import LiveSource, live_session
-
     from garnet_viz.data.bag_options import BagOptions
+    from garnet_viz.pipeline.live import LiveSource, live_session
 
     source = LiveSource(
         args.sequence,
