@@ -249,3 +249,25 @@ def test_too_few_frames_name_the_bag_and_what_it_holds(tmp_path):
     text = str(raised.value)
     assert str(bag) in text and "12 of the 20 frames" in text and "1.20 s" in text
     assert "\n" not in text and not (tmp_path / "db").exists()
+
+
+def test_a_root_with_versioned_labels_gets_a_version_with_the_new_garments(tmp_path):
+    from garnet_viz.data.label_store import LabelStore
+    from garnet_viz.data.labels import grams_label_set
+
+    root = tmp_path / "db"
+    bag = grasp_bag(tmp_path / "a.bag")
+    quiet = {"report": lambda _: None}
+    first = {"jeans_2": 400.0, "towels_2": 90.0, "shirts_2": 200.0}
+    requests = [BagImport((bag,), f"{g}_video_01", grams=v) for g, v in first.items()]
+    import_bags(requests, root, BagOptions(frames=5), **quiet)
+    store = LabelStore(root / "labels")
+    store.commit(grams_label_set(first, (100, 350)), "the lab's thresholds")
+    more = [BagImport((bag,), "towels_1_video_01", grams=120.0),
+            BagImport((bag,), "shirts_1_video_01", grams=380.0)]  # fmt: skip
+    import_bags(more, root, BagOptions(frames=5), **quiet)
+    assert store.numbers() == [1, 2]
+    version = store.current()
+    assert version.labels.weight == {"jeans_2": "heavy", "towels_2": "light",
+        "shirts_2": "medium", "towels_1": "medium", "shirts_1": "heavy"}  # fmt: skip
+    assert version.labels.thresholds == (100, 350) and "towels_1" in version.note

@@ -26,7 +26,13 @@ from garnet_viz.data.bag_images import depth_mm, grey
 from garnet_viz.data.bag_options import BagOptions
 from garnet_viz.data.bag_reader import open_bag
 from garnet_viz.data.depth_formats import stored_depth
-from garnet_viz.data.garment_rows import check_garments_file, garments_text
+from garnet_viz.data.garment_rows import (
+    check_garments_file,
+    commit_versioned_labels,
+    garments_text,
+    versioned_labels_with,
+)
+from garnet_viz.data.label_store import LabelStore
 from garnet_viz.data.labels import GARMENTS_FILE
 from garnet_viz.data.layout import FrameName, parse_frame_name
 from garnet_viz.data.sequence_staging import Staging, commit, refuse_existing, staged
@@ -150,7 +156,14 @@ def import_bags(
         text = garments_text(root, grams)
         if text is not None:
             _check_staged_garments(staging, text)
+        versioned = versioned_labels_with(root, grams)
         commit(staging, text, replace=replace)
+    if versioned is not None:
+        added = sorted(
+            set(versioned.weight) - set(LabelStore(root / "labels").current().labels.weight)
+        )
+        commit_versioned_labels(root, versioned, added)
+        report(f"{root / 'labels'}: a new version with {', '.join(added)}")
     return list(staging.sequences)
 
 

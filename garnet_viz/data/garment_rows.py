@@ -5,7 +5,8 @@ the ``grams`` column, from which the reader bins its weight (175 / 300 g). Witho
 for any garment and without a ``garments.csv``, none is written: the reader then applies
 the authors' rule (the bin follows the shape). The table written is checked as the reader
 will read it before anything is written, so that an import never leaves labels that stop
-the database from opening.
+the database from opening. A root whose labels are versioned (``labels/``, which the
+commands read first) gets a new version holding the new garments.
 """
 
 from __future__ import annotations
@@ -17,14 +18,21 @@ from pathlib import Path
 
 import pandas as pd
 
+from garnet_viz.data.label_store import LabelStore
 from garnet_viz.data.labels import (
     DEFAULT_THRESHOLDS,
     GARMENTS_FILE,
+    LabelSet,
     bins_from_grams,
     label_set_from_table,
     read_garments_table,
 )
-from garnet_viz.data.layout import MODALITIES, parse_frame_name, split_garment_id
+from garnet_viz.data.layout import (
+    MODALITIES,
+    PAPER_WEIGHT_BY_SHAPE,
+    parse_frame_name,
+    split_garment_id,
+)
 from garnet_viz.data.problems import LabelError
 
 
@@ -107,3 +115,32 @@ def check_garments_file(path: Path) -> None:
         raise LabelError(
             f"{err}: give grams for every garment of the database or for none"
         ) from err
+
+
+def versioned_labels_with(root: Path, grams: Mapping[str, float | None]) -> LabelSet | None:
+    """Where ``root`` keeps versioned labels (``labels/HEAD``, which the commands read
+    before ``garments.csv``) that lack some garments of ``grams``: the current version
+    with them added (binned from their grams at its thresholds, else the authors' rule);
+    None where there is nothing to add."""
+    store = LabelStore(root / "labels")
+    if store.head() is None:
+        return None
+    labels = store.current().labels
+    new = {g: v for g, v in grams.items() if g not in labels.weight}
+    if not new:
+        return None
+    thresholds = labels.thresholds or DEFAULT_THRESHOLDS
+    weight, known = dict(labels.weight), dict(labels.grams)
+    for garment, value in new.items():
+        if value is None:
+            weight[garment] = PAPER_WEIGHT_BY_SHAPE[split_garment_id(garment)[0]]
+        else:
+            weight[garment] = bins_from_grams({garment: value}, thresholds)[garment]
+            known[garment] = value
+    return LabelSet(weight, labels.source, labels.thresholds, known)
+
+
+def commit_versioned_labels(root: Path, labels: LabelSet, garments: list[str]) -> None:
+    """Store ``labels`` as the new current version, noting the garments imported."""
+    note = f"import-bag: added {', '.join(sorted(garments))}"
+    LabelStore(root / "labels").commit(labels, note)
