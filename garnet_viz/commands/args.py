@@ -253,7 +253,9 @@ def add_bag_args(parser: argparse.ArgumentParser, *, live: bool = False) -> None
         bag.add_argument(
             "--rate", type=float, default=10.0, help="frames a second of the sequence written"
         )
-    bag.add_argument("--frames", type=int, default=60, help="frames per sequence")
+    bag.add_argument(
+        "--frames", type=int, default=60, help="frames taken from each bag: a sequence's length"
+    )
     bag.add_argument(
         "--start",
         type=float,

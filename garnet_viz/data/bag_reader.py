@@ -89,7 +89,7 @@ def describe_read_error(err: BaseException) -> str:
             "('rosbag reindex FILE' mends it)"
         )
     if "index looks damaged" in text:
-        return f"damaged or truncated: its index cannot be read ({text})"
+        return "damaged or truncated: its index cannot be read"
     if isinstance(err, UnicodeDecodeError) or "magic is invalid" in text.lower():
         return "not a ROS bag: its first bytes are not a bag's header"
     if "Unrecognized storage format" in text:
