@@ -271,3 +271,18 @@ def test_a_root_with_versioned_labels_gets_a_version_with_the_new_garments(tmp_p
     assert version.labels.weight == {"jeans_2": "heavy", "towels_2": "light",
         "shirts_2": "medium", "towels_1": "medium", "shirts_1": "heavy"}  # fmt: skip
     assert version.labels.thresholds == (100, 350) and "towels_1" in version.note
+
+
+def test_the_parts_of_a_split_ros1_bag_import_as_one_recording(tmp_path):
+    from garnet_viz.data.bag_writer import write_bag
+
+    depth, colour, times = depth_frames(12), colour_frames(12), stamps(12, 10.0)
+    parts = []
+    for k, part in enumerate((slice(0, 6), slice(6, 12))):
+        pairs = list(zip(times[part], depth[part], strict=True))
+        rgb = [(t + 3_000_000, c) for t, c in zip(times[part], colour[part], strict=True)]
+        parts.append(write_bag(tmp_path / f"grasp_{k}.bag", pairs, rgb))
+    root = tmp_path / "db"
+    assert import_cli(*parts, "--out", root, "--sequence", NAME, "--frames", 12) == 0
+    for k in range(12):
+        assert np.array_equal(png(root, "depth", NAME, k + 1), depth[k])
