@@ -68,6 +68,8 @@ TORCH_LAYERS = (
 LAYER_NAMES = frozenset(f"{c.__module__}.{c.__name__}" for c in TORCH_LAYERS)
 # the widest head accepted: one for 512x512 frames (the authors' is for 256x256)
 LARGEST_INPUT = 512
+# a batch-norm layer's batch counter is one int64; a storage behind it of more is refused
+MAX_COUNTER_ELEMENTS = 64
 # TripletNet > ResNet18_Embedding > features > layerN > block > downsample: 5 levels
 MAX_DEPTH = 8
 # ResNet18_Embedding.features is torchvision's ResNet-18 children without avgpool and fc
@@ -236,15 +238,30 @@ def _check_shapes(path: Path, renamed: dict[str, tuple[str, TensorRecord]], size
             )
 
 
-def _checked_values(path: Path, theirs: str, name: str, value: torch.Tensor) -> torch.Tensor:
-    """A tensor as GarNet holds it (float32 weights), refused by the file's name for it
-    where it holds what no trained network does: values that are not finite numbers, or a
-    negative batch-norm variance (either maps every frame to NaN)."""
+def _read_values(file: TorchZip, theirs: str, name: str, record: TensorRecord) -> torch.Tensor:
+    """A tensor's values as GarNet holds them (float32 weights, read as float32 a chunk at a
+    time), its dtype and storage checked before anything is read: weights of another
+    dtype than a float, and a batch counter over more than ``MAX_COUNTER_ELEMENTS``
+    (GarNet's is one number), are refused by the file's name for them."""
     if name.endswith("num_batches_tracked"):
-        return value
-    if not value.dtype.is_floating_point:
-        raise TorchFileError(path, f"refused: {theirs} holds {value.dtype} values, not numbers")
-    value = value.to(torch.float32)
+        if record.storage.elements > MAX_COUNTER_ELEMENTS:
+            raise TorchFileError(
+                file.path,
+                f"refused: {theirs} is a view of a storage of {record.storage.elements} "
+                "elements: a batch counter is one number",
+            )
+        return file.tensor(record)
+    if not record.dtype.is_floating_point:
+        raise TorchFileError(
+            file.path, f"refused: {theirs} holds {record.dtype} values, not numbers"
+        )
+    return _checked_values(file.path, theirs, name, file.tensor(record, torch.float32))
+
+
+def _checked_values(path: Path, theirs: str, name: str, value: torch.Tensor) -> torch.Tensor:
+    """A float32 tensor, refused by the file's name for it where it holds what no trained
+    network does: values that are not finite numbers, or a negative batch-norm variance
+    (either maps every frame to NaN)."""
     # a finite sum has no NaN or infinity in it; one that is not is counted
     bad = 0 if torch.isfinite(value.sum()) else int((~torch.isfinite(value)).sum())
     if bad:
@@ -272,13 +289,21 @@ def authors_network(path: str | Path) -> tuple[GarNet, dict[str, str]]:
         size = input_size_of(path, renamed)
         _check_shapes(path, renamed, size)
         weights = {
-            name: _checked_values(path, theirs, name, file.tensor(record))
+            name: _read_values(file, theirs, name, record)
             for name, (theirs, record) in renamed.items()
         }
     model = GarNet(size)
     model.load_state_dict(weights)
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
-    return model.eval(), {"file": str(path), "sha256": digest, "format": kind}
+    return model.eval(), {"file": str(path), "sha256": file_sha256(path), "format": kind}
+
+
+def file_sha256(path: Path) -> str:
+    """The SHA-256 of a file, read a MB at a time (a model file may be hundreds of MB)."""
+    digest = hashlib.sha256()
+    with path.open("rb") as handle:
+        while chunk := handle.read(1 << 20):
+            digest.update(chunk)
+    return digest.hexdigest()
 
 
 def import_authors_model(

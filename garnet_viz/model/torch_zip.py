@@ -6,8 +6,11 @@ weights-only unpickler calls an allowed class with whatever arguments the pickle
 storage of one element (a stride of 0). Here every size is checked before anything is
 allocated: the entries' sizes from the zip directory, each storage's size from the
 pickle's reference to it (before its bytes are read), each tensor's extent against its
-storage. The pickle is first scanned opcode by opcode (without building anything), then
-unpickled with only:
+storage. The zip's end record is read first, by this module: a directory of more entries
+or bytes than a model file holds is refused before ``zipfile`` reads it. The pickle is then
+scanned opcode by opcode (without building anything: its opcodes counted and the nesting of
+its containers followed, so that nothing it builds is deep enough to overflow the C stack
+when hashed), then unpickled with only:
 
 - the module classes the caller names, rebuilt as :class:`ModuleRecord` only the way
   ``torch.save`` writes a module: NEWOBJ with no arguments, then BUILD of its ``__dict__``;
@@ -27,17 +30,27 @@ import math
 import pickle
 import pickletools
 import reprlib
+import struct
 import zipfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import torch
 
 MAX_PICKLE_BYTES = 8 << 20  # a whole pickled ResNet-18 model is about 30 kB
+# a whole pickled ResNet-18 model is about 12,000 opcodes; each may make an object of a
+# few hundred bytes (an empty set), so this bounds what unpickling holds to tens of MB
+MAX_PICKLE_OPS = 200_000
+# containers inside containers: torch.save's are a few levels deep (a module's attributes,
+# its submodules, a tensor's arguments); hashing a tuple recurses in C without a check
+MAX_NESTING = 100
 MAX_ENTRIES = 4096  # a ResNet-18 state dict has about 130 storages
+# the zip directory's bytes, which zipfile reads whole: torch.save writes about 60 per entry
+MAX_DIRECTORY_BYTES = MAX_ENTRIES * 1024
 MAX_DIMS = 8
+INT64_MAX = 2**63 - 1  # a tensor's sizes, strides and offset are int64 in torch
 READ_CHUNK = 1 << 20
 STORAGE_DTYPES = {
     f"torch.{name}Storage": dtype
@@ -278,8 +291,12 @@ class _Unpickler(pickle.Unpickler):
         if not isinstance(storage, StorageRecord):
             raise Refused(f"rebuilds a tensor from a {type(storage).__name__}, not a storage")
         shape, strides = _dims(size, "shape"), _dims(stride, "stride")
-        if type(offset) is not int or offset < 0 or len(shape) != len(strides):
-            raise Refused(f"a tensor of shape {shape} has stride {strides}, offset {offset}")
+        bad_offset = type(offset) is not int or not 0 <= offset <= storage.elements
+        if bad_offset or len(shape) != len(strides):
+            raise Refused(
+                f"a tensor of shape {shape} has stride {strides}, offset {_SHORT.repr(offset)}"
+                f" (its storage {storage.key} holds {storage.elements} elements)"
+            )
         if hooks:
             raise Refused("a tensor carries backward hooks")
         elements = math.prod(shape)
@@ -305,28 +322,35 @@ def _rebuild_parameter(data, requires_grad=False, hooks=None, state=None) -> Ten
 
 
 def _dims(values: Any, what: str) -> tuple[int, ...]:
-    """A tensor's shape or stride: at most ``MAX_DIMS`` non-negative ints."""
+    """A tensor's shape or stride: at most ``MAX_DIMS`` non-negative ints, each within
+    int64 (torch's own type for them: a stride of 2**64 on a dimension of size 1 lies
+    inside any storage, and overflows ``as_strided``)."""
     ok = isinstance(values, tuple | list) and len(values) <= MAX_DIMS
-    if not ok or not all(type(v) is int and v >= 0 for v in values):
+    if not ok or not all(type(v) is int and 0 <= v <= INT64_MAX for v in values):
         raise Refused(f"a tensor's {what} is {_SHORT.repr(values)}")
     return tuple(values)
 
 
 def scan_pickle(data: bytes) -> list[str]:
     """The globals a pickle names, read from its opcodes without building anything;
-    :class:`Refused` for an opcode torch.save does not write or a memo index past the
-    opcodes read (the unpickler would size its memo by it)."""
+    :class:`Refused` for an opcode torch.save does not write, more than ``MAX_PICKLE_OPS``
+    opcodes, containers nested ``MAX_NESTING`` deep (see :class:`_Nesting`) or a memo
+    index past the opcodes read (the unpickler would size its memo by it)."""
     found: set[str] = set()
     strings: list[str] = []
     memo: dict[int, str] = {}
+    nesting = _Nesting()
     try:
         for count, (op, arg, _) in enumerate(pickletools.genops(data)):
             if op.name not in PICKLE_OPS:
                 raise Refused(f"its pickle uses {op.name}, which torch.save never writes")
+            if count >= MAX_PICKLE_OPS:
+                raise Refused(f"its pickle has more than {MAX_PICKLE_OPS} opcodes")
             if op.name in ("BINPUT", "LONG_BINPUT") and arg > count:
                 raise Refused(f"its pickle stores memo entry {arg} after {count} opcodes")
             if op.name == "FRAME" and arg > len(data):
                 raise Refused(f"its pickle claims a frame of {arg} bytes")
+            nesting.step(op.name, arg)
             if op.name == "GLOBAL":
                 found.add(arg.replace(" ", "."))
             elif op.name == "STACK_GLOBAL" and len(strings) >= 2:
@@ -342,27 +366,152 @@ def scan_pickle(data: bytes) -> list[str]:
     return sorted(_python3_name(name) for name in found)
 
 
+_ADDS = {"APPEND": 1, "SETITEM": 2}  # items added to the container below them
+_ADDS_TO_MARK = frozenset(["APPENDS", "SETITEMS", "ADDITEMS"])
+_BUILDS = {"TUPLE1": 1, "TUPLE2": 2, "TUPLE3": 3, "REDUCE": 2, "NEWOBJ": 2, "STACK_GLOBAL": 2}
+_BUILDS_FROM_MARK = frozenset(["TUPLE", "FROZENSET"])
+_NEW_CONTAINERS = frozenset(["EMPTY_TUPLE", "EMPTY_LIST", "EMPTY_DICT", "EMPTY_SET"])
+_MEMO_PUTS = frozenset(["BINPUT", "LONG_BINPUT", "MEMOIZE"])
+_NO_STACK = frozenset(["PROTO", "FRAME", "STOP", *_MEMO_PUTS])
+
+
+class _Nesting:
+    """How deep the objects a pickle builds nest, followed on a model of the unpickler's
+    stack: each place holds a cell ``[depth]`` (0 for a number or a string, 1 for an
+    empty container, one more than the deepest item for a container), shared with the
+    memo as the object is, so a container filled after it was memoised is seen full.
+
+    Why by hand: the C unpickler builds a tuple of tuples a million deep from a few MB of
+    opcodes without recursing, and then hashing it as a dict key recurses in C with no
+    check, past the end of the stack (a segfault, not an exception). Only tuples and
+    frozensets are hashed, and they are built whole from items already on the stack, so
+    their depth here is exact; a mutable container changed after it was nested in another
+    counts for that other with the depth it had then."""
+
+    def __init__(self) -> None:
+        self.stack: list[list[int]] = []
+        self.marks: list[int] = []
+        self.memo: dict[int, list[int]] = {}
+
+    def step(self, name: str, arg: Any) -> None:
+        """Follow one opcode; Refused where its result nests ``MAX_NESTING`` deep."""
+        if name in _NO_STACK:
+            if name in _MEMO_PUTS and self.stack:
+                self.memo[len(self.memo) if name == "MEMOIZE" else arg] = self.stack[-1]
+        elif name == "MARK":
+            self.marks.append(len(self.stack))
+        elif name == "POP":
+            if self.marks and self.marks[-1] == len(self.stack):
+                self.marks.pop()
+            elif self.stack:
+                self.stack.pop()
+        elif name == "POP_MARK":
+            self._to_mark()
+        elif name == "DUP":
+            self.stack.append(self.stack[-1] if self.stack else [0])
+        elif name in ("BINGET", "LONG_BINGET"):
+            self.stack.append(self.memo.get(arg, [0]))
+        elif name in _ADDS or name in _ADDS_TO_MARK or name == "BUILD":
+            items = self._to_mark() if name in _ADDS_TO_MARK else self._pop(_ADDS.get(name, 1))
+            if self.stack:
+                self._deepen(self.stack[-1], items, 1)
+        elif name in _BUILDS or name in _BUILDS_FROM_MARK or name == "BINPERSID":
+            from_mark = name in _BUILDS_FROM_MARK
+            items = self._to_mark() if from_mark else self._pop(_BUILDS.get(name, 1))
+            # a tuple or frozenset is one deeper than its items; a call's result (a
+            # container, a record) is counted as deep as its arguments
+            more = 1 if name.startswith(("TUPLE", "FROZEN")) else 0
+            self.stack.append(self._deepen([0], items, more))
+        else:
+            self.stack.append([1 if name in _NEW_CONTAINERS else 0])
+
+    def _pop(self, n: int) -> list[list[int]]:
+        items = self.stack[len(self.stack) - min(n, len(self.stack)) :]
+        del self.stack[len(self.stack) - len(items) :]
+        return items
+
+    def _to_mark(self) -> list[list[int]]:
+        mark = self.marks.pop() if self.marks else 0
+        items = self.stack[mark:]
+        del self.stack[mark:]
+        return items
+
+    @staticmethod
+    def _deepen(cell: list[int], items: list[list[int]], more: int) -> list[int]:
+        """``cell`` at least ``more`` deeper than each of ``items``; Refused past the limit."""
+        cell[0] = max([cell[0], *(item[0] + more for item in items)])
+        if cell[0] >= MAX_NESTING:
+            raise Refused(
+                f"its pickle nests containers {MAX_NESTING} deep or more, deeper than a "
+                "model file does"
+            )
+        return cell
+
+
 def _python3_name(name: str) -> str:
     """``__builtin__.set`` (as protocol 2 writes it) as ``builtins.set``."""
     module, _, rest = name.partition(".")
     return f"{PYTHON2_MODULES.get(module, module)}.{rest}"
 
 
+# the zip's end record, its ZIP64 locator and ZIP64 end record, as APPNOTE 4.3.14-16 lay
+# them out (zipfile's own structures, which are private)
+_END = struct.Struct("<4s4H2LH")
+_END64_LOCATOR = struct.Struct("<4sLQL")
+_END64 = struct.Struct("<4sQ2H2L4Q")
+
+
+def zip_directory_claims(handle: BinaryIO) -> tuple[int, int] | None:
+    """(entries, bytes) of a zip's directory as its end record says, or None where no end
+    record is found: read from the end of the file (at most 64 KiB), found where zipfile
+    finds it (the last 22 bytes, else the last signature in the last 64 KiB and 22 bytes)
+    and with the ZIP64 record zipfile reads just before it.
+
+    Why by hand: ``zipfile.ZipFile`` reads and parses the whole directory the end record
+    claims before a caller can count its entries (7.6 million entries of a 357 MB file
+    are 3 GB of objects); these few hundred bytes say its size first."""
+    handle.seek(0, io.SEEK_END)
+    size = handle.tell()
+    start = max(size - (1 << 16) - _END.size, 0)
+    handle.seek(start)
+    tail = handle.read()
+    at = len(tail) - _END.size
+    if at < 0 or not (tail.startswith(zipfile.stringEndArchive, at) and tail.endswith(b"\0\0")):
+        at = tail.rfind(zipfile.stringEndArchive)
+        if at < 0 or len(tail) - at < _END.size:
+            return None
+    fields = _END.unpack_from(tail, at)
+    entries, directory = fields[4], fields[5]
+    locator = start + at - _END64_LOCATOR.size
+    if locator - _END64.size < 0:
+        return entries, directory
+    handle.seek(locator - _END64.size)
+    data = handle.read(_END64.size + _END64_LOCATOR.size)
+    if len(data) == _END64.size + _END64_LOCATOR.size:
+        signature = _END64_LOCATOR.unpack_from(data, _END64.size)[0]
+        record = _END64.unpack_from(data)
+        zip64 = (zipfile.stringEndArchive64Locator, zipfile.stringEndArchive64)
+        if (signature, record[0]) == zip64:
+            entries, directory = record[7], record[8]
+    return entries, directory
+
+
 class TorchZip:
     """An open ``torch.save`` zip file whose directory is within ``limits``: its pickle's
-    globals, its objects (:meth:`load`) and its tensors' bytes (:meth:`tensor`)."""
+    globals, its objects (:meth:`load`) and its tensors' values (:meth:`tensor`)."""
 
     def __init__(self, path: Path, archive: zipfile.ZipFile, prefix: str, limits: Limits):
         self.path, self.archive, self.prefix, self.limits = path, archive, prefix, limits
         self.entries = {info.filename: info for info in archive.infolist()}
         self.pickle = b""
-        self.arrays: dict[str, torch.Tensor] = {}
+        self.arrays: dict[tuple[str, torch.dtype], torch.Tensor] = {}
 
     @classmethod
     def open(cls, path: str | Path, limits: Limits) -> TorchZip:
-        """The file opened and its zip directory checked: the file's size, the entries'
-        count and their sizes inflated, before anything is inflated. The pickle is then
-        read (at most its directory size) and scanned."""
+        """The file opened and its zip directory checked: the file's size, then the
+        directory's entries and bytes from its end record (before zipfile reads it), then
+        the entries' sizes inflated, before anything is inflated. The pickle is then read
+        (at most its directory size) and scanned."""
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"no model file at {path}")
@@ -373,21 +522,17 @@ class TorchZip:
                 f"refused: {size} bytes, more than the {limits.bytes} a "
                 "model file of this kind holds",
             )
+        handle = path.open("rb")
         try:
-            archive = zipfile.ZipFile(path)
-        except (zipfile.BadZipFile, OSError, ValueError) as err:
-            raise TorchFileError(
-                path, f"not a torch zip file (torch.save's format since torch 1.6): {err}"
-            ) from err
-        try:
+            archive = _open_zip(path, handle)
             file = cls(path, archive, cls._check_directory(path, archive, limits), limits)
             file.pickle = file.read_entry("data.pkl")
             scan_pickle(file.pickle)
         except Refused as err:
-            archive.close()
+            handle.close()
             raise TorchFileError(path, f"refused, nothing was loaded: {err}") from err
         except BaseException:
-            archive.close()
+            handle.close()
             raise
         return file
 
@@ -417,7 +562,10 @@ class TorchZip:
         return self
 
     def __exit__(self, *exc) -> None:
+        handle = self.archive.fp  # the file open() opened, which zipfile leaves open
         self.archive.close()
+        if handle is not None:
+            handle.close()
 
     def globals(self) -> list[str]:
         """Every global the pickle names: what it would import and call if loaded blindly."""
@@ -425,29 +573,35 @@ class TorchZip:
 
     def entry_size(self, name: str) -> int:
         """The inflated size of a record of the file (``data/0``), from the zip directory."""
+        return self._info(name).file_size
+
+    def _info(self, name: str) -> zipfile.ZipInfo:
         info = self.entries.get(self.prefix + name)
         if info is None:
             raise Refused(f"refers to {self.prefix + name}, which the zip does not hold")
-        return info.file_size
+        return info
+
+    def _chunks(self, name: str, chunk: int = READ_CHUNK) -> Iterator[bytes]:
+        """A record's bytes inflated ``chunk`` at a time (the last may be shorter), never
+        past its directory size; Refused where it is broken or shorter than that."""
+        info = self._info(name)
+        left = info.file_size
+        try:
+            with self.archive.open(info) as stream:
+                while left > 0:
+                    data = stream.read(min(chunk, left))
+                    if not data:
+                        break
+                    left -= len(data)
+                    yield data
+        except Exception as err:  # zipfile and zlib raise several types for a broken entry
+            raise Refused(f"its record {info.filename} is broken ({err})") from err
+        if left:
+            raise Refused(f"its record {info.filename} is shorter than its directory says")
 
     def read_entry(self, name: str) -> bytes:
         """A record's bytes, inflated in chunks and never past its directory size."""
-        info = self.entries.get(self.prefix + name)
-        if info is None:
-            raise Refused(f"refers to {self.prefix + name}, which the zip does not hold")
-        out = bytearray()
-        try:
-            with self.archive.open(info) as stream:
-                while len(out) < info.file_size:
-                    chunk = stream.read(min(READ_CHUNK, info.file_size - len(out)))
-                    if not chunk:
-                        break
-                    out += chunk
-        except Exception as err:  # zipfile and zlib raise several types for a broken entry
-            raise Refused(f"its record {info.filename} is broken ({err})") from err
-        if len(out) != info.file_size:
-            raise Refused(f"its record {info.filename} is shorter than its directory says")
-        return bytes(out)
+        return b"".join(self._chunks(name))
 
     def load(self, is_module: Callable[[str], bool]) -> Any:
         """The pickle's object: containers, :class:`ModuleRecord` of the module classes
@@ -465,18 +619,61 @@ class TorchZip:
                 self.path, f"not a readable torch file ({type(err).__name__}: {err})"
             ) from err
 
-    def tensor(self, record: TensorRecord) -> torch.Tensor:
-        """A tensor's values, its storage read once (its size was checked when named)."""
-        key = record.storage.key
+    def tensor(self, record: TensorRecord, dtype: torch.dtype | None = None) -> torch.Tensor:
+        """A tensor's values, as ``dtype`` where one is given: its storage is read once
+        (its size was checked when named) and converted a chunk at a time as it is read,
+        so a float64 storage is never held whole beside its float32 copy."""
+        dtype = dtype or record.dtype
+        key = (record.storage.key, dtype)
         if key not in self.arrays:
             try:
-                raw = bytearray(self.read_entry(f"data/{key}"))
+                self.arrays[key] = self._read_storage(record.storage, dtype)
             except Refused as err:
                 raise TorchFileError(self.path, err) from err
-            flat = (
-                torch.frombuffer(raw, dtype=record.dtype)
-                if raw
-                else torch.empty(0, dtype=record.dtype)
-            )
-            self.arrays[key] = flat
-        return torch.as_strided(self.arrays[key], record.shape, record.stride, record.offset)
+        try:
+            return torch.as_strided(self.arrays[key], record.shape, record.stride, record.offset)
+        except (RuntimeError, OverflowError) as err:  # its place was checked: not expected
+            raise TorchFileError(
+                self.path, f"refused: a tensor of storage {record.storage.key} ({err})"
+            ) from err
+
+    def _read_storage(self, storage: StorageRecord, dtype: torch.dtype) -> torch.Tensor:
+        """A storage's elements as ``dtype``, read and converted ``READ_CHUNK`` at a time."""
+        values = torch.empty(storage.elements, dtype=dtype)
+        size = storage.dtype.itemsize
+        done = 0
+        for data in self._chunks(f"data/{storage.key}", max(READ_CHUNK // size, 1) * size):
+            if len(data) % size:
+                raise Refused(f"storage {storage.key} ends inside an element")
+            chunk = torch.frombuffer(bytearray(data), dtype=storage.dtype)
+            values[done : done + len(chunk)] = chunk
+            done += len(chunk)
+        return values
+
+
+def _open_zip(path: Path, handle: BinaryIO) -> zipfile.ZipFile:
+    """The zip of an open file, once its end record claims a directory within
+    ``MAX_ENTRIES`` and ``MAX_DIRECTORY_BYTES``; TorchFileError for a file that is not a
+    zip or that zipfile cannot read (it raises several types, NotImplementedError for a
+    newer zip version among them)."""
+    claims = zip_directory_claims(handle)
+    if claims is None:
+        raise TorchFileError(
+            path, "not a torch zip file (torch.save's format since torch 1.6): no zip end record"
+        )
+    entries, directory = claims
+    if entries > MAX_ENTRIES or directory > MAX_DIRECTORY_BYTES:
+        raise TorchFileError(
+            path,
+            f"refused, nothing was loaded: its zip directory claims {entries} entries in "
+            f"{directory} bytes, more than the {MAX_ENTRIES} entries and {MAX_DIRECTORY_BYTES} "
+            "bytes a model file holds",
+        )
+    try:
+        return zipfile.ZipFile(handle)
+    except Exception as err:
+        raise TorchFileError(
+            path,
+            "not a torch zip file (torch.save's format since torch 1.6): "
+            f"{type(err).__name__}: {err}",
+        ) from err
