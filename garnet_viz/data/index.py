@@ -16,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 
 from garnet_viz.data.atomic import write_text_atomic
+from garnet_viz.data.confined import is_inside
 from garnet_viz.data.explore_csv import check_explore_csv
 from garnet_viz.data.layout import EXTRA_NAME, MODALITIES, SHAPES, parse_frame_name
 from garnet_viz.data.png_header import read_png_header
@@ -175,6 +176,9 @@ def _header(entry: os.DirEntry, modality: str, known: Headers, seen: Headers):
     return stat.st_size, dims
 
 
+OUTSIDE_ROOT = "a link to a file outside the database root: not indexed, never served"
+
+
 def _scan_modality(
     root: Path,
     modality: str,
@@ -187,8 +191,16 @@ def _scan_modality(
     folder = root / modality
     if not folder.is_dir():
         return rows
+    real_root = os.path.realpath(root)
+    if not is_inside(real_root, os.path.realpath(folder)):
+        detail = f"leads to {os.path.realpath(folder)}, outside the database root: not indexed"
+        problems.append(Problem("outside-root", f"{modality}/", detail))
+        return rows
     for entry in sorted(os.scandir(folder), key=lambda e: e.name):
         rel = f"{modality}/{entry.name}"
+        if entry.is_symlink() and not is_inside(real_root, os.path.realpath(entry.path)):
+            problems.append(Problem("outside-root", rel, OUTSIDE_ROOT))
+            continue
         if not entry.name.lower().endswith(".png") or not entry.is_file():
             if not entry.name.startswith("."):
                 problems.append(Problem("not-a-frame", rel, "not a PNG file; ignored"))

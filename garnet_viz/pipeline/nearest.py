@@ -8,6 +8,7 @@ from pathlib import Path
 
 from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.analysis.nearest import MapNeighbours, check_query
+from garnet_viz.data.confined import read_confined
 from garnet_viz.pipeline.annotation import AnnotationSession
 
 
@@ -68,6 +69,18 @@ class NearestFrames:
                 )
                 self._files = dict(zip(keys, map(Path, frames.path), strict=True))
             return self._files.get((modality, sequence, int(frame)))
+
+    def frame_bytes(self, modality: str, sequence: str, frame: int) -> bytes | None:
+        """The bytes of one frame's PNG in the database's index, or None where the index
+        has none or the file is no longer a regular file inside the database root (a
+        frame replaced by a link to a file elsewhere is not read: ``read_confined``)."""
+        file = self.frame_file(modality, sequence, frame)
+        if file is None:
+            return None
+        try:
+            return read_confined(self.session.db.index.root, file)
+        except FileNotFoundError:
+            return None
 
     def _tree(self, m: FoldMap) -> MapNeighbours:
         key = (m.task, m.fold)

@@ -411,18 +411,19 @@ class _Handler(BaseHTTPRequestHandler):
     def _frame(self, rest: str) -> None:
         """``/frame/TOKEN/MODALITY/SEQUENCE/FRAME.png`` (decoded): the PNG file the
         database's index holds for that frame, byte for byte; the request names a frame,
-        never a path, and a frame the index lacks is 404."""
+        never a path, and a frame the index lacks, or whose file is no longer a regular
+        file inside the database root (``NearestFrames.frame_bytes``), is 404."""
         token, _, rest = rest.partition("/")
         self._check_token(token)
         modality, _, rest = rest.partition("/")
         sequence, _, name = rest.rpartition("/")
         number = name.removesuffix(".png")
-        file = None
+        data = None
         if name.endswith(".png") and number.isascii() and number.isdigit():
-            file = self.server.frames.frame_file(modality, sequence, int(number))
-        if file is None:
+            data = self.server.frames.frame_bytes(modality, sequence, int(number))
+        if data is None:
             raise RequestError(HTTPStatus.NOT_FOUND, f"no {modality} frame {name} of {sequence!r}")
-        self._send(HTTPStatus.OK, file.read_bytes(), "image/png")
+        self._send(HTTPStatus.OK, data, "image/png")
 
     def _asset(self, name: str) -> None:
         path = self.server.assets / name
