@@ -179,6 +179,25 @@ def _header(entry: os.DirEntry, modality: str, known: Headers, seen: Headers):
 OUTSIDE_ROOT = "a link to a file outside the database root: not indexed, never served"
 
 
+def _entries_inside(root: Path, folder: Path, problems: list[Problem]) -> list[os.DirEntry]:
+    """The entries of a modality's folder by name, but the links that lead out of the
+    database root, each an ``outside-root`` problem (all of them, where the folder itself
+    is a link to a folder elsewhere): links are never followed out of the root."""
+    real_root = os.path.realpath(root)
+    rel = folder.relative_to(root)
+    if not is_inside(real_root, os.path.realpath(folder)):
+        detail = f"leads to {os.path.realpath(folder)}, outside the database root: not indexed"
+        problems.append(Problem("outside-root", f"{rel}/", detail))
+        return []
+    inside = []
+    for entry in sorted(os.scandir(folder), key=lambda e: e.name):
+        if entry.is_symlink() and not is_inside(real_root, os.path.realpath(entry.path)):
+            problems.append(Problem("outside-root", f"{rel}/{entry.name}", OUTSIDE_ROOT))
+        else:
+            inside.append(entry)
+    return inside
+
+
 def _scan_modality(
     root: Path,
     modality: str,
@@ -191,16 +210,8 @@ def _scan_modality(
     folder = root / modality
     if not folder.is_dir():
         return rows
-    real_root = os.path.realpath(root)
-    if not is_inside(real_root, os.path.realpath(folder)):
-        detail = f"leads to {os.path.realpath(folder)}, outside the database root: not indexed"
-        problems.append(Problem("outside-root", f"{modality}/", detail))
-        return rows
-    for entry in sorted(os.scandir(folder), key=lambda e: e.name):
+    for entry in _entries_inside(root, folder, problems):
         rel = f"{modality}/{entry.name}"
-        if entry.is_symlink() and not is_inside(real_root, os.path.realpath(entry.path)):
-            problems.append(Problem("outside-root", rel, OUTSIDE_ROOT))
-            continue
         if not entry.name.lower().endswith(".png") or not entry.is_file():
             if not entry.name.startswith("."):
                 problems.append(Problem("not-a-frame", rel, "not a PNG file; ignored"))
