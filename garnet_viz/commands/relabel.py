@@ -66,13 +66,33 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _print_versions(store: LabelStore) -> None:
-    head = store.head()
-    for number in store.numbers():
-        v = store.read(number)
-        mark = "*" if number == head else " "
+    """Every version, the current one marked ``*``, and those never current (written by
+    an edit that stopped before HEAD moved to them: no version names them as parent)."""
+    versions = store.versions()
+    if not versions:
         print(
-            f"{mark} v{number}  parent {v.parent}  {v.time}  {v.labels.source:12s}  "
-            f"{v.labels.fingerprint}  {v.note}"
+            f"no label versions in {store.folder} yet: the labels are the database's own; "
+            "the first edit stores them as v1"
+        )
+        return
+    head = store.head()
+    never = store.never_current(versions)
+    for v in versions:
+        mark = "*" if v.number == head else " "
+        print(
+            f"{mark} v{v.number}  parent {v.parent}  {v.time}  {v.labels.source:12s}  "
+            f"{v.labels.fingerprint}  {v.note}" + ("  (never current)" if v.number in never else "")
+        )
+    if never:
+        print(
+            f"never current: {', '.join(f'v{n}' for n in never)} (an edit stopped after "
+            "writing it and before HEAD moved to it: no version names it as its parent; kept)"
+        )
+    left = store.temporaries()
+    if left:
+        print(
+            f"{len(left)} temporary file(s) of edits that did not finish: "
+            "the next edit removes them"
         )
 
 
@@ -154,10 +174,12 @@ def _new_labels(store: LabelStore, current: Version, args: argparse.Namespace):
 
 
 def run(args: argparse.Namespace) -> int:
+    from garnet_viz.pipeline.database import label_store
     from garnet_viz.pipeline.relabel import commit_edit, open_store, recompute
 
-    store = open_store(args.root)
-    if args.list or args.show is not None or args.diff:
+    if args.list or args.show is not None or args.diff:  # reading: nothing is written
+        store = label_store(args.root)
+        store.head()  # a damaged HEAD is reported, whichever version is asked for
         if args.list:
             _print_versions(store)
         elif args.show is not None:
@@ -167,8 +189,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     rules = rules_from_args(args)
     if args.suggest:
-        _print_suggestions(args, store.current(), rules)
+        _print_suggestions(args, rules)
         return 0
+    store = open_store(args.root)
     old = store.current()
     labels, note = _new_labels(store, old, args)
     new = commit_edit(store, labels, note, expected_head=old.number)
@@ -211,19 +234,21 @@ def _retrain(args: argparse.Namespace) -> None:
         print(f"wrote {path}")
 
 
-def _print_suggestions(args: argparse.Namespace, current: Version, rules) -> None:
+def _print_suggestions(args: argparse.Namespace, rules) -> None:
     from garnet_viz.analysis.label_quality import relabel_suggestions
     from garnet_viz.data.tasks import versioned_task
     from garnet_viz.pipeline.database import open_database
     from garnet_viz.pipeline.models import load_embeddings
-    from garnet_viz.pipeline.relabel import relabelled_results
+    from garnet_viz.pipeline.relabel import current_or_own, relabelled_results
 
-    db = open_database(args.root, current.labels)
+    current, labels = current_or_own(args.root)
+    db = open_database(args.root, labels)
     embeddings = load_embeddings(args.root, args.checkpoints, db, check_labels=False)
-    per_video = relabelled_results(embeddings, current.labels, rules)
-    table = relabel_suggestions(per_video, current.labels.weight, versioned_task().classes)
+    per_video = relabelled_results(embeddings, labels, rules)
+    table = relabel_suggestions(per_video, labels.weight, versioned_task().classes)
+    which = f"labels v{current.number}" if current else "the database's own labels (no version yet)"
     print(
-        f"labels v{current.number}: garments ranked by how much their held-out decision "
+        f"{which}: garments ranked by how much their held-out decision "
         "votes favour another bin (mean vote share at the stop; a hint, not a verdict)"
     )
     print(table.to_string(index=False))

@@ -7,6 +7,7 @@ contours, decisions and evaluation are recomputed for the new labels in about a 
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,7 @@ from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.label_store import (
     ANY_HEAD,
     LabelStore,
+    StaleLabels,
     Version,
     parse_overrides,
     with_overrides,
@@ -57,12 +59,26 @@ class LabelEdit:
 
 
 def open_store(root: str | Path) -> LabelStore:
-    """The database's store, holding its own labels as version 1 if it was empty."""
+    """The database's store for an edit, holding its own labels as version 1 if it was
+    empty (no HEAD and no version); a damaged store is refused (LabelError naming the
+    file) before anything is written."""
     store = label_store(root)
     if store.head() is None:
         labels = open_database(root).labels
-        store.commit(labels, f"initial labels ({labels.source})")
+        # expected empty: where another writer stored its first version meanwhile, it stays
+        with contextlib.suppress(StaleLabels):
+            store.commit(labels, f"initial labels ({labels.source})", expected_head=None)
     return store
+
+
+def current_or_own(root: str | Path) -> tuple[Version | None, LabelSet]:
+    """The current version and its labels, or (None, the database's own labels) where
+    the store is empty: what a command that only reads works on (it writes nothing)."""
+    store = label_store(root)
+    if store.head() is None:
+        return None, open_database(root).labels
+    current = store.current()
+    return current, current.labels
 
 
 def edited_labels(current: LabelSet, edit: LabelEdit) -> LabelSet:
