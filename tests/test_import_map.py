@@ -1,6 +1,8 @@
 """import-map checks every file before it writes, and replaces a database of maps whole."""
 
+import io
 import json
+import sys
 
 import numpy as np
 import pandas as pd
@@ -9,8 +11,10 @@ from authors_files import PUBLISHED_HEADER, write_published_map
 
 from garnet_viz.analysis.leave_one_video_out import decide_left_out, decide_left_out_videos
 from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.bench.maps import write_authors_shaped_file
 from garnet_viz.cli import main
-from garnet_viz.pipeline.maps import map_report, open_map_database
+from garnet_viz.data.published_maps import read_published_map
+from garnet_viz.pipeline.maps import MapDatabase, map_report, open_map_database, refit_pairs
 
 
 def _files_of(folder):
@@ -184,3 +188,50 @@ def test_evaluate_gives_paper_modes_spread_over_resample_seeds_on_imported_maps(
     assert seed_0["1"] == one.loc["1", "average"] and seed_0["all"] == one.loc["mean", "average"]
     exact = ["evaluate", str(tmp_path / "maps"), "--out", str(out), "--resample-seeds", "2"]
     assert main(exact) == 2  # exact mode draws no resample
+
+
+def test_a_folder_named_as_a_csv_is_refused_in_one_line_and_nothing_is_written(tmp_path, capsys):
+    folder = tmp_path / "embeddings_no_01.csv"
+    folder.mkdir()
+    out = tmp_path / "maps"
+    assert main(["import-map", str(folder), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{folder}: a folder, not a published map's CSV" in err
+    assert not out.exists()
+
+
+def test_refit_pairs_are_each_class_videos_times_its_points(tmp_path):
+    path = write_published_map(tmp_path / "embeddings_no_01.csv", 1, videos=2, frames=22)
+    points = read_published_map(path).points
+    assert refit_pairs(points) == 5 * (3 * 2) * (3 * 2 * 22)  # 5 classes of 6 videos, 132 points
+
+
+def test_a_million_rows_in_four_folds_are_refused_naming_the_size_and_the_reason(tmp_path, capsys):
+    files = [
+        write_authors_shaped_file(tmp_path / f"embeddings_no_0{k}.csv", k, 250_000)
+        for k in range(1, 5)
+    ]
+    out = tmp_path / "maps"
+    assert main(["import-map", *map(str, files), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{files[0]}: fold 1: 4170 videos of 250000 points" in err
+    assert "208 million (video, point) pairs, more than the 30 million an import" in err
+    assert not out.exists()
+
+
+class Terminal(io.StringIO):
+    """A stderr that says it is a terminal, as a user's is."""
+
+    def isatty(self) -> bool:
+        return True
+
+
+def test_the_report_shows_its_progress_on_a_terminal(tmp_path, monkeypatch):
+    path = write_published_map(tmp_path / "embeddings_no_01.csv", 1)
+    read = read_published_map(path)
+    meta = {"files": [{"fold": 1, "file": str(path), "skipped_rows": []}]}
+    terminal = Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    map_report(MapDatabase(tmp_path, read.points, meta), workers=1)
+    shown = terminal.getvalue()
+    assert "leave-one-video-out report" in shown and "2/2" in shown

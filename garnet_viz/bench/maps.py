@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
 from garnet_viz.bench.measure import figure, seconds
 from garnet_viz.data.atomic import write_text_atomic
+from garnet_viz.data.published_maps import PublishedMapError
 from garnet_viz.pipeline.maps import import_published_maps
 
 CENTRES = {1: (-2.0, 0.0), 2: (0.0, 2.0), 3: (2.0, 0.0), 4: (0.0, -2.0), 5: (0.0, 0.0)}
@@ -41,3 +43,24 @@ def bench_import_map(rows: int = 100_000, files: int = 4, repeats: int = 1) -> d
         ]
         samples = seconds(lambda: import_published_maps(paths, Path(folder) / "maps"), repeats)
     return figure(f"import_map_{rows // 1000}k_s", "s", samples, rows=rows, files=files)
+
+
+def bench_import_map_million(rows: int = 1_000_000, files: int = 4) -> dict:
+    """``import-map`` of a million authors-shaped rows in four fold files of 250,000: a
+    fold's report would refit more (video, point) pairs than an import decides
+    (``MAX_REFIT_PAIRS``), so it is refused once its file is read. The figure is the
+    seconds to that refusal (or to the import, were it made), with what came of it
+    (``outcome``)."""
+    with tempfile.TemporaryDirectory() as folder:
+        paths = [
+            write_authors_shaped_file(Path(folder) / f"embeddings_no_0{k}.csv", k, rows // files)
+            for k in range(1, files + 1)
+        ]
+        start = time.perf_counter()
+        try:
+            import_published_maps(paths, Path(folder) / "maps")
+            outcome = "imported"
+        except PublishedMapError as err:
+            outcome = f"refused: {str(err).replace(folder, '')}"
+        took = time.perf_counter() - start
+    return figure("import_map_million_s", "s", [took], rows=rows, files=files, outcome=outcome)

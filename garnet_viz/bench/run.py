@@ -20,7 +20,7 @@ from garnet_viz.bench.app import (
 )
 from garnet_viz.bench.browser import bench_workbench_browser
 from garnet_viz.bench.live import bench_live_latency, live_agreement_check
-from garnet_viz.bench.maps import bench_import_map
+from garnet_viz.bench.maps import bench_import_map, bench_import_map_million
 from garnet_viz.bench.measure import machine
 from garnet_viz.bench.nearest import bench_nearest_million, bench_workbench_nearest
 from garnet_viz.bench.network import (
@@ -77,6 +77,7 @@ def _component_figures(quick: bool) -> tuple[list[dict], dict]:
     figures.append(bench_relabel(1 if quick else 3))
     if not quick:
         figures.append(bench_import_map())
+        figures.append(bench_import_map_million())
     for runtime in ("onnx", "torchscript"):
         figures.append(bench_live_latency(64, 1, 10 if quick else 200, runtime))
         figures.append(bench_live_latency(256, 2, 5 if quick else 100, runtime))

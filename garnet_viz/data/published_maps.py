@@ -63,10 +63,14 @@ def read_published_map(path: str | Path, fold: int | None = None) -> PublishedMa
         )
     if fold not in FOLDS:
         raise PublishedMapError(f"{path}: fold {fold}: the authors' maps are of folds 1-4")
+    if path.is_dir():
+        raise PublishedMapError(f"{path}: a folder, not a published map's CSV file")
     try:
         table = pd.read_csv(path, dtype=str, keep_default_na=False)
     except (pd.errors.ParserError, UnicodeDecodeError, pd.errors.EmptyDataError) as err:
-        raise PublishedMapError(f"{path}: not a CSV file ({err})") from None
+        raise PublishedMapError(f"{path}: not a CSV file ({_one_line(err)})") from None
+    except OSError as err:  # missing, unreadable, or turned into a folder meanwhile
+        raise PublishedMapError(f"{path}: cannot be read ({err.strerror or err})") from None
     missing = [c for c in PUBLISHED_COLUMNS if c not in table.columns]
     if missing:
         raise PublishedMapError(
@@ -83,6 +87,11 @@ def read_published_map(path: str | Path, fold: int | None = None) -> PublishedMa
     _check_videos(path, table.video_labels.to_numpy(), values.video_labels.to_numpy(), good)
     skipped = [int(i) + 2 for i in np.flatnonzero(~good)]  # the header is line 1
     return PublishedMap(fold, _points_table(values[good], fold), skipped)
+
+
+def _one_line(err: Exception) -> str:
+    """An error's message on one line (pandas' parser errors can hold several)."""
+    return " ".join(str(err).split())
 
 
 def _check_videos(path: Path, text: np.ndarray, numbers: np.ndarray, points: np.ndarray) -> None:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pandas as pd
 from threadpoolctl import threadpool_limits
+from tqdm import tqdm
 
 from garnet_viz.analysis.evaluation import (
     FoldDecisions,
@@ -47,6 +48,13 @@ REPORT_MODES = ("paper", "exact")
 # Below this many points a map's report is made in this process: starting workers would
 # take longer than its folds do.
 PARALLEL_POINTS = 20_000
+# The report decides every video against its class's region refitted without it, and each
+# refit evaluates every point of the class (at the paper mode's 1,000 resampled places
+# and grid, and binned for the exact mode): a fold's work is, per class, its videos times
+# its points. This many (video, point) pairs a fold is what an import decides, about 2
+# minutes a fold on one core of this project's machines, four such folds in about 4 minutes
+# on 2 cores (docs/reference/benchmarks.md); the authors' files hold 270,000 a fold.
+MAX_REFIT_PAIRS = 30_000_000
 SEEN_GARMENTS = (
     "the authors' published points of each fold's training garments: every video is "
     "decided by the regions of all the others (seen garments, not the paper's test protocol)"
@@ -100,7 +108,10 @@ def import_published_maps(files: Sequence[str | Path], out: str | Path) -> pd.Da
     ``out`` and moved into place, so a refused import leaves what was there untouched."""
     out = Path(out)
     _check_target(out)
-    read = [read_published_map(path) for path in files]
+    read = []
+    for path in files:  # a fold too large for its report is refused as soon as it is read
+        read.append(read_published_map(path))
+        check_report_size(path, read[-1].fold, read[-1].points)
     folds = [m.fold for m in read]
     if len(set(folds)) != len(folds):
         raise PublishedMapError(
@@ -129,6 +140,30 @@ def import_published_maps(files: Sequence[str | Path], out: str | Path) -> pd.Da
         },
     )
     return report
+
+
+def refit_pairs(points: pd.DataFrame) -> int:
+    """The (left-out video, point) pairs a fold's report refits: per class (shape), its
+    videos times its points."""
+    shapes = points.garment_id.str.rpartition("_")[0]
+    per_class = points.groupby(shapes).agg(videos=("sequence", "nunique"), points=("x", "size"))
+    return int((per_class.videos * per_class.points).sum())
+
+
+def check_report_size(path: str | Path, fold: int, points: pd.DataFrame) -> None:
+    """Refuse, naming the file, a fold whose report would refit more than
+    ``MAX_REFIT_PAIRS`` (video, point) pairs: it would run for longer than an import
+    does, and the work grows with the square of a fold's size."""
+    pairs = refit_pairs(points)
+    if pairs > MAX_REFIT_PAIRS:
+        videos = points.sequence.nunique()
+        raise PublishedMapError(
+            f"{path}: fold {fold}: {videos} videos of {len(points)} points; its report decides "
+            "every video against its class's region refitted without it, "
+            f"{pairs / 1e6:.0f} million (video, point) pairs, more than the "
+            f"{MAX_REFIT_PAIRS / 1e6:.0f} million an import decides (about 2 minutes a fold "
+            "on one core): import a map of fewer videos or points"
+        )
 
 
 def _check_target(out: Path) -> None:
@@ -256,13 +291,28 @@ def _run(work, jobs: list[tuple], workers: int | None) -> list:
         points = sum(len(job[0].points) for job in jobs) // len(REPORT_MODES)
         workers = cores if points >= PARALLEL_POINTS else 1
     workers = min(workers, len(jobs))
-    if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
-        return [work(*job) for job in jobs]
-    # Forked workers start at once and never run the caller's script again (as spawned
-    # ones would, one without a ``__main__`` guard included).
-    fork = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(workers, mp_context=fork, initializer=_one_thread) as pool:
-        return list(pool.map(work, *zip(*jobs, strict=True)))
+    # a progress bar on a terminal (none where stderr is not one), a fold and mode at a time
+    bar = tqdm(
+        total=len(jobs),
+        desc="leave-one-video-out report",
+        unit="fold-mode",
+        leave=False,
+        disable=None,
+    )
+    with bar:
+        if workers <= 1 or "fork" not in multiprocessing.get_all_start_methods():
+            return [_ticked(bar, work(*job)) for job in jobs]
+        # Forked workers start at once and never run the caller's script again (as spawned
+        # ones would, one without a ``__main__`` guard included).
+        fork = multiprocessing.get_context("fork")
+        with ProcessPoolExecutor(workers, mp_context=fork, initializer=_one_thread) as pool:
+            return [_ticked(bar, r) for r in pool.map(work, *zip(*jobs, strict=True))]
+
+
+def _ticked(bar: tqdm, result):
+    """``result``, one more job shown done on the progress bar."""
+    bar.update(1)
+    return result
 
 
 def _one_thread() -> None:
