@@ -35,7 +35,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         type=Path,
         help="a garments table (shape,garment,grams,weight_bin)",
     )
-    action.add_argument("--list", action="store_true", help="every version")
+    action.add_argument(
+        "--list",
+        action="store_true",
+        help="every version, * the current one; those never current are marked",
+    )
     action.add_argument("--show", metavar="V", help="the labels of version V (3 or v3)")
     action.add_argument(
         "--diff", nargs=2, metavar=("V1", "V2"), help="the garments whose bin differs"
