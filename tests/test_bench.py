@@ -31,6 +31,9 @@ FIGURES = {
     "embed_16_frames_256_fp32_s",
     "embed_16_frames_256_bf16_s",
     "serve_file_idle_cpu_percent",
+    "bag_import_frames_per_s_ros1",
+    "bag_import_frames_per_s_mcap_zstd",
+    "live_bag_latency_64_1core_onnx_every_100ms_ms",
 }
 
 
