@@ -18,6 +18,7 @@ import pandas as pd
 from garnet_viz.analysis.decisions import UNKNOWN, decide_videos
 from garnet_viz.analysis.regions import ConfidenceRegions, confidence_regions
 from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.errors import UnknownName
 
 METHODS = {"DP": True, "GSP": False}  # method name -> running mean
 GarmentLabel = Callable[[str], int]
@@ -86,7 +87,7 @@ class FoldMap:
         try:
             return self._test_sequences[sequence]
         except KeyError:
-            raise KeyError(f"{sequence} is not a test sequence of fold {self.fold}") from None
+            raise UnknownName(f"{sequence} is not a test sequence of fold {self.fold}") from None
 
     def test_points(self, sequence: str) -> np.ndarray:
         """The points (T, 2) of one test sequence, in frame order."""

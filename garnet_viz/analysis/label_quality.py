@@ -16,6 +16,7 @@ import pandas as pd
 from garnet_viz.data.folds import make_folds
 from garnet_viz.data.layout import split_garment_id
 from garnet_viz.data.tasks import versioned_task
+from garnet_viz.errors import UsageError
 
 
 def relabel_suggestions(
@@ -28,7 +29,7 @@ def relabel_suggestions(
     task = versioned_task().name
     part = per_video[(per_video.task == task) & (per_video.method == method)]
     if part.empty:
-        raise ValueError(f"no {task} results to suggest from: train and evaluate {task} first")
+        raise UsageError(f"no {task} results to suggest from: train and evaluate {task} first")
     shares = part.groupby("garment_id")[[f"share_{c}" for c in classes]].mean()
     values = shares.to_numpy()
     index = {c: k for k, c in enumerate(classes)}

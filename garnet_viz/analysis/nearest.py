@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from garnet_viz.errors import UsageError
+
 MAX_K = 100  # frames one question may ask for: thumbnails for a panel, not a dump of the map
 
 
@@ -38,6 +40,6 @@ def check_query(x: float, y: float, k: int) -> None:
     """Refuse a place that is not a finite point or a count outside 1..MAX_K, naming it."""
     for name, value in (("x", x), ("y", y)):
         if not np.isfinite(value):
-            raise ValueError(f"{name}={value!r}: expected a finite number")
+            raise UsageError(f"{name}={value!r}: expected a finite number")
     if not 1 <= k <= MAX_K:
-        raise ValueError(f"k={k!r}: expected a count from 1 to {MAX_K}")
+        raise UsageError(f"k={k!r}: expected a count from 1 to {MAX_K}")

@@ -27,6 +27,7 @@ from scipy import ndimage, signal
 from scipy.stats import gaussian_kde
 
 from garnet_viz.analysis.rules import GRIDS, MODES
+from garnet_viz.errors import UsageError
 
 PAPER_SCALE = 10.0
 GRID = 256
@@ -162,7 +163,7 @@ def _paper_grid(scaled: np.ndarray, grid: str, fold: int | None) -> tuple[np.nda
         return AUTHORS_GRID
     if grid == "authors-folds":
         if fold not in AUTHORS_FOLD_GRIDS:
-            raise ValueError(f"fold {fold}: the authors' grids are for folds 1-4")
+            raise UsageError(f"fold {fold}: the authors' grids are for folds 1-4")
         return AUTHORS_FOLD_GRIDS[fold]
     low, high = np.floor(scaled.min(0)) - 5, np.ceil(scaled.max(0)) + 5
     return np.arange(low[0], high[0] + 1), np.arange(low[1], high[1] + 1)
@@ -202,7 +203,7 @@ def _class_kde(name: str, points: np.ndarray) -> gaussian_kde:
             return gaussian_kde(points.T)
         except np.linalg.LinAlgError:
             pass
-    raise ValueError(
+    raise UsageError(
         f"class {name!r}: its {len(points)} training points lie on one line or point, "
         "so no density region can be drawn around them (the network maps its frames "
         "alike: train it longer or on more varied frames)"
@@ -236,11 +237,11 @@ def confidence_regions(
     class index, from the same members and settings (a relabel redraws only the classes it
     changed)."""
     if mode not in MODES:
-        raise ValueError(f"unknown mode {mode!r}: expected one of {MODES}")
+        raise UsageError(f"unknown mode {mode!r}: expected one of {MODES}")
     if grid not in GRIDS or (grid != "fitted" and mode != "paper"):
-        raise ValueError(f"grid {grid!r}: expected one of {GRIDS} (the authors' in paper mode)")
+        raise UsageError(f"grid {grid!r}: expected one of {GRIDS} (the authors' in paper mode)")
     if not 0 < mass < 1:
-        raise ValueError(f"mass {mass}: expected a share between 0 and 1 (e.g. 0.95)")
+        raise UsageError(f"mass {mass}: expected a share between 0 and 1 (e.g. 0.95)")
     points = np.asarray(points, np.float64)
     regions = []
     for k, name in enumerate(classes):
@@ -250,7 +251,7 @@ def confidence_regions(
         elif len(members) == 0:
             regions.append(ClassRegion.empty(name))  # a class this database does not have
         elif len(members) < 3:
-            raise ValueError(f"class {name!r} has {len(members)} training point(s): need 3")
+            raise UsageError(f"class {name!r} has {len(members)} training point(s): need 3")
         elif mode == "paper":
             regions.append(_paper_region(name, members, mass, seed + k, grid, fold))
         else:

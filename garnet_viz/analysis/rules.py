@@ -17,6 +17,8 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+from garnet_viz.errors import UsageError
+
 MODES: tuple[str, ...] = ("paper", "exact")
 STOP_RULES: tuple[str, ...] = ("first", "final")
 GRIDS: tuple[str, ...] = ("fitted", "authors", "authors-folds")
@@ -40,19 +42,19 @@ class DecisionRules:
         choices = {"mode": MODES, "stop_rule": STOP_RULES, "grid": GRIDS}
         for name, allowed in choices.items():
             if getattr(self, name) not in allowed:
-                raise ValueError(f"{name} {getattr(self, name)!r}: expected one of {allowed}")
+                raise UsageError(f"{name} {getattr(self, name)!r}: expected one of {allowed}")
         if not 0 < self.mass < 1:
-            raise ValueError(f"mass {self.mass}: expected a share between 0 and 1 (e.g. 0.95)")
+            raise UsageError(f"mass {self.mass}: expected a share between 0 and 1 (e.g. 0.95)")
         if not 0 < self.threshold <= 1:
-            raise ValueError(f"threshold {self.threshold}: expected a share in (0, 1]")
+            raise UsageError(f"threshold {self.threshold}: expected a share in (0, 1]")
         if self.min_frame < 1:
-            raise ValueError(f"min_frame {self.min_frame}: frames count from 1")
+            raise UsageError(f"min_frame {self.min_frame}: frames count from 1")
         if self.grid != "fitted" and self.mode != "paper":
-            raise ValueError("the authors' fixed contour grid is a paper-mode option")
+            raise UsageError("the authors' fixed contour grid is a paper-mode option")
         if self.resample_seed < 0:
-            raise ValueError(f"resample_seed {self.resample_seed}: expected 0 or more")
+            raise UsageError(f"resample_seed {self.resample_seed}: expected 0 or more")
         if self.resample_seed and self.mode != "paper":
-            raise ValueError("the resample seed is a paper-mode option: exact mode draws none")
+            raise UsageError("the resample seed is a paper-mode option: exact mode draws none")
 
     def as_dict(self) -> dict:
         """The rules as plain values, for results files."""

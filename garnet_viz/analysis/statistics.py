@@ -16,6 +16,8 @@ import numpy as np
 import pandas as pd
 from scipy.stats import binomtest
 
+from garnet_viz.data.problems import LabelError
+
 LEVEL = 0.95  # the confidence level of every interval the tables report
 RESAMPLES = 2000  # bootstrap resamples
 SEED = 0  # the bootstrap's seed: the same results give the same intervals
@@ -81,7 +83,7 @@ class GarmentCounts:
 def _one_class(truths: pd.Series) -> str:
     """A garment's one class (ValueError naming it if its videos disagree)."""
     if truths.nunique() != 1:
-        raise ValueError(f"garment {truths.name} has videos of several classes: {set(truths)}")
+        raise LabelError(f"garment {truths.name} has videos of several classes: {set(truths)}")
     return truths.iloc[0]
 
 

@@ -25,6 +25,7 @@ from garnet_viz.commands.args import (
 )
 from garnet_viz.commands.runner import run_command
 from garnet_viz.data.layout import DEFAULT_ROOT
+from garnet_viz.errors import UnknownName
 
 NAME = "app"
 HELP = (
@@ -216,7 +217,7 @@ def _recordings(result, sequence: str | None, pending=(), only=None) -> list:
     if sequence is not None:
         recordings = [r for i, r in enumerate(recordings) if i == 0 or r.name == sequence]
         if len(recordings) == 1:
-            raise KeyError(f"{sequence!r} is not a test sequence of the shown folds")
+            raise UnknownName(f"{sequence!r} is not a test sequence of the shown folds")
     if only is None:
         print(
             f"[4/4] opening the views: {len(recordings) - 1} test sequences, each a recording "

@@ -9,6 +9,7 @@ from pathlib import Path
 from garnet_viz.analysis.rules import GRIDS, MODES, STOP_RULES, DecisionRules
 from garnet_viz.data.layout import MODALITIES
 from garnet_viz.data.tasks import task_names
+from garnet_viz.errors import UsageError
 from garnet_viz.viz.sinks import DEFAULT_GRPC_URL, Sink, default_mode
 
 DEFAULT_CHECKPOINTS = Path("checkpoints")  # where the commands read and write networks
@@ -161,7 +162,7 @@ def rules_from_args(args: argparse.Namespace) -> DecisionRules:
     for name, wanted in preset.items():
         if values[name] not in (RULE_DEFAULTS[name], wanted):
             flag = "--" + name.replace("_", "-")
-            raise ValueError(
+            raise UsageError(
                 f"--authors-code {args.authors_code} sets {flag} {wanted}, not {values[name]}: "
                 f"drop {flag}"
             )

@@ -6,6 +6,7 @@ import argparse
 
 from garnet_viz.commands.args import rules_from_args, sink_from_args
 from garnet_viz.commands.view import add_view_arguments
+from garnet_viz.errors import UsageError
 
 NAME = "folds"
 HELP = "the folds' maps side by side, with their test videos' decisions"
@@ -29,7 +30,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     tasks = tasks_from_arg(args.task)
     if len(tasks) != 1:
-        raise ValueError("folds shows one task at a time: --task shape or --task weight")
+        raise UsageError("folds shows one task at a time: --task shape or --task weight")
     db = open_database(args.root)
     embeddings = load_embeddings(args.root, args.checkpoints, db, seed=args.seed)
     view = folds_view(db, embeddings, tasks[0], rules=rules_from_args(args), modality=args.modality)

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from garnet_viz.commands.args import add_modality, add_task
+from garnet_viz.errors import UsageError
 
 NAME = "import-model"
 HELP = (
@@ -32,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from garnet_viz.model.checkpoints import read_checkpoint_meta
 
     if not 1 <= args.fold <= 4:
-        raise ValueError(f"fold {args.fold}: the authors' folds are 1-4")
+        raise UsageError(f"fold {args.fold}: the authors' folds are 1-4")
     path = import_authors_model(args.file, args.task, args.fold, args.modality, args.out)
     meta = read_checkpoint_meta(path)
     source, size = meta["imported_from"], meta["input_size"]

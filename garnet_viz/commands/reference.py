@@ -18,6 +18,11 @@ Every command stops on Ctrl-C and on SIGTERM alike, also where it was started wi
 ignored (`nohup`, a background job, a job runner): a server closes its page and its viewer
 server, frees its ports and exits 0; any other command removes what it was writing, says
 `stopped` in one line and exits 130 (Ctrl-C) or 143 (SIGTERM).
+
+Bad input (an option, a value, a file or a database that cannot be used) gets one line,
+`garnet-viz COMMAND: error: ...` naming the file, row or value, and exit status 2; these
+are the package's errors (`garnet_viz/errors.py`). Any other error is a fault of the
+program: it prints its traceback and exits 1.
 """
 WIDTH = 92  # the usage lines' width, fixed so that the page does not depend on the terminal
 

@@ -1,4 +1,5 @@
-"""Running one parsed command: the library's errors become one clear line and exit code 2."""
+"""Running one parsed command: the package's errors (``garnet_viz.errors``) become one clear
+line and exit code 2; any other exception is a bug and keeps its traceback (exit code 1)."""
 
 from __future__ import annotations
 
@@ -6,12 +7,13 @@ import argparse
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from types import ModuleType
 
 from garnet_viz.commands.stopping import exit_status, stop_on_sigterm
-from garnet_viz.data.problems import DatabaseError, LabelError
+from garnet_viz.errors import GarnetVizError, UsageError
 
-ERRORS = (DatabaseError, LabelError, FileNotFoundError, ValueError, KeyError)
+ERRORS = (GarnetVizError,)
 
 
 def run_parsed(args: argparse.Namespace, name: str, *, own_process: bool = False) -> int:
@@ -29,9 +31,33 @@ def run_parsed(args: argparse.Namespace, name: str, *, own_process: bool = False
         print(f"{name}: stopped ({stop or 'Ctrl-C'})", file=sys.stderr)
         return exit_status(stop)
     except ERRORS as err:
-        message = err.args[0] if isinstance(err, KeyError) and err.args else err
-        print(f"{name}: error: {message}", file=sys.stderr)
-        return 2
+        return _report(name, err)
+    except FileNotFoundError as err:
+        if not names_missing_path(args, err):
+            raise  # a file the package itself should have made or found: a bug
+        return _report(name, err)
+
+
+def _report(name: str, err: Exception) -> int:
+    """Print ``err`` as the command's one line of error (a KeyError's message unquoted)."""
+    message = err.args[0] if isinstance(err, KeyError) and err.args else err
+    print(f"{name}: error: {message}", file=sys.stderr)
+    return 2
+
+
+def names_missing_path(args: argparse.Namespace, err: FileNotFoundError) -> bool:
+    """Whether the file ``err`` misses is a path given on the command line, or lies in a
+    folder given there: then it is the user's input that is wrong, not the package."""
+    if err.filename is None:
+        return False
+    missing = Path(os.path.abspath(os.fsdecode(err.filename)))
+    for value in vars(args).values():
+        for item in value if isinstance(value, list | tuple) else (value,):
+            if isinstance(item, str | os.PathLike):
+                named = Path(os.path.abspath(os.fsdecode(item)))
+                if missing == named or named in missing.parents:
+                    return True
+    return False
 
 
 def pin_kernels(kernels: str, *, own_process: bool) -> None:
@@ -45,7 +71,7 @@ def pin_kernels(kernels: str, *, own_process: bool) -> None:
     wanted = kernel_environment(kernels)
     if "torch" in sys.modules and any(os.environ.get(k) != v for k, v in wanted.items()):
         if not own_process:
-            raise ValueError(
+            raise UsageError(
                 f"kernels {kernels}: torch was imported in this process before the setting; "
                 "run the command in a process of its own"
             )
@@ -56,7 +82,7 @@ def pin_kernels(kernels: str, *, own_process: bool) -> None:
     os.environ.update(wanted)
     running = kernel_level()
     if running != kernels:
-        raise ValueError(f"kernels {kernels}: torch runs at {running} on this CPU, not {kernels}")
+        raise UsageError(f"kernels {kernels}: torch runs at {running} on this CPU, not {kernels}")
 
 
 def run_command(module: str | ModuleType, argv: Sequence[str] | None, prog: str) -> int:

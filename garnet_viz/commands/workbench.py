@@ -8,6 +8,7 @@ from garnet_viz.commands.annotate import add_arguments as add_page_session_argum
 from garnet_viz.commands.annotate import serve_session
 from garnet_viz.commands.args import rules_from_args
 from garnet_viz.commands.compare import add_run_arguments, runs_from_args
+from garnet_viz.errors import UsageError
 
 NAME = "workbench"
 HELP = (
@@ -43,7 +44,7 @@ def paired_runs(args: argparse.Namespace):
 
     if args.against is None and args.against_labels is None and args.against_seed is None:
         if args.labels is not None:
-            raise ValueError(
+            raise UsageError(
                 f"--labels {args.labels}: run A's labels are compared only with another run "
                 "(--against DIR, --against-labels V or --against-seed T); the Annotate tab "
                 "edits the current ones"

@@ -9,6 +9,8 @@ import numpy as np
 from sklearn.model_selection import LeaveOneGroupOut
 
 from garnet_viz.data.layout import split_garment_id
+from garnet_viz.data.problems import DatabaseError
+from garnet_viz.errors import UsageError
 
 
 @dataclass(frozen=True)
@@ -24,10 +26,10 @@ def make_folds(garment_ids: Sequence[str]) -> list[Fold]:
     """One fold per garment number; the garment number is the scikit-learn group."""
     ids = np.array(sorted(garment_ids))
     if len(ids) == 0:
-        raise ValueError("no garments to make folds from")
+        raise DatabaseError("no garments to make folds from")
     groups = np.array([split_garment_id(g)[1] for g in ids])
     if len(set(groups)) < 2:
-        raise ValueError(f"need at least two garments per shape for folds, got {sorted(ids)}")
+        raise DatabaseError(f"need at least two garments per shape for folds, got {sorted(ids)}")
     folds = []
     for train, test in LeaveOneGroupOut().split(ids, groups=groups):
         folds.append(
@@ -42,7 +44,7 @@ def get_fold(garment_ids: Sequence[str], number: int) -> Fold:
     for fold in folds:
         if fold.number == number:
             return fold
-    raise ValueError(f"no fold {number}: this database has folds {[f.number for f in folds]}")
+    raise UsageError(f"no fold {number}: this database has folds {[f.number for f in folds]}")
 
 
 def validation_fold(fold: Fold, label_of: Mapping[str, int]) -> Fold:
@@ -58,5 +60,5 @@ def validation_fold(fold: Fold, label_of: Mapping[str, int]) -> Fold:
         by_class.setdefault(label_of[garment], []).append(garment)
     held = sorted(members[-1] for members in by_class.values() if len(members) > 1)
     if not held:
-        raise ValueError(f"fold {fold.number}: no class has two training garments to hold one out")
+        raise UsageError(f"fold {fold.number}: no class has two training garments to hold one out")
     return Fold(fold.number, tuple(g for g in fold.train if g not in held), tuple(held))

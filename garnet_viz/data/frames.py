@@ -14,8 +14,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from garnet_viz.errors import GarnetVizError, UsageError
 
-class FrameError(ValueError):
+
+class FrameError(GarnetVizError, ValueError):
     """A frame file cannot be read; the message names it."""
 
 
@@ -77,7 +79,7 @@ def garment_window(image: np.ndarray, share: float) -> np.ndarray:
     gives the window at the frame's centre.
     """
     if not 0 < share <= 1:
-        raise ValueError(f"garment window {share!r}: expected a share of the height in (0, 1]")
+        raise UsageError(f"garment window {share!r}: expected a share of the height in (0, 1]")
     height, width = image.shape[:2]
     side = max(1, round(share * height))
     rows, cols = np.nonzero(image.any(axis=1)), np.nonzero(image.any(axis=0))

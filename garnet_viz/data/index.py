@@ -20,6 +20,7 @@ from garnet_viz.data.explore_csv import check_explore_csv
 from garnet_viz.data.layout import EXTRA_NAME, MODALITIES, SHAPES, parse_frame_name
 from garnet_viz.data.png_header import read_png_header
 from garnet_viz.data.problems import DatabaseError, Problem
+from garnet_viz.errors import UnknownName
 
 
 @dataclass
@@ -81,7 +82,7 @@ class DatabaseIndex:
         """The paths of one sequence's frames in frame order."""
         rows = self.frames[(self.frames.sequence == sequence) & (self.frames.modality == modality)]
         if rows.empty:
-            raise KeyError(f"no {modality} frames for sequence {sequence!r} in {self.root}")
+            raise UnknownName(f"no {modality} frames for sequence {sequence!r} in {self.root}")
         return [Path(p) for p in rows.sort_values("frame").path]
 
 

@@ -25,6 +25,7 @@ from garnet_viz.data.layout import (
 )
 from garnet_viz.data.problems import LabelError, Problem
 from garnet_viz.data.tasks import get_task
+from garnet_viz.errors import UnknownName
 
 GARMENTS_FILE = "garments.csv"
 DEFAULT_THRESHOLDS: tuple[float, float] = (175.0, 300.0)
@@ -61,7 +62,7 @@ class LabelSet:
         try:
             return self.weight[gid]
         except KeyError:
-            raise KeyError(f"label set ({self.source}) has no weight bin for {gid}") from None
+            raise UnknownName(f"label set ({self.source}) has no weight bin for {gid}") from None
 
     def label(self, task: str, gid: str) -> int:
         """The class index of a garment for a task."""

@@ -11,6 +11,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from garnet_viz.errors import UsageError
+
 # Where ``python app.py`` simulates the default database.
 DEFAULT_ROOT = Path("datasets/garnet-sim")
 SHAPES: tuple[str, ...] = ("jeans", "shirts", "sweaters", "towels", "t-shirts")
@@ -81,5 +83,5 @@ def split_garment_id(gid: str) -> tuple[str, int]:
     """``shirts_2`` -> ``("shirts", 2)``; raises ValueError naming the id when malformed."""
     shape, _, number = gid.rpartition("_")
     if shape not in SHAPES or not number.isdigit():
-        raise ValueError(f"not a garment id: {gid!r} (expected e.g. 'shirts_2')")
+        raise UsageError(f"not a garment id: {gid!r} (expected e.g. 'shirts_2')")
     return shape, int(number)

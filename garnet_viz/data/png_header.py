@@ -11,6 +11,8 @@ import struct
 from dataclasses import dataclass
 from pathlib import Path
 
+from garnet_viz.errors import UnreadableFile
+
 _SIGNATURE = b"\x89PNG\r\n\x1a\n"
 _IEND = b"\x00\x00\x00\x00IEND\xaeB`\x82"
 
@@ -31,12 +33,12 @@ def read_png_header(path: Path) -> PngHeader:
     with open(path, "rb") as f:
         head = f.read(33)
         if len(head) < 33 or head[:8] != _SIGNATURE or head[12:16] != b"IHDR":
-            raise ValueError("not a PNG file (bad signature or header)")
+            raise UnreadableFile("not a PNG file (bad signature or header)")
         f.seek(0, 2)
         if f.tell() < 33 + len(_IEND):
-            raise ValueError("truncated PNG (no image data)")
+            raise UnreadableFile("truncated PNG (no image data)")
         f.seek(-len(_IEND), 2)
         if f.read() != _IEND:
-            raise ValueError("truncated PNG (no IEND chunk at the end)")
+            raise UnreadableFile("truncated PNG (no IEND chunk at the end)")
     width, height, bit_depth, colour = struct.unpack(">IIBB", head[16:26])
     return PngHeader(width, height, bit_depth, _CHANNELS.get(colour, 1))

@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from garnet_viz.errors import GarnetVizError
 
-class DatabaseError(Exception):
+
+class DatabaseError(GarnetVizError, ValueError):
     """The database cannot be used at all (missing root, no sequence)."""
 
 
-class LabelError(ValueError):
+class LabelError(GarnetVizError, ValueError):
     """A labels file or label edit is invalid; the message names the file, row or value."""
 
 

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from garnet_viz.data.layout import SHAPES
+from garnet_viz.errors import GarnetVizError
 
 PUBLISHED_COLUMNS = ("no", "x", "y", "shape_labels", "video_labels")
 # The authors' shape numbers: shape_names = ['pant', 'shirt', 'sweater', 'towel', 'tshirt']
@@ -29,7 +30,7 @@ FOLDS = range(1, GARMENTS_PER_SHAPE + 1)  # fold K tests garment K
 MAX_VIDEO = 2**31 - 1  # a video number names a sequence: a whole number that fits 32 bits
 
 
-class PublishedMapError(ValueError):
+class PublishedMapError(GarnetVizError, ValueError):
     """A published file that cannot become a map; the message names the file and line."""
 
 

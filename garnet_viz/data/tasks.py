@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from garnet_viz.data.layout import SHAPES, WEIGHT_BINS, split_garment_id
+from garnet_viz.errors import UsageError
 
 
 class GarmentBins(Protocol):
@@ -55,7 +56,7 @@ def get_task(name: str) -> Task:
     try:
         return TASKS[name]
     except KeyError:
-        raise ValueError(f"unknown task {name!r}: expected one of {task_names()}") from None
+        raise UsageError(f"unknown task {name!r}: expected one of {task_names()}") from None
 
 
 def task_names() -> tuple[str, ...]:

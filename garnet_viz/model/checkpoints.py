@@ -15,6 +15,7 @@ from typing import Any
 import torch
 
 from garnet_viz.data.atomic import write_bytes_atomic, write_text_atomic
+from garnet_viz.errors import GarnetVizError, MissingFile, UnreadableFile
 from garnet_viz.model.configs import own_seed
 from garnet_viz.model.network import GarNet
 
@@ -22,7 +23,7 @@ from garnet_viz.model.network import GarNet
 FILE_DIGESTS = "checkpoint_digests.json"
 
 
-class CheckpointMismatch(ValueError):
+class CheckpointMismatch(GarnetVizError, ValueError):
     """A checkpoint used with a database or label set it was not trained for."""
 
 
@@ -59,11 +60,11 @@ def read_checkpoint(path: str | Path, mmap: bool = False) -> dict[str, Any]:
     maps the weights instead of reading them (for a caller that wants the metadata)."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
+        raise MissingFile(f"no checkpoint at {path}")
     try:
         return torch.load(path, map_location="cpu", weights_only=True, mmap=mmap)
     except Exception as err:  # torch raises several types for a corrupt file
-        raise ValueError(f"{path}: not a readable garnet_viz checkpoint ({err})") from err
+        raise UnreadableFile(f"{path}: not a readable garnet_viz checkpoint ({err})") from err
 
 
 _META_MEMO: dict[tuple[str, int, int, int], dict[str, Any]] = {}
@@ -76,7 +77,7 @@ def read_checkpoint_meta(path: str | Path) -> dict[str, Any]:
     (another size or time) is read again. The caller gets its own copy."""
     path = Path(path)
     if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}")
+        raise MissingFile(f"no checkpoint at {path}")
     stat = path.stat()
     key = (str(path.resolve()), stat.st_ino, stat.st_size, stat.st_mtime_ns)
     if key not in _META_MEMO:

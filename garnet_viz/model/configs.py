@@ -21,6 +21,7 @@ import dataclasses
 from dataclasses import asdict, dataclass
 
 from garnet_viz.data.tasks import task_names
+from garnet_viz.errors import UsageError
 
 MININGS = ("random-offline", "batch-all")
 # How a network computes: float32, or bfloat16 (autocast; fast on CPUs with AMX).
@@ -104,7 +105,7 @@ class TrainConfig:
         }
         for name, ok in problems.items():
             if not ok:
-                raise ValueError(
+                raise UsageError(
                     f"training config {self.name!r}: bad {name} {getattr(self, name)!r}"
                 )
 
@@ -171,7 +172,7 @@ def with_overrides(config: TrainConfig, overrides: dict[str, str]) -> TrainConfi
     values = {}
     for key, text in overrides.items():
         if key not in settable:
-            raise ValueError(f"unknown training setting {key!r}: expected one of {settable}")
+            raise UsageError(f"unknown training setting {key!r}: expected one of {settable}")
         current = getattr(config, key)
         if text.lower() == "none" and key == "steps_per_epoch":
             values[key] = None
@@ -180,7 +181,7 @@ def with_overrides(config: TrainConfig, overrides: dict[str, str]) -> TrainConfi
         try:
             values[key] = _parse_bool(text) if kind is bool else kind(text)
         except ValueError:
-            raise ValueError(f"training setting {key}={text!r}: expected {kind.__name__}") from None
+            raise UsageError(f"training setting {key}={text!r}: expected {kind.__name__}") from None
     return dataclasses.replace(config, **values)
 
 
@@ -194,10 +195,10 @@ def _parse_bool(text: str) -> bool:
 def get_config(name: str, epochs: int | None = None) -> TrainConfig:
     """A named config, optionally with another number of epochs."""
     if name not in CONFIGS:
-        raise ValueError(f"unknown config {name!r}: expected one of {sorted(CONFIGS)}")
+        raise UsageError(f"unknown config {name!r}: expected one of {sorted(CONFIGS)}")
     config = CONFIGS[name]
     if epochs is not None:
         if epochs < 1:
-            raise ValueError(f"epochs {epochs}: expected at least 1")
+            raise UsageError(f"epochs {epochs}: expected at least 1")
         config = dataclasses.replace(config, epochs=epochs)
     return config

@@ -18,6 +18,8 @@ from garnet_viz.data.folds import Fold, validation_fold
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.index import DatabaseIndex
 from garnet_viz.data.labels import LabelSet
+from garnet_viz.data.problems import DatabaseError
+from garnet_viz.errors import UsageError
 from garnet_viz.model.configs import VALIDATIONS
 
 
@@ -34,7 +36,7 @@ def frame_table(index: DatabaseIndex, sequences, modality: str) -> pd.DataFrame:
     """One row per frame of these sequences (sequence, frame, garment_id, path), in order."""
     rows = index.frames[(index.frames.modality == modality) & index.frames.sequence.isin(sequences)]
     if rows.empty:
-        raise ValueError(f"no {modality} frames for the requested sequences in {index.root}")
+        raise DatabaseError(f"no {modality} frames for the requested sequences in {index.root}")
     return rows.sort_values(["sequence", "frame"])[["sequence", "frame", "garment_id", "path"]]
 
 
@@ -53,7 +55,7 @@ def split_sequences(
             "test": list(seqs.index[seqs.garment_id.isin(fold.test)]),
         }
     if validation != "videos":
-        raise ValueError(f"validation {validation!r}: expected one of {VALIDATIONS}")
+        raise UsageError(f"validation {validation!r}: expected one of {VALIDATIONS}")
     train = seqs[seqs.garment_id.isin(fold.train)]
     last_video = train.groupby("garment_id").video.transform("max")
     is_val = (train.video == last_video) & (

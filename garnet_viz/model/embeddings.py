@@ -21,6 +21,7 @@ import torch
 from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.data.frames import load_frames_parallel
 from garnet_viz.data.index import DatabaseIndex
+from garnet_viz.errors import UsageError
 from garnet_viz.model.checkpoints import (
     FILE_DIGESTS,
     check_compatible,
@@ -56,7 +57,7 @@ def embed_frames(
     already (``inference_model``), to embed several sets of frames with one trace.
     """
     if precision not in PRECISIONS:
-        raise ValueError(f"precision {precision!r}: expected one of {PRECISIONS}")
+        raise UsageError(f"precision {precision!r}: expected one of {PRECISIONS}")
     if precision == "fp32":
         run = traced if traced is not None else inference_model(model)
     else:
@@ -131,7 +132,7 @@ def embed_database(
     """
     paths = [Path(p) for p in checkpoints]
     if not paths:
-        raise ValueError("no checkpoints given to embed with")
+        raise UsageError("no checkpoints given to embed with")
     tables, loaded = [], {}
     for path in paths:
         cache = _cache_file(path, index.fingerprint, cache_dir, precision)

@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 from garnet_viz.data.atomic import write_bytes_atomic
+from garnet_viz.errors import UsageError
 from garnet_viz.model.checkpoints import FILE_DIGESTS, file_digest
 from garnet_viz.model.configs import RUNTIMES
 from garnet_viz.model.network import GarNet
@@ -152,4 +153,4 @@ def point_network(
         return OnnxPoints(model, threads, graph)
     if runtime == "torchscript":
         return TorchScriptPoints(model)
-    raise ValueError(f"runtime {runtime!r}: expected one of {', '.join(RUNTIMES)}")
+    raise UsageError(f"runtime {runtime!r}: expected one of {', '.join(RUNTIMES)}")

@@ -12,6 +12,7 @@ from pathlib import Path
 import torch
 from torch import nn
 
+from garnet_viz.errors import UnreadableFile
 from garnet_viz.model.point_reader import PointReader
 
 
@@ -135,7 +136,7 @@ def load_backbone_weights(model: GarNet, path: str | Path) -> list[str]:
     missing = sorted(set(own) - set(state))
     wrong = sorted(k for k in own if k in state and state[k].shape != own[k].shape)
     if missing or wrong:
-        raise ValueError(
+        raise UnreadableFile(
             f"{path}: not a ResNet-18 state dict (missing {missing[:5]}, wrong shape {wrong[:5]})"
         )
     model.backbone.load_state_dict({k: state[k] for k in own})

@@ -15,6 +15,8 @@ import platform
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from garnet_viz.errors import UsageError
+
 # the settings of torch's CPU kernels: its own choice for this CPU, or AVX2 on any CPU
 KERNELS = ("default", "avx2")
 # the environment that pins a level, read when torch first runs a kernel: ATen's own
@@ -30,7 +32,7 @@ def kernel_environment(kernels: str) -> dict[str, str]:
     """The environment variables that pin ``kernels`` (none for ``default``); a
     ValueError names an unknown setting."""
     if kernels not in KERNELS:
-        raise ValueError(f"kernels {kernels!r}: expected one of {', '.join(KERNELS)}")
+        raise UsageError(f"kernels {kernels!r}: expected one of {', '.join(KERNELS)}")
     return dict(_PINNED.get(kernels, {}))
 
 

@@ -35,6 +35,8 @@ from typing import Any
 
 import torch
 
+from garnet_viz.errors import GarnetVizError, MissingFile
+
 MAX_PICKLE_BYTES = 8 << 20  # a whole pickled ResNet-18 model is about 30 kB
 MAX_ENTRIES = 4096  # a ResNet-18 state dict has about 130 storages
 MAX_DIMS = 8
@@ -84,7 +86,7 @@ _SHORT = reprlib.Repr()
 _SHORT.maxstring, _SHORT.maxother, _SHORT.maxlevel = 40, 40, 3
 
 
-class TorchFileError(ValueError):
+class TorchFileError(GarnetVizError, ValueError):
     """A torch file refused or unreadable; the message is one line naming the file."""
 
     def __init__(self, path: Path, detail: object) -> None:
@@ -365,7 +367,7 @@ class TorchZip:
         read (at most its directory size) and scanned."""
         path = Path(path)
         if not path.is_file():
-            raise FileNotFoundError(f"no model file at {path}")
+            raise MissingFile(f"no model file at {path}")
         size = path.stat().st_size
         if size > limits.bytes:
             raise TorchFileError(

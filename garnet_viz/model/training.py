@@ -18,7 +18,9 @@ from garnet_viz.data.index import DatabaseIndex
 from garnet_viz.data.labels import LabelSet, class_names
 from garnet_viz.data.layout import MODALITIES
 from garnet_viz.data.tasks import get_task
+from garnet_viz.errors import UsageError
 from garnet_viz.model.checkpoints import (
+    CheckpointMismatch,
     checkpoint_name,
     load_checkpoint,
     read_checkpoint,
@@ -66,12 +68,12 @@ class TrainRequest:
     def __post_init__(self) -> None:
         get_task(self.task)  # ValueError naming the known tasks
         if self.modality not in MODALITIES:
-            raise ValueError(f"modality {self.modality!r}: expected one of {MODALITIES}")
+            raise UsageError(f"modality {self.modality!r}: expected one of {MODALITIES}")
         if self.validation not in VALIDATIONS:
-            raise ValueError(f"validation {self.validation!r}: expected one of {VALIDATIONS}")
+            raise UsageError(f"validation {self.validation!r}: expected one of {VALIDATIONS}")
         source = self.config.backbone_task_for(self.task)
         if source and not (self.backbone_from or self.backbone_weights):
-            raise ValueError(
+            raise UsageError(
                 f"the {self.config.name} config trains {self.task} on the backbone of the "
                 f"fold's {source} network: give backbone_from, its checkpoint "
                 "(garnet_viz.pipeline.models.TrainJob finds or trains it)"
@@ -191,18 +193,18 @@ def _check_backbone_source(request: TrainRequest, index: DatabaseIndex, train: l
     }
     for key, value in expected.items():
         if meta.get(key) != value:
-            raise ValueError(
+            raise CheckpointMismatch(
                 f"backbone {request.backbone_from}: its {key} is {meta.get(key)!r}, this "
                 f"network's {value!r}: delete it to train the current one first"
             )
     if seed_of(meta) != config.seed:
-        raise ValueError(
+        raise CheckpointMismatch(
             f"backbone {request.backbone_from}: trained with seed {seed_of(meta)}, this "
             f"network with seed {config.seed}: a seed's networks take the same seed's backbone"
         )
     unseen = sorted(set(meta["train_garments"]) - set(train))
     if unseen:
-        raise ValueError(
+        raise CheckpointMismatch(
             f"backbone {request.backbone_from} trained on {', '.join(unseen)}, which "
             f"{request.task} fold {request.fold.number} does not train on: it would see them "
             "through the backbone"
@@ -515,7 +517,7 @@ def _fit_point_reader(
     label_of, splits = _checked_splits(index, labels, request)
     model, source_meta = load_checkpoint(request.backbone_from)
     if model.mirror_average != config.mirror_average:
-        raise ValueError(
+        raise CheckpointMismatch(
             f"backbone {request.backbone_from}: its mirror_average is {model.mirror_average}, "
             f"this network's {config.mirror_average}: the reader would read other points"
         )

@@ -48,8 +48,8 @@ from garnet_viz.data.label_store import (
     with_thresholds,
 )
 from garnet_viz.data.labels import LabelSet, describe_bins
-from garnet_viz.data.problems import LabelError
 from garnet_viz.data.tasks import get_task, versioned_task
+from garnet_viz.errors import GarnetVizError, MissingFile
 from garnet_viz.pipeline.compare import paired_videos
 from garnet_viz.pipeline.database import Database, data_kind, open_database
 from garnet_viz.pipeline.models import load_embeddings, seed_text
@@ -87,7 +87,7 @@ def task_maps(
         return TaskMaps(maps, [decide_fold(m, rules) for m in maps], previous.garments_at)
     part = embeddings[(embeddings.task == task) & (embeddings.modality == "depth")]
     if part.empty:
-        raise FileNotFoundError(f"no depth {task} checkpoint: train one with --task {task}")
+        raise MissingFile(f"no depth {task} checkpoint: train one with --task {task}")
     classes = get_task(task).classes
     maps = [
         fold_map(group, classes, label_of, rules) for _, group in part.groupby("fold", sort=True)
@@ -451,7 +451,7 @@ class AnnotationSession:
             except StaleLabels as err:
                 self._reload(str(err), kind="error")
                 return self._state()
-            except (LabelError, ValueError, KeyError) as err:
+            except GarnetVizError as err:  # the edit is refused; any other error is a fault
                 self.message = {"kind": "error", "text": str(err).strip("'\"")}
                 return self._state()
             if new is None:

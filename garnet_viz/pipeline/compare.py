@@ -20,6 +20,7 @@ from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.analysis.statistics import LEVEL, paired_comparison
 from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.label_store import parse_version
+from garnet_viz.errors import UsageError
 from garnet_viz.pipeline.database import Database, label_store, open_database
 from garnet_viz.pipeline.evaluation import label_functions
 from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
@@ -168,7 +169,7 @@ def compare_runs(
         method=method,
     )
     if pairs.empty:
-        raise ValueError(
+        raise UsageError(
             f"no {modality} test video is decided by both {a.describe()} and {b.describe()}"
         )
     return pairs

@@ -18,6 +18,7 @@ from garnet_viz.data.synth.database import (
     pending_captures,
     synthesise_database,
 )
+from garnet_viz.errors import UnknownName, UsageError
 
 
 @dataclass
@@ -33,7 +34,7 @@ class Database:
         for fold in self.folds:
             if fold.number == number:
                 return fold
-        raise ValueError(f"no fold {number}: folds are {[f.number for f in self.folds]}")
+        raise UsageError(f"no fold {number}: folds are {[f.number for f in self.folds]}")
 
     @property
     def fold_numbers(self) -> list[int]:
@@ -75,7 +76,7 @@ def label_version(db: Database) -> str:
 def fold_of_sequence(db: Database, sequence: str) -> int:
     """The fold that tests this sequence's garment (its out-of-fold map)."""
     if sequence not in db.index.sequences.index:
-        raise KeyError(f"no sequence {sequence!r} in {db.index.root}")
+        raise UnknownName(f"no sequence {sequence!r} in {db.index.root}")
     garment = db.index.sequences.loc[sequence, "garment_id"]
     return next(f.number for f in db.folds if garment in f.test)
 

@@ -29,6 +29,7 @@ from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.labels import class_names
 from garnet_viz.data.synth.database import is_simulated, simulator_mismatch
 from garnet_viz.data.tasks import versioned_task
+from garnet_viz.errors import MissingFile
 from garnet_viz.model.checkpoints import FILE_DIGESTS, file_digest, kernels_of, seed_of
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.provenance import library_versions, machine
@@ -298,7 +299,7 @@ def view_maps(
             & (embeddings.modality == modality)
         ]
         if part.empty:
-            raise FileNotFoundError(
+            raise MissingFile(
                 f"no {modality} checkpoint for {task}, fold {fold}: "
                 f"train it with garnet-viz train --task {task} --fold {fold}"
             )

@@ -9,6 +9,7 @@ from garnet_viz.analysis.evaluation import fold_maps
 from garnet_viz.analysis.leave_one_video_out import decide_left_out
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.synth.database import is_simulated
+from garnet_viz.errors import UnknownName
 from garnet_viz.pipeline.database import fold_of_sequence, open_database
 from garnet_viz.pipeline.evaluation import label_functions
 from garnet_viz.pipeline.maps import MapDatabase
@@ -71,7 +72,7 @@ def published_figures(
     sequence = sequence or sorted(first.train.sequence.unique())[0]
     frames = first.train[first.train.sequence == sequence]
     if frames.empty:
-        raise KeyError(f"no video {sequence!r} in fold {first.fold} of {maps.root}")
+        raise UnknownName(f"no video {sequence!r} in fold {first.fold} of {maps.root}")
     truth, decision = decide_left_out(first, sequence, frames, rules)
     title = f"{sequence}, fold {first.fold} (left out)"
     written += save_figure(

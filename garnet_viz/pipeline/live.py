@@ -21,6 +21,7 @@ from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.frames import FrameError, network_frame, read_frame
 from garnet_viz.data.tasks import task_names
+from garnet_viz.errors import MissingFile, UsageError
 from garnet_viz.model.checkpoints import garment_window_of, load_checkpoint
 from garnet_viz.model.inference import PointNetwork, cached_onnx, point_network
 from garnet_viz.pipeline.database import fold_of_sequence, open_database
@@ -158,7 +159,7 @@ def frames_in_folder(folder: Path, timeout_s: float, poll_s: float = 0.02) -> It
     skipped (a writer renames a finished file into place). Stops after ``timeout_s`` with
     no new frame. A missing folder is refused at the call, not at the first frame."""
     if not folder.is_dir():
-        raise FileNotFoundError(f"--watch {folder}: no such folder")
+        raise MissingFile(f"--watch {folder}: no such folder")
     return _poll_folder(folder, timeout_s, poll_s)
 
 
@@ -246,7 +247,7 @@ class LiveSource:
 
     def __post_init__(self) -> None:
         if (self.sequence is None) == (self.watch is None):
-            raise ValueError("live needs exactly one source: a sequence or a folder to watch")
+            raise UsageError("live needs exactly one source: a sequence or a folder to watch")
 
 
 def live_session(
@@ -264,7 +265,7 @@ def live_session(
 ) -> tuple[LivePerceiver, LiveResult]:
     """Replay or watch, decide and log each frame through the live view at ``sink``."""
     if sink is not None and sink.mode == "serve":
-        raise ValueError("live streams frame by frame: use --connect, --spawn or --save FILE")
+        raise UsageError("live streams frame by frame: use --connect, --spawn or --save FILE")
     watched = frames_in_folder(source.watch, source.timeout_s) if source.watch else None
     db = open_database(root)
     if watched is not None:

@@ -29,6 +29,7 @@ from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.data.layout import SHAPES, split_garment_id
 from garnet_viz.data.published_maps import PublishedMapError, read_published_map
+from garnet_viz.errors import MissingFile, UsageError
 
 MAP_FILE = "map.json"
 POINTS_FILE = "points.parquet"
@@ -69,7 +70,7 @@ class MapDatabase:
         """One fold's shape map with its regions under ``rules``."""
         part = self.points[self.points.fold == fold]
         if part.empty:
-            raise ValueError(f"no fold {fold} in {self.root}: folds are {self.folds}")
+            raise UsageError(f"no fold {fold} in {self.root}: folds are {self.folds}")
         return fold_map(part, SHAPES, shape_index, rules)
 
 
@@ -87,7 +88,7 @@ def open_map_database(root: str | Path) -> MapDatabase:
     """The imported maps at ``root``."""
     root = Path(root)
     if not is_map_database(root):
-        raise FileNotFoundError(f"no {MAP_FILE} in {root}: import maps with garnet-viz import-map")
+        raise MissingFile(f"no {MAP_FILE} in {root}: import maps with garnet-viz import-map")
     return MapDatabase(
         root, pd.read_parquet(root / POINTS_FILE), json.loads((root / MAP_FILE).read_text())
     )

@@ -13,6 +13,7 @@ import pandas as pd
 from garnet_viz.data.atomic import file_lock
 from garnet_viz.data.folds import Fold, validation_fold
 from garnet_viz.data.tasks import get_task
+from garnet_viz.errors import MissingFile, UsageError
 from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta, seed_of
 from garnet_viz.model.configs import TrainConfig, get_config, own_seed, with_overrides
 from garnet_viz.model.embeddings import embed_database
@@ -45,9 +46,9 @@ class TrainJob:
         if not self.seeds:
             return [config]
         if "seed" in self.overrides:
-            raise ValueError("give the seeds with --seeds or --set seed=S, not both")
+            raise UsageError("give the seeds with --seeds or --set seed=S, not both")
         if len(set(self.seeds)) != len(self.seeds):
-            raise ValueError(f"seeds {list(self.seeds)}: each seed once")
+            raise UsageError(f"seeds {list(self.seeds)}: each seed once")
         return [dataclasses.replace(config, seed=s) for s in self.seeds]
 
     def requests(self, db: Database) -> list[TrainRequest]:
@@ -231,7 +232,7 @@ def checkpoint_paths(folder: str | Path) -> list[Path]:
     folder = Path(folder)
     paths = sorted(p for p in folder.glob("*.pt") if not p.name.endswith(".partial.pt"))
     if not paths:
-        raise FileNotFoundError(f"no checkpoint (*.pt) in {folder}: run garnet-viz train first")
+        raise MissingFile(f"no checkpoint (*.pt) in {folder}: run garnet-viz train first")
     return paths
 
 
@@ -252,7 +253,7 @@ def chosen_seed(metas: list[tuple[Path, dict]], seed: int | None, folder) -> int
     seeds = sorted({seed_of(m) for _, m in metas})
     if seed is not None and seed not in seeds:
         held = ", ".join(map(str, seeds)) or "none"
-        raise FileNotFoundError(
+        raise MissingFile(
             f"no networks of seed {seed} in {folder} (its seeds: {held}): train them with "
             f"garnet-viz train --seeds {seed}"
         )
@@ -276,7 +277,7 @@ def usable_checkpoint_metas(
     for path, meta in found:
         key = (meta["task"], meta["fold"], meta["modality"])
         if key in seen:  # their points would be mixed on one map
-            raise ValueError(
+            raise UsageError(
                 f"two networks for {key[0]} fold {key[1]} ({key[2]}) in {folder}: "
                 f"{seen[key].name} and {path.name}; keep one per folder (another --out)"
             )
@@ -316,7 +317,7 @@ def load_embeddings(
     metas = usable_checkpoint_metas(db, checkpoints, seed) if metas is None else metas
     paths = [p for p, _ in metas]
     if not paths:
-        raise FileNotFoundError(f"no checkpoint in {checkpoints} was trained on {db.index.root}")
+        raise MissingFile(f"no checkpoint in {checkpoints} was trained on {db.index.root}")
     fingerprint = db.labels.fingerprint if check_labels else None
     cache = Path(checkpoints) / "embeddings"
     return embed_database(db.index, paths, fingerprint, cache, precision)

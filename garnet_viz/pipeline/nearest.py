@@ -8,6 +8,7 @@ from pathlib import Path
 
 from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.analysis.nearest import MapNeighbours, check_query
+from garnet_viz.errors import UsageError
 from garnet_viz.pipeline.annotation import AnnotationSession
 
 
@@ -26,12 +27,12 @@ class NearestFrames:
         """The session's map of ``task`` on ``fold``, or ValueError naming what exists."""
         maps = {"shape": self.session.shape, "weight": self.session.weight}.get(task)
         if maps is None:
-            raise ValueError(f"task={task!r}: expected one of shape, weight")
+            raise UsageError(f"task={task!r}: expected one of shape, weight")
         for m in maps.maps:
             if m.fold == fold:
                 return m
         folds = ", ".join(str(m.fold) for m in maps.maps) or "none"
-        raise ValueError(f"fold={fold!r}: the {task} maps have folds {folds}")
+        raise UsageError(f"fold={fold!r}: the {task} maps have folds {folds}")
 
     def nearest(self, task: str, fold: int, x: float, y: float, k: int) -> list[dict]:
         """The ``k`` training frames nearest (x, y), nearest first: sequence, frame, garment,

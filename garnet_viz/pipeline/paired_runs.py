@@ -14,6 +14,7 @@ from pathlib import Path
 
 from garnet_viz.analysis.evaluation import FoldMap, evaluate_maps
 from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.errors import UnknownName, UsageError
 from garnet_viz.pipeline.compare import (
     OpenedRun,
     Run,
@@ -67,7 +68,7 @@ class PairedRuns:
             method=METHOD,
         )
         if self.pairs.empty:
-            raise ValueError(
+            raise UsageError(
                 f"no {MODALITY} test video is decided by both {a.run.describe()} and "
                 f"{b.run.describe()}"
             )
@@ -112,7 +113,7 @@ class PairedRuns:
         shown = [(r, r.sequence_maps(sequence)) for r in (self.a, self.b)]
         runs = [(r.opened.db, maps, r.root, r.title) for r, maps in shown if maps]
         if not runs:
-            raise KeyError(f"{sequence} is a test video of neither run's folds")
+            raise UnknownName(f"{sequence} is a test video of neither run's folds")
         return paired_sequence_view(sequence, runs, self.rules)
 
     def folds_views(self) -> list[View]:

@@ -26,6 +26,7 @@ from garnet_viz.data.label_store import (
 )
 from garnet_viz.data.labels import LabelSet, class_names, label_set_from_table, read_garments_table
 from garnet_viz.data.tasks import versioned_task
+from garnet_viz.errors import MissingFile, UsageError
 from garnet_viz.model.configs import TrainConfig, get_config
 from garnet_viz.model.configs import with_overrides as with_settings
 from garnet_viz.pipeline.database import Database, label_store, open_database
@@ -73,7 +74,7 @@ def edited_labels(current: LabelSet, edit: LabelEdit) -> LabelSet:
         return with_overrides(current, parse_overrides(list(edit.overrides)))
     if edit.table is not None:
         return label_set_from_table(read_garments_table(edit.table))
-    raise ValueError("an edit needs thresholds, bins by hand, or a garments table")
+    raise UsageError("an edit needs thresholds, bins by hand, or a garments table")
 
 
 def commit_edit(
@@ -105,7 +106,7 @@ def relabelled_results(
     task = versioned_task().name
     part = embeddings[embeddings.task == task]
     if part.empty:
-        raise FileNotFoundError(f"no {task} checkpoint: train one with --task {task}")
+        raise MissingFile(f"no {task} checkpoint: train one with --task {task}")
     return evaluate(part, class_names, lambda t: lambda gid: labels.label(t, gid), rules)
 
 
@@ -165,7 +166,7 @@ def recorded_recipe(meta: dict) -> dict:
     recorded = meta.get("train_config", {})
     unknown = sorted(set(recorded) - known)
     if unknown:
-        raise ValueError(
+        raise UsageError(
             f"{meta['task']} fold {meta['fold']} was trained with settings this version does "
             f"not know ({', '.join(unknown)}): retrain it with the version that wrote it"
         )
@@ -184,7 +185,7 @@ def retrain_job(meta: dict, folder: Path) -> TrainJob:
     rebuilt = with_settings(base, overrides).as_dict()
     if rebuilt != recipe:
         changed = sorted(k for k in recipe if rebuilt.get(k) != recipe[k])
-        raise ValueError(
+        raise UsageError(
             f"{meta['task']} fold {meta['fold']}: its recipe cannot be rebuilt "
             f"({', '.join(changed)})"
         )
@@ -228,7 +229,7 @@ def retraining(db: Database, folder: str | Path) -> Retraining:
         job = retrain_job(meta, path.parent)
         target = job.requests(db)[-1].path
         if target != path:
-            raise ValueError(f"{path}: training it again would write {target.name} instead")
+            raise UsageError(f"{path}: training it again would write {target.name} instead")
         jobs.append((path, job))
     return Retraining(jobs, imported)
 

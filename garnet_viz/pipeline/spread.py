@@ -17,6 +17,7 @@ from garnet_viz.analysis.spread import (
     with_seed_summary,
 )
 from garnet_viz.data.labels import class_names
+from garnet_viz.errors import UsageError
 from garnet_viz.pipeline.evaluation import Evaluation, label_functions
 from garnet_viz.pipeline.models import load_embeddings, trained_seeds, usable_checkpoint_metas
 
@@ -72,9 +73,9 @@ def _only(per_video: pd.DataFrame, keys: set[tuple]) -> pd.DataFrame:
 def check_resample_seeds(rules, count: int) -> None:
     """Refuse a count of resample seeds the rules cannot use (exact mode draws none)."""
     if count < 1:
-        raise ValueError(f"--resample-seeds {count}: expected 1 or more")
+        raise UsageError(f"--resample-seeds {count}: expected 1 or more")
     if count > 1 and rules.mode != "paper":
-        raise ValueError(
+        raise UsageError(
             f"--resample-seeds {count}: only paper mode resamples (the level of its regions "
             "comes from 1,000 points drawn from each class's density); exact mode computes "
             "the level and draws nothing: add --mode paper or --authors-code"

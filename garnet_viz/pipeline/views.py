@@ -16,6 +16,7 @@ from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.frames import load_frames
 from garnet_viz.data.labels import LabelSet
 from garnet_viz.data.tasks import task_names, versioned_task
+from garnet_viz.errors import MissingFile
 from garnet_viz.pipeline.database import (
     Database,
     data_kind,
@@ -182,7 +183,7 @@ def folds_view(
     chosen = embeddings[(embeddings.task == task) & (embeddings.modality == modality)]
     folds = sorted(int(k) for k in chosen.fold.unique())
     if not folds:
-        raise FileNotFoundError(f"no {modality} {task} checkpoint was found to show")
+        raise MissingFile(f"no {modality} {task} checkpoint was found to show")
     maps = [_fold_maps(db, embeddings, [task], k, modality, rules, made)[task] for k in folds]
     networks = f"; {seed_text(chosen)}" if seed_text(chosen) else ""
     info = (

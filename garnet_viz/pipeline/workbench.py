@@ -25,6 +25,7 @@ from garnet_viz.analysis.evaluation import evaluate_maps
 from garnet_viz.analysis.report import fold_summary
 from garnet_viz.analysis.statistics import LEVEL
 from garnet_viz.data.tasks import get_task, task_names
+from garnet_viz.errors import UnknownName
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.evaluation import map_notes, usable_checkpoint_metas
 from garnet_viz.pipeline.paired_runs import PairedRuns, flips
@@ -195,12 +196,12 @@ class Workbench:
         session = self.session
         db = session.db
         if sequence not in db.index.sequences.index:
-            raise KeyError(f"no sequence {sequence!r} in {db.index.root}")
+            raise UnknownName(f"no sequence {sequence!r} in {db.index.root}")
         with self._lock:
             weight = session.weight  # read once: an edit replaces it whole
             maps = {m.task: m for m in session.shape.maps + weight.maps if m.tests(sequence)}
             if not maps:
-                raise KeyError(f"{sequence} is a test video of no fold with networks")
+                raise UnknownName(f"{sequence} is a test video of no fold with networks")
 
             def make() -> bytes:
                 if self.pair is not None:

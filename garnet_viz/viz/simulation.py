@@ -11,6 +11,7 @@ import rerun.blueprint as rrb
 
 from garnet_viz.data.layout import frame_file_name
 from garnet_viz.data.synth.database import CaptureWritten
+from garnet_viz.errors import MissingFile
 
 CAPTURE = "capture"
 STRIP = "/simulation/capture"
@@ -54,7 +55,7 @@ def capture_strip(capture: CaptureWritten) -> np.ndarray:
             path = capture.root / modality / frame_file_name(g.shape, g.number, capture.video, f)
             image = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
             if image is None:
-                raise FileNotFoundError(f"{path}: the capture's frame is missing or unreadable")
+                raise MissingFile(f"{path}: the capture's frame is missing or unreadable")
             tile = cv2.applyColorMap(image, cv2.COLORMAP_TURBO) if modality == "depth" else None
             if tile is not None:
                 tile[image == 0] = 0

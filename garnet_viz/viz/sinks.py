@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 from garnet_viz.data.atomic import commit_temporary, discard_temporary, replacing, temporary_beside
+from garnet_viz.errors import UsageError
 
 if TYPE_CHECKING:  # the command line parses its options without loading rerun
     import rerun as rr
@@ -40,9 +41,9 @@ class Sink:
 
     def __post_init__(self) -> None:
         if self.mode not in SINK_MODES:
-            raise ValueError(f"sink {self.mode!r}: expected one of {SINK_MODES}")
+            raise UsageError(f"sink {self.mode!r}: expected one of {SINK_MODES}")
         if self.mode == "save" and self.path is None:
-            raise ValueError("saving a recording needs a file path")
+            raise UsageError("saving a recording needs a file path")
 
 
 def has_display() -> bool:
@@ -126,7 +127,7 @@ def check_ports_free(bind: str, ports: dict[str, int]) -> None:
             try:
                 sock.bind((bind, port))
             except OSError as err:
-                raise ValueError(
+                raise UsageError(
                     f"port {port} on {bind} is in use ({err.strerror}): another viewer or app "
                     f"holds it; stop it, or pass another {option}"
                 ) from None

@@ -21,6 +21,7 @@ from pathlib import Path
 import rerun as rr
 import rerun.blueprint as rrb
 
+from garnet_viz.errors import UsageError
 from garnet_viz.viz.blueprints import blueprint
 from garnet_viz.viz.sinks import (
     Sink,
@@ -147,7 +148,7 @@ class ViewerSession:
         """Send the recordings; from the second delivery on, the same names replace what
         the viewer shows, layouts included (frames already shown may be left out)."""
         if self.sink.mode == "save" and self.deliveries:
-            raise ValueError(f"{self.sink.path} was written already: a file takes one delivery")
+            raise UsageError(f"{self.sink.path} was written already: a file takes one delivery")
         path = _deliver(list(recordings), self.sink, replace_layout=self.deliveries > 0)
         self.deliveries += 1
         return path

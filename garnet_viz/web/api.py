@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from http import HTTPStatus
 from typing import Any, Protocol
 
+from garnet_viz.errors import GarnetVizError, UsageError
 from garnet_viz.pipeline.map_session import MapSession
 from garnet_viz.viz.style import class_colour
 
@@ -33,7 +34,7 @@ class Page(Protocol):
     def frame_url(self, modality: str, sequence: str, frame: int) -> str | None: ...
 
 
-class RequestError(ValueError):
+class RequestError(GarnetVizError, ValueError):
     """A request the server cannot read or will not serve; ``status`` is its HTTP answer
     and the message says why."""
 
@@ -202,7 +203,7 @@ def nearest_frames(page: Page, body: Body) -> list[dict]:
     x, y, k = body.number("x"), body.number("y"), body.count("k", default=NEAREST_K)
     try:
         found = page.frames.nearest(task, fold, x, y, k)
-    except ValueError as err:
+    except UsageError as err:
         raise bad(str(err)) from None
     for f in found:
         del f["file"]  # a path of this machine: the page gets its address instead

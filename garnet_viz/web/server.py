@@ -39,6 +39,7 @@ from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
 from urllib.parse import parse_qs, quote, unquote, urlsplit
 
+from garnet_viz.errors import MissingFile, UnknownName
 from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
 from garnet_viz.pipeline.map_session import MapSession, connect_map_session
 from garnet_viz.pipeline.nearest import NearestFrames
@@ -58,13 +59,11 @@ def viewer_assets() -> Path:
     the rerun-notebook wheel; found without importing it, which would load Jupyter)."""
     spec = importlib.util.find_spec("rerun_notebook")
     if spec is None or not spec.submodule_search_locations:
-        raise FileNotFoundError(
-            "the annotation page needs the rerun-notebook package (pip install -e .)"
-        )
+        raise MissingFile("the annotation page needs the rerun-notebook package (pip install -e .)")
     folder = Path(next(iter(spec.submodule_search_locations))) / "static"
     for name in ("widget.js", "re_viewer_bg.wasm"):
         if not (folder / name).is_file():
-            raise FileNotFoundError(f"{folder / name} is missing: reinstall rerun-notebook")
+            raise MissingFile(f"{folder / name} is missing: reinstall rerun-notebook")
     return folder
 
 
@@ -404,7 +403,7 @@ class _Handler(BaseHTTPRequestHandler):
         self._check_token(token)
         try:
             data = self.server.recording(name.removesuffix(".rrd"))
-        except KeyError as err:
+        except UnknownName as err:  # a name of no test video; any other error is a fault
             raise RequestError(HTTPStatus.NOT_FOUND, str(err).strip("'\"")) from None
         self._send(HTTPStatus.OK, data, "application/octet-stream")
 

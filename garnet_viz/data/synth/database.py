@@ -29,6 +29,7 @@ from garnet_viz.data.labels import DEFAULT_THRESHOLDS, GARMENTS_FILE, bins_from_
 from garnet_viz.data.layout import PAPER_WEIGHT_BY_SHAPE, SHAPES, frame_file_name
 from garnet_viz.data.synth.garments import Garment, make_garments
 from garnet_viz.data.synth.gl import describe, running_simulator
+from garnet_viz.errors import UsageError
 
 SIMULATION_FILE = "simulation.json"
 
@@ -61,18 +62,18 @@ class SynthConfig:
     def __post_init__(self) -> None:
         """Raise ValueError naming the first bad parameter."""
         if self.garments_per_shape < 2:
-            raise ValueError(f"garments per shape {self.garments_per_shape}: need at least 2")
+            raise UsageError(f"garments per shape {self.garments_per_shape}: need at least 2")
         if self.captures < 1 or self.captures > 99:
-            raise ValueError(f"captures {self.captures}: expected 1..99 (two-digit video numbers)")
+            raise UsageError(f"captures {self.captures}: expected 1..99 (two-digit video numbers)")
         if self.frames < 1 or self.frames > 9999:
-            raise ValueError(f"frames {self.frames}: expected 1..9999")
+            raise UsageError(f"frames {self.frames}: expected 1..9999")
         width, height = self.size
         if width < 16 or height < 12 or width % 2 or height % 2 or width > 1280 or height > 960:
-            raise ValueError(f"size {width}x{height}: expected even sizes from 16x12 to 1280x960")
+            raise UsageError(f"size {width}x{height}: expected even sizes from 16x12 to 1280x960")
         if self.bins not in ("grams", "paper"):
-            raise ValueError(f"bins {self.bins!r}: expected 'grams' or 'paper'")
+            raise UsageError(f"bins {self.bins!r}: expected 'grams' or 'paper'")
         if self.depth_bits not in (8, 16):
-            raise ValueError(f"depth bits {self.depth_bits}: expected 8 or 16")
+            raise UsageError(f"depth bits {self.depth_bits}: expected 8 or 16")
 
 
 def garments_table(garments: list[Garment], bins: str) -> pd.DataFrame:
@@ -137,7 +138,7 @@ def _check_same_parameters(root: Path, parameters: dict) -> None:
     if path.is_file():
         before = json.loads(path.read_text())["parameters"]
         if before != parameters:
-            raise ValueError(
+            raise UsageError(
                 f"{path} was written with other parameters {before}; "
                 f"use a new folder or the same parameters {parameters} to resume"
             )
@@ -207,7 +208,7 @@ def synthesise_database(
     cores = os.cpu_count() or 1
     most = min(len(jobs), 4 * cores)
     if workers is not None and not 1 <= workers <= most:
-        raise ValueError(
+        raise UsageError(
             f"workers {workers}: expected 1..{most} ({len(jobs)} captures, {cores} cores)"
         )
     from garnet_viz.data.synth.capture import SIMULATOR_VERSION
