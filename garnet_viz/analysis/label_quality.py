@@ -13,7 +13,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import pandas as pd
 
-from garnet_viz.data.folds import make_folds
+from garnet_viz.data.folds import Fold, make_folds
 from garnet_viz.data.layout import split_garment_id
 from garnet_viz.data.tasks import versioned_task
 from garnet_viz.errors import UsageError
@@ -57,17 +57,29 @@ def relabel_suggestions(
     return table.reset_index(drop=True).round(3)
 
 
-def bin_coverage(weight: Mapping[str, str], classes: Sequence[str]) -> pd.DataFrame:
+def _folds_of(weight: Mapping[str, str], folds: Sequence[Fold] | None) -> list[Fold]:
+    """The folds of the garments of ``weight``: ``folds`` where they split exactly those
+    garments (the database's, already made), else made."""
+    garments = sorted(weight)
+    if folds and all(sorted([*f.train, *f.test]) == garments for f in folds):
+        return list(folds)
+    return make_folds(garments)
+
+
+def bin_coverage(
+    weight: Mapping[str, str], classes: Sequence[str], *, folds: Sequence[Fold] | None = None
+) -> pd.DataFrame:
     """One row per fold and bin: how many training garments the bin has, the shapes they
     have and its test garments (both as sorted tuples).
 
     A network that sees one frame at a time can only learn a bin as the look of the
     garments it trains on: a bin trained on one shape alone is learnt as that shape, and
     its test garments of other shapes cannot be recognised. This table says, before any
-    training, where a set of bins leaves a fold in that state.
+    training, where a set of bins leaves a fold in that state. ``folds``: the database's,
+    where the caller has them.
     """
     rows = []
-    for fold in make_folds(list(weight)):
+    for fold in _folds_of(weight, folds):
         for weight_bin in classes:
             train = sorted(g for g in fold.train if weight[g] == weight_bin)
             test = sorted(g for g in fold.test if weight[g] == weight_bin)
@@ -99,7 +111,7 @@ def garment_triplet_accuracy(points: np.ndarray, bins: Sequence[str]) -> float:
 
 
 def shape_only_triplet_accuracy(
-    weight: Mapping[str, str], classes: Sequence[str]
+    weight: Mapping[str, str], classes: Sequence[str], *, folds: Sequence[Fold] | None = None
 ) -> dict[int, float]:
     """Per fold, the held-out weight triplet accuracy of a map that knows each garment's
     shape and nothing else: every test garment at its shape's mix of bins among the fold's
@@ -109,9 +121,10 @@ def shape_only_triplet_accuracy(
     A one-frame network can score well above this only by reading what tells garments of
     one shape apart (their size); bins that follow shape (the authors') leave it near 1, and
     gram bins that a fold trains on one shape leave it low (docs/explanation/training.md).
+    ``folds``: the database's, where the caller has them.
     """
     scores = {}
-    for fold in make_folds(list(weight)):
+    for fold in _folds_of(weight, folds):
         mix: dict[str, np.ndarray] = {}
         for gid in fold.train:
             counts = mix.setdefault(split_garment_id(gid)[0], np.zeros(len(classes)))

@@ -266,23 +266,31 @@ def _seconds_to_line(command: list[str], starts: str) -> float:
         _interrupt(process)
 
 
-def bench_workbench_second_start(repeats: int) -> list[dict] | None:
+def bench_workbench_second_start(
+    repeats: int, *, root: Path | None = None, checkpoints: Path | None = None
+) -> list[dict] | None:
     """The workbench page's second start, to its printed address, as a user starts it on a
     machine with no display: ``python app.py --all-folds`` and ``garnet-viz workbench``
     on the default database with its four folds' networks (everything already made; the
-    first run of each warms the caches). None without those networks."""
+    first run of each warms the caches). None without those networks. ``root`` and
+    ``checkpoints``: another database and its networks (the tests' tiny one, where the
+    default database is not made)."""
     from garnet_viz.viz.sinks import free_port
 
-    if len(default_database_checkpoints()) < 8:
+    if root is None and len(default_database_checkpoints()) < 8:
         return None
+    root, checkpoints = root or DEFAULT_ROOT, checkpoints or Path("checkpoints")
+    folds = len(list(Path(checkpoints).glob("shape_fold*_cpu_depth.pt")))
+    given = ["--checkpoints", str(checkpoints)]
     figures = []
     with tempfile.TemporaryDirectory() as folder:
         commands = {
             "app_all_folds_workbench_second_start_s": [
-                *(sys.executable, "app.py", "--all-folds", "--results", folder)
+                *(sys.executable, "app.py", "--all-folds", "--results", folder),
+                *("--root", str(root), *given),
             ],
             "workbench_second_start_s": [
-                *(sys.executable, "-m", "garnet_viz.cli", "workbench", str(DEFAULT_ROOT))
+                *(sys.executable, "-m", "garnet_viz.cli", "workbench", str(root), *given)
             ],
         }
         for name, command in commands.items():
@@ -290,9 +298,7 @@ def bench_workbench_second_start(repeats: int) -> list[dict] | None:
             for _ in range(repeats + 1):
                 ports = ["--port", str(free_port()), "--grpc-port", str(free_port())]
                 runs.append(_seconds_to_line([*command, *ports], "the workbench of"))
-            figures.append(
-                figure(name, "s", runs[1:], root=str(DEFAULT_ROOT), folds=4, process="new")
-            )
+            figures.append(figure(name, "s", runs[1:], root=str(root), folds=folds, process="new"))
     return figures
 
 

@@ -1,13 +1,20 @@
-"""Leave-one-garment-out folds: fold k tests garment k of every shape, trains on the rest."""
+"""Leave-one-garment-out folds: fold k tests garment k of every shape, trains on the rest.
+
+scikit-learn splits them; a database keeps its folds beside its index's caches
+(``ROOT/.garnet_viz/folds.json``, under the garments they were split from), so that a
+start on a database already seen does not import scikit-learn.
+"""
 
 from __future__ import annotations
 
+import json
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
-from sklearn.model_selection import LeaveOneGroupOut
 
+from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.layout import split_garment_id
 from garnet_viz.data.problems import DatabaseError
 from garnet_viz.errors import UsageError
@@ -24,6 +31,8 @@ class Fold:
 
 def make_folds(garment_ids: Sequence[str]) -> list[Fold]:
     """One fold per garment number; the garment number is the scikit-learn group."""
+    from sklearn.model_selection import LeaveOneGroupOut
+
     ids = np.array(sorted(garment_ids))
     if len(ids) == 0:
         raise DatabaseError("no garments to make folds from")
@@ -36,6 +45,49 @@ def make_folds(garment_ids: Sequence[str]) -> list[Fold]:
             Fold(int(groups[test[0]]), tuple(ids[train].tolist()), tuple(ids[test].tolist()))
         )
     return sorted(folds, key=lambda f: f.number)
+
+
+FOLDS_CACHE = Path(".garnet_viz") / "folds.json"
+FOLDS_RULE = "leave-one-garment-out, by garment number"  # what the kept folds were made by
+
+
+def database_folds(root: str | Path, garment_ids: Sequence[str]) -> list[Fold]:
+    """The folds of the database at ``root``: those it keeps for exactly these garments,
+    else made (:func:`make_folds`) and kept; a root that cannot be written keeps none."""
+    garments = sorted(garment_ids)
+    path = Path(root) / FOLDS_CACHE
+    try:
+        kept = json.loads(path.read_text())
+        if kept["rule"] == FOLDS_RULE and kept["garments"] == garments:
+            folds = [Fold(f["number"], tuple(f["train"]), tuple(f["test"])) for f in kept["folds"]]
+            if _partitions(folds, garments):
+                return folds
+    except (OSError, ValueError, KeyError, TypeError):
+        pass  # missing or unreadable: made again
+    folds = make_folds(garments)
+    record = {"rule": FOLDS_RULE, "garments": garments, "folds": [asdict(f) for f in folds]}
+    try:
+        path.parent.mkdir(exist_ok=True)
+        write_text_atomic(path, json.dumps(record, indent=1))
+    except OSError:
+        pass
+    return folds
+
+
+def _partitions(folds: list[Fold], garments: list[str]) -> bool:
+    """Whether each fold, numbered in order, splits exactly ``garments`` in two (a kept
+    file that does not is made again)."""
+    numbers = [f.number for f in folds]
+    return (
+        bool(folds)
+        and numbers == sorted(set(numbers))
+        and all(
+            isinstance(f.number, int)
+            and not set(f.train) & set(f.test)
+            and sorted([*f.train, *f.test]) == garments
+            for f in folds
+        )
+    )
 
 
 def get_fold(garment_ids: Sequence[str], number: int) -> Fold:

@@ -1,7 +1,8 @@
 """Checkpoints: weights and their metadata in one file, loaded with ``weights_only=True``.
 
 A checkpoint knows the database and label set it was trained for; using it with others is
-refused with a message naming the difference.
+refused with a message naming the difference. torch is imported only where weights are
+read or written: the metadata is read without it (``model.meta_reader``).
 """
 
 from __future__ import annotations
@@ -10,14 +11,15 @@ import copy
 import hashlib
 import json
 from pathlib import Path
-from typing import Any
-
-import torch
+from typing import TYPE_CHECKING, Any
 
 from garnet_viz.data.atomic import write_bytes_atomic, write_text_atomic
 from garnet_viz.errors import GarnetVizError, MissingFile, UnreadableFile
 from garnet_viz.model.configs import own_seed
-from garnet_viz.model.network import GarNet
+from garnet_viz.model.meta_reader import read_meta_without_torch
+
+if TYPE_CHECKING:
+    from garnet_viz.model.network import GarNet
 
 # the memo of checkpoint digests, in each folder of files derived from checkpoints
 FILE_DIGESTS = "checkpoint_digests.json"
@@ -50,6 +52,8 @@ def save_checkpoint(path: str | Path, model: GarNet, meta: dict[str, Any], **ext
     """Write weights, metadata and any extra state (optimiser, for resuming) atomically."""
     import io
 
+    import torch
+
     buffer = io.BytesIO()
     torch.save({"state_dict": model.state_dict(), "meta": meta, **extra}, buffer)
     write_bytes_atomic(path, buffer.getvalue())
@@ -61,6 +65,8 @@ def read_checkpoint(path: str | Path, mmap: bool = False) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise MissingFile(f"no checkpoint at {path}")
+    import torch
+
     try:
         return torch.load(path, map_location="cpu", weights_only=True, mmap=mmap)
     except Exception as err:  # torch raises several types for a corrupt file
@@ -71,8 +77,9 @@ _META_MEMO: dict[tuple[str, int, int, int], dict[str, Any]] = {}
 
 
 def read_checkpoint_meta(path: str | Path) -> dict[str, Any]:
-    """A checkpoint's metadata without reading its weights, for the start-up checks of
-    which networks are usable. Read once per file version in a process (a start asks six
+    """A checkpoint's metadata without reading its weights (nor importing torch, where
+    ``model.meta_reader`` reads the file), for the start-up checks of which networks are
+    usable. Read once per file version in a process (a start asks six
     times for each of 8 checkpoints: 1.5 s of torch's safe unpickler); a rewritten file
     (another size or time) is read again. The caller gets its own copy."""
     path = Path(path)
@@ -81,7 +88,8 @@ def read_checkpoint_meta(path: str | Path) -> dict[str, Any]:
     stat = path.stat()
     key = (str(path.resolve()), stat.st_ino, stat.st_size, stat.st_mtime_ns)
     if key not in _META_MEMO:
-        _META_MEMO[key] = read_checkpoint(path, mmap=True)["meta"]
+        meta = read_meta_without_torch(path)
+        _META_MEMO[key] = meta if meta is not None else read_checkpoint(path, mmap=True)["meta"]
     return copy.deepcopy(_META_MEMO[key])
 
 
@@ -93,6 +101,8 @@ def garment_window_of(meta: dict[str, Any]) -> float:
 
 def load_checkpoint(path: str | Path) -> tuple[GarNet, dict[str, Any]]:
     """The network in eval mode, and its metadata."""
+    from garnet_viz.model.network import GarNet
+
     state = read_checkpoint(path)
     meta = state["meta"]
     model = GarNet(

@@ -13,10 +13,10 @@ import warnings
 from collections.abc import Sequence
 from copy import deepcopy as copy_module
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-import torch
 
 from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.data.frames import load_frames_parallel
@@ -32,11 +32,13 @@ from garnet_viz.model.checkpoints import (
     seed_of,
 )
 from garnet_viz.model.configs import PRECISIONS
-from garnet_viz.model.inference import inference_model
-from garnet_viz.model.network import GarNet
+
+if TYPE_CHECKING:
+    import torch
+
+    from garnet_viz.model.network import GarNet
 
 
-@torch.inference_mode()
 def embed_frames(
     model: GarNet,
     frames: np.ndarray,
@@ -58,15 +60,20 @@ def embed_frames(
     """
     if precision not in PRECISIONS:
         raise UsageError(f"precision {precision!r}: expected one of {PRECISIONS}")
-    if precision == "fp32":
-        run = traced if traced is not None else inference_model(model)
-    else:
-        run = _bf16_runner(model)
-    out = np.empty((len(frames), 2), np.float32)
-    for start in range(0, len(frames), batch):
-        chunk = torch.from_numpy(frames[start : start + batch]).to(device, torch.float32)
-        x = (chunk.div_(255).unsqueeze(1) - mean) / std
-        out[start : start + batch] = run(x).float().cpu().numpy()
+    import torch  # here, not at the top: a start that reads cached points never needs it
+
+    from garnet_viz.model.inference import inference_model
+
+    with torch.inference_mode():
+        if precision == "fp32":
+            run = traced if traced is not None else inference_model(model)
+        else:
+            run = _bf16_runner(model)
+        out = np.empty((len(frames), 2), np.float32)
+        for start in range(0, len(frames), batch):
+            chunk = torch.from_numpy(frames[start : start + batch]).to(device, torch.float32)
+            x = (chunk.div_(255).unsqueeze(1) - mean) / std
+            out[start : start + batch] = run(x).float().cpu().numpy()
     return out
 
 
@@ -74,11 +81,15 @@ def cpu_has_bf16() -> bool:
     """Whether this CPU has its own bfloat16 instructions (AMX or AVX512-BF16); without
     them bfloat16 is emulated, and slower than float32 rather than faster (measured on an
     AVX2-only EPYC: 6.5x slower for the 64x64 network)."""
+    import torch
+
     return torch.cpu._is_amx_tile_supported() or torch.cpu._is_avx512_bf16_supported()
 
 
 def warn_if_bf16_is_emulated(device: str) -> None:
     """Warn where bfloat16 would run emulated (see :func:`cpu_has_bf16`)."""
+    import torch
+
     if torch.device(device).type == "cpu" and not cpu_has_bf16():
         warnings.warn(
             "bf16 on a CPU without AMX or AVX512-BF16 is emulated and slower than fp32 "
@@ -89,6 +100,8 @@ def warn_if_bf16_is_emulated(device: str) -> None:
 
 
 def _bf16_runner(model: GarNet):
+    import torch
+
     warn_if_bf16_is_emulated(str(next(model.parameters()).device))
     copy = copy_module(model).eval().to(memory_format=torch.channels_last)
 

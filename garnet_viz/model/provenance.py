@@ -10,11 +10,15 @@ them, and ``kernels="avx2"`` makes a run that every CPU with AVX2 repeats.
 from __future__ import annotations
 
 import functools
+import hashlib
+import json
 import os
 import platform
+import sys
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.errors import UsageError
 
 # the settings of torch's CPU kernels: its own choice for this CPU, or AVX2 on any CPU
@@ -79,9 +83,49 @@ def _integer(text: str | None) -> int | None:
     return int(text) if text is not None and text.isdigit() else None
 
 
-def machine() -> dict:
-    """The CPU facts and the kernel level torch runs at here."""
-    return {**cpu_facts(), "kernels": kernel_level()}
+def machine(memo: Path | None = None) -> dict:
+    """The CPU facts and the kernel level torch runs at here (remembered in ``memo``, where
+    given: :func:`remembered_kernel_level`)."""
+    level = kernel_level() if memo is None else remembered_kernel_level(memo)
+    return {**cpu_facts(), "kernels": level}
+
+
+def _kernel_key() -> str | None:
+    """What torch's choice of kernels depends on, hashed: the CPU (its model and flags),
+    torch's version and the environment that pins a level; None where /proc/cpuinfo or
+    torch's version cannot be read."""
+    try:
+        fields = _cpuinfo_fields(CPUINFO.read_text())
+        torch_version = version("torch")
+    except (OSError, PackageNotFoundError):
+        return None
+    pinned = {k: os.environ.get(k) for k in sorted({k for v in _PINNED.values() for k in v})}
+    parts = [fields.get("model name"), sorted(fields.get("flags", "").split()), torch_version]
+    return hashlib.sha256(json.dumps([*parts, pinned]).encode()).hexdigest()[:16]
+
+
+def remembered_kernel_level(memo: Path) -> str:
+    """:func:`kernel_level`, remembered in ``memo`` (JSON) under what decides it
+    (:func:`_kernel_key`): a process that runs no network (a start on cached points) then
+    records the level without importing torch. Asked of torch where it is loaded already,
+    or where the memo has no answer (kept then; a folder that cannot be written keeps none)."""
+    key = _kernel_key()
+    if key is None or "torch" in sys.modules:
+        return kernel_level()
+    try:
+        known = json.loads(memo.read_text())
+    except (OSError, ValueError):
+        known = {}
+    known = known if isinstance(known, dict) else {}
+    if isinstance(known.get(key), str):
+        return known[key]
+    known[key] = kernel_level()
+    try:
+        memo.parent.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(memo, json.dumps(known, indent=1))
+    except OSError:
+        pass
+    return known[key]
 
 
 @functools.cache

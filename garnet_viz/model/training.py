@@ -1,4 +1,8 @@
-"""Train GarNet for one task, fold, config and modality; resumable, repeatable by seed."""
+"""Train GarNet for one task, fold, config and modality; resumable, repeatable by seed.
+
+torch and the network's modules are imported in the functions that train: a start that
+only checks which networks exist (``TrainRequest``) does not load them.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +10,10 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
-import torch
 from tqdm import tqdm
 
 from garnet_viz import __version__
@@ -36,9 +40,6 @@ from garnet_viz.model.embeddings import (
     embed_frames,
     warn_if_bf16_is_emulated,
 )
-from garnet_viz.model.inference import inference_model
-from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
-from garnet_viz.model.point_reader import fit_point_reader
 from garnet_viz.model.provenance import kernel_level
 from garnet_viz.model.triplets import (
     batch_all_loss,
@@ -46,6 +47,11 @@ from garnet_viz.model.triplets import (
     triplet_accuracy,
     triplet_loss,
 )
+
+if TYPE_CHECKING:
+    import torch
+
+    from garnet_viz.model.network import GarNet
 
 
 @dataclass(frozen=True)
@@ -124,6 +130,8 @@ def training_inputs(
     with probability ``config.hflip`` (a garment and its mirror image are equally likely
     on the table), zoomed by up to ``config.scale`` and widened or narrowed by up to
     ``config.stretch``, normalised."""
+    import torch
+
     x = torch.from_numpy(frames).to(device=device, dtype=torch.float32).div_(255).unsqueeze(1)
     if config.noise:
         generator = torch.Generator(device="cpu").manual_seed(int(rng.integers(2**31)))
@@ -147,6 +155,8 @@ def _zoom(x: torch.Tensor, factors: np.ndarray, widths: np.ndarray) -> torch.Ten
     """Each frame magnified by its factor about the frame's centre, and its width by
     ``widths`` more (background 0 beyond the edge): a garment a little larger or smaller,
     wider or narrower than the ones trained on."""
+    import torch
+
     theta = torch.zeros(len(x), 2, 3, dtype=x.dtype, device=x.device)
     inverse = torch.as_tensor(1 / factors, dtype=x.dtype, device=x.device)
     theta[:, 1, 1] = inverse
@@ -156,6 +166,8 @@ def _zoom(x: torch.Tensor, factors: np.ndarray, widths: np.ndarray) -> torch.Ten
 
 
 def _step_loss(model, x, labels_t, config):
+    import torch
+
     # bf16: the network under bfloat16 autocast (AMX), the loss on float32 points
     with torch.autocast(x.device.type, dtype=torch.bfloat16, enabled=config.precision == "bf16"):
         points = model(x)
@@ -169,6 +181,10 @@ def _step_loss(model, x, labels_t, config):
 
 
 def _new_model(request: TrainRequest) -> GarNet:
+    import torch
+
+    from garnet_viz.model.network import GarNet, freeze_backbone, load_backbone_weights
+
     torch.manual_seed(request.config.seed)
     model = GarNet(request.config.input_size, mirror_average=request.config.mirror_average)
     weights = request.backbone_weights or request.backbone_from
@@ -343,6 +359,8 @@ def _train_epoch(run: _Run, rng: np.random.Generator, desc: str) -> tuple[list, 
 
 def _epoch(run: _Run, epoch: int) -> dict:
     """Train one epoch and measure the validation videos; the epoch's history row."""
+    from garnet_viz.model.inference import inference_model
+
     config = run.request.config
     rng = np.random.default_rng([config.seed, epoch])
     losses, accuracy = _train_epoch(run, rng, f"{run.name} epoch {epoch + 1}")
@@ -414,6 +432,8 @@ def _prepare(
     on_epoch: EpochCallback | None = None,
 ):
     """(run, metadata): the fold's data loaded, the model, optimiser and schedule made."""
+    import torch
+
     config = request.config
     _, splits = _checked_splits(index, labels, request)
     train_data, val_data = (
@@ -503,6 +523,15 @@ def _points_by_side(
     return points, classes
 
 
+def _mapped(model: GarNet, points: np.ndarray) -> np.ndarray:
+    """Another task's points (N, 2) as ``model``'s map places them (its reader, or the
+    shared map as it is), without gradients."""
+    import torch
+
+    with torch.no_grad():
+        return model.map_points(torch.tensor(points)).numpy()
+
+
 def _fit_point_reader(
     index: DatabaseIndex, labels: LabelSet, request: TrainRequest, progress: bool
 ) -> Path:
@@ -526,6 +555,8 @@ def _fit_point_reader(
     points, classes = _points_by_side(table, splits, label_of)
     loss = 0.0  # a shared map fits nothing
     if config.point_heads:
+        from garnet_viz.model.point_reader import fit_point_reader
+
         model.reader, loss = fit_point_reader(
             points["train"],
             classes["train"],
@@ -534,13 +565,10 @@ def _fit_point_reader(
             config.seed,
             config.batch,
         )
-    with torch.no_grad():
-        accuracy = {
-            f"{side}_triplet_accuracy": triplet_accuracy(
-                model.map_points(torch.tensor(points[side])).numpy(), classes[side]
-            )
-            for side in ("train", "val")
-        }
+    accuracy = {
+        f"{side}_triplet_accuracy": triplet_accuracy(_mapped(model, points[side]), classes[side])
+        for side in ("train", "val")
+    }
     if progress:
         how = f"{config.point_heads} heads on the points" if config.point_heads else "the map"
         print(
@@ -556,7 +584,6 @@ def _fit_point_reader(
         "history": [{"epoch": 1, "loss": loss, **accuracy}],
     }
     save_checkpoint(request.path, model, {**meta, **progress_meta})
-    with torch.no_grad():
-        mapped = model.map_points(torch.tensor(table[["x", "y"]].to_numpy(np.float32))).numpy()
+    mapped = _mapped(model, table[["x", "y"]].to_numpy(np.float32))
     cache_mapped_points(index, request.path, table, mapped, request.out / "embeddings")
     return request.path

@@ -7,9 +7,13 @@ triplet of a balanced batch and averages over those still violating the margin.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-import torch
 from scipy.spatial.distance import cdist
+
+if TYPE_CHECKING:
+    import torch  # imported where a loss is computed: triplet_accuracy runs without it
 
 
 def squared_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
@@ -19,6 +23,8 @@ def squared_distance(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
 
 def triplet_loss(anchor, positive, negative, margin: float = 1.0) -> torch.Tensor:
     """The authors' loss, through torch's TripletMarginWithDistanceLoss."""
+    import torch
+
     loss = torch.nn.TripletMarginWithDistanceLoss(distance_function=squared_distance, margin=margin)
     return loss(anchor, positive, negative)
 
@@ -41,6 +47,8 @@ def random_offline_triplets(labels: np.ndarray, rng: np.random.Generator) -> np.
 def batch_all_loss(embeddings: torch.Tensor, labels: torch.Tensor, margin: float = 1.0):
     """Mean loss over the valid triplets of a batch that violate the margin, and the share of
     triplets already satisfied (triplet accuracy). No normalisation: the map stays 2-D."""
+    import torch
+
     d = torch.cdist(embeddings, embeddings).pow(2)
     same = labels[:, None] == labels[None, :]
     eye = torch.eye(len(labels), dtype=torch.bool, device=labels.device)

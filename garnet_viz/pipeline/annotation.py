@@ -278,10 +278,14 @@ class AnnotationSession:
                 for g in sorted(labels.weight)
             ],
             "suggestions": self.doubtful.to_dict("records"),
-            "coverage": coverage_warnings(bin_coverage(labels.weight, self.task.classes)),
+            "coverage": coverage_warnings(
+                bin_coverage(labels.weight, self.task.classes, folds=self.db.folds)
+            ),
             "shape_alone": [
                 None if np.isnan(v) else round(v, 3)
-                for v in shape_only_triplet_accuracy(labels.weight, self.task.classes).values()
+                for v in shape_only_triplet_accuracy(
+                    labels.weight, self.task.classes, folds=self.db.folds
+                ).values()
             ],
             "selected": self._selected_panel(),
             "accuracy": _table_json(interval_cells(self.accuracy)),

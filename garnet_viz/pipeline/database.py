@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from garnet_viz.data.folds import Fold, make_folds
+from garnet_viz.data.folds import Fold, database_folds
 from garnet_viz.data.index import DatabaseIndex, index_database
 from garnet_viz.data.label_store import LabelStore
 from garnet_viz.data.labels import LabelSet, default_label_set
@@ -58,7 +58,8 @@ def open_database(root: str | Path, labels: LabelSet | None = None) -> Database:
     """Index ``root`` and attach its label set (or the one given) and its folds."""
     index = index_database(root)
     garment_ids = list(index.garments.index)
-    return Database(index, labels or current_labels(root, garment_ids), make_folds(garment_ids))
+    folds = database_folds(root, garment_ids)
+    return Database(index, labels or current_labels(root, garment_ids), folds)
 
 
 def data_kind(root: str | Path) -> str:

@@ -90,8 +90,10 @@ class Evaluation:
     def meta(self) -> dict:
         """What the results were computed from: data, labels, rules, warnings, and what
         computed them: the machine, its kernel level, the library versions, the networks'
-        files."""
+        files. The kernel level is remembered beside the networks' embeddings cache, so
+        that an evaluation on cached points does not import torch to say it."""
         db = self.db
+        folder = self.checkpoints[0][0].parent / "embeddings" if self.checkpoints else None
         return {
             "root": str(db.index.root),
             "simulated": is_simulated(db.index.root),
@@ -103,7 +105,7 @@ class Evaluation:
             "seed": self.seed,
             "warnings": self.warnings,
             "intervals": interval_settings(),
-            "machine": machine(),
+            "machine": machine(folder / KERNEL_MEMO if folder else None),
             "versions": library_versions(),
             "database_digest": db.index.digest,
             "checkpoints": checkpoint_records(self.checkpoints),
@@ -181,6 +183,7 @@ def map_notes(checkpoints: Sequence[tuple[Path, dict]]) -> dict[str, str]:
 
 
 TRIPLET_MEMO = "triplet_accuracies.json"
+KERNEL_MEMO = "kernel_levels.json"  # torch's kernel level, by what decides it
 
 
 class TripletAccuracyMemo:
@@ -235,7 +238,7 @@ def training_table(
     with a bin none of their shape's training garments has, the network's figure is read
     against that, not against 1."""
     versioned = versioned_task()
-    shape_alone = shape_only_triplet_accuracy(db.labels.weight, versioned.classes)
+    shape_alone = shape_only_triplet_accuracy(db.labels.weight, versioned.classes, folds=db.folds)
     folder = checkpoints[0][0].parent / "embeddings" if checkpoints else None
     memo = TripletAccuracyMemo(folder / TRIPLET_MEMO if folder else None)
     rows = []
