@@ -1,20 +1,25 @@
 """The package's structure follows the pipeline: lower layers never import upper ones, the
-analysis runs without torch or Rerun, and no two modules import each other in a circle."""
+analysis runs without torch or Rerun, no two modules import each other in a circle, and
+ARCHITECTURE.md names every module there is."""
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
 
 PACKAGE = Path(__file__).resolve().parent.parent / "garnet_viz"
+MAP = PACKAGE.parent / "ARCHITECTURE.md"
 
 # what each layer may not import (a module's own layer and those below it are allowed)
+ABOVE_PIPELINE = ("garnet_viz.pipeline", "garnet_viz.web", "garnet_viz.bench")
 FORBIDDEN = {
-    "data": ("garnet_viz.model", "garnet_viz.analysis", "garnet_viz.viz", "garnet_viz.pipeline"),
-    "model": ("garnet_viz.viz", "garnet_viz.pipeline", "rerun"),
-    "analysis": ("garnet_viz.model", "garnet_viz.viz", "garnet_viz.pipeline", "torch", "rerun"),
-    "viz": ("garnet_viz.model", "garnet_viz.pipeline", "torch"),
-    "pipeline": ("garnet_viz.bench",),
+    "errors": ("garnet_viz",),
+    "data": ("garnet_viz.model", "garnet_viz.analysis", "garnet_viz.viz", *ABOVE_PIPELINE),
+    "model": ("garnet_viz.viz", *ABOVE_PIPELINE, "rerun"),
+    "analysis": ("garnet_viz.model", "garnet_viz.viz", *ABOVE_PIPELINE, "torch", "rerun"),
+    "viz": ("garnet_viz.model", *ABOVE_PIPELINE, "torch"),
+    "pipeline": ("garnet_viz.web", "garnet_viz.bench"),
 }
 UPPERMOST = ("garnet_viz.commands", "garnet_viz.cli")
 
@@ -92,3 +97,10 @@ def test_no_function_is_longer_than_a_screen():
                 if node.end_lineno - start + 1 > 60:
                     long.append(f"{module_name(path)}.{node.name}")
     assert not long
+
+
+def test_the_map_of_the_house_names_every_module_and_no_other():
+    named = set(re.findall(r"^- `([\w/]+\.py)`", MAP.read_text(), flags=re.MULTILINE))
+    there = {p.relative_to(PACKAGE).as_posix() for p in PACKAGE.rglob("*.py")}
+    assert not there - named, f"ARCHITECTURE.md does not name {sorted(there - named)}"
+    assert not named - there, f"ARCHITECTURE.md names what is gone: {sorted(named - there)}"

@@ -11,7 +11,7 @@ from garnet_viz.commands.reference import command_reference
 TOP = Path(__file__).resolve().parent.parent
 PAGES = [TOP / "README.md", TOP / "CHANGELOG.md", *sorted((TOP / "docs").rglob("*.md"))]
 PAGES += sorted((TOP / "experiments").glob("*.md")) + [TOP / "checkpoints" / "README.md"]
-PAGES += [TOP / "datasets" / "README.md"]
+PAGES += [TOP / "datasets" / "README.md", TOP / "ARCHITECTURE.md"]
 
 
 def test_the_committed_command_reference_is_the_parsers():
