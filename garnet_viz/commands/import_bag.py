@@ -7,6 +7,7 @@ import argparse
 from pathlib import Path
 
 from garnet_viz.commands.args import add_bag_args, bag_options_from_args
+from garnet_viz.errors import UsageError
 
 NAME = "import-bag"
 HELP = (
@@ -44,10 +45,10 @@ def run(args: argparse.Namespace) -> int:
 
     if args.manifest is not None:
         if args.bag or args.grams is not None:
-            raise ValueError("--manifest names the bags and grams: give no BAG or --grams")
+            raise UsageError("--manifest names the bags and grams: give no BAG or --grams")
         requests = read_manifest(args.manifest)
     elif not args.bag:
-        raise ValueError("--sequence needs the bag to import")
+        raise UsageError("--sequence needs the bag to import")
     else:
         requests = [BagImport(tuple(args.bag), args.sequence, grams=args.grams)]
     written = import_bags(requests, args.out, bag_options_from_args(args), replace=args.replace)

@@ -36,6 +36,7 @@ from garnet_viz.data.label_store import LabelStore
 from garnet_viz.data.labels import GARMENTS_FILE
 from garnet_viz.data.layout import FrameName, parse_frame_name
 from garnet_viz.data.sequence_staging import Staging, commit, refuse_existing, staged
+from garnet_viz.errors import UsageError
 
 QUEUED = 8  # frames read ahead of the PNG writers
 
@@ -57,7 +58,7 @@ def parse_sequence_name(name: str) -> FrameName:
     parsed = parse_frame_name(f"{name}_0001.png")
     if parsed is None or parsed.sequence != name:
         canonical = f" (did you mean {parsed.sequence}?)" if parsed else ""
-        raise ValueError(
+        raise UsageError(
             f"sequence {name!r} is not {{shape}}_{{garment}}_video_{{VV}} "
             f"(e.g. shirts_2_video_03){canonical}"
         )
@@ -72,13 +73,13 @@ def check_requests(requests: Sequence[BagImport]) -> dict[str, float | None]:
     for request in requests:
         name = parse_sequence_name(request.sequence)
         if request.sequence in seen:
-            raise ValueError(f"sequence {request.sequence} is asked twice")
+            raise UsageError(f"sequence {request.sequence} is asked twice")
         seen.add(request.sequence)
         if request.grams is not None and not request.grams > 0:
-            raise ValueError(f"{request.sequence}: grams {request.grams:g} must be above 0")
+            raise UsageError(f"{request.sequence}: grams {request.grams:g} must be above 0")
         before = grams.get(name.garment_id)
         if before is not None and request.grams is not None and before != request.grams:
-            raise ValueError(
+            raise UsageError(
                 f"{name.garment_id}: {before:g} g and {request.grams:g} g given for one garment"
             )
         grams[name.garment_id] = request.grams if before is None else before
@@ -147,7 +148,7 @@ def import_bags(
     error, none. Returns the sequences written."""
     root = Path(root)
     if root.exists() and not root.is_dir():
-        raise ValueError(f"{root}: not a folder")
+        raise UsageError(f"{root}: not a folder")
     grams = check_requests(requests)
     refuse_existing(root, [r.sequence for r in requests], replace)
     with staged(root) as staging, ThreadPoolExecutor(workers) as pool:

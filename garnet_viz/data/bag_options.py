@@ -7,6 +7,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from garnet_viz.data.depth_formats import DEPTH_FORMATS
+from garnet_viz.errors import UsageError
 
 # The topics of the authors' capture node (a ROS openni/astra camera driver's names).
 DEPTH_TOPIC = "/camera/depth/image_raw"
@@ -41,4 +42,4 @@ class BagOptions:
         ]
         for ok, message in checks:
             if not ok:
-                raise ValueError(message)
+                raise UsageError(message)

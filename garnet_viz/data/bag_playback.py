@@ -21,6 +21,7 @@ from garnet_viz.data.bag_options import BagOptions
 from garnet_viz.data.bag_reader import Bag, image_connections, open_bag
 from garnet_viz.data.depth_formats import stored_depth
 from garnet_viz.data.live_frames import LiveFrame
+from garnet_viz.errors import UsageError
 
 
 def play_bag(
@@ -33,7 +34,7 @@ def play_bag(
     """The bag's frames as they play. The bag is opened and its topics checked at the
     call (BagError naming it), not at the first frame."""
     if speed < 0:
-        raise ValueError(f"--speed {speed:g}: 1 is real time, 0 as fast as possible")
+        raise UsageError(f"--speed {speed:g}: 1 is real time, 0 as fast as possible")
     stack = contextlib.ExitStack()
     bag = stack.enter_context(open_bag(paths))
     try:

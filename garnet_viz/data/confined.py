@@ -17,6 +17,8 @@ import os
 import stat
 from pathlib import Path
 
+from garnet_viz.errors import MissingFile
+
 PROC_FD = Path("/proc/self/fd")
 READ_CHUNK = 1 << 20
 
@@ -43,13 +45,13 @@ def read_confined(root: str | Path, path: str | Path) -> bytes:
     try:
         fd = os.open(path, flags)
     except OSError as err:
-        raise FileNotFoundError(f"{path}: cannot be opened ({err.strerror})") from None
+        raise MissingFile(f"{path}: cannot be opened ({err.strerror})") from None
     try:
         if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise FileNotFoundError(f"{path}: not a regular file")
+            raise MissingFile(f"{path}: not a regular file")
         real = os.readlink(PROC_FD / str(fd)) if has_proc else os.path.realpath(path)
         if not is_inside(real_root, real):
-            raise FileNotFoundError(f"{path}: leads to {real}, outside {real_root}")
+            raise MissingFile(f"{path}: leads to {real}, outside {real_root}")
         chunks = []
         while chunk := os.read(fd, READ_CHUNK):
             chunks.append(chunk)

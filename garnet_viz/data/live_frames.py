@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from garnet_viz.errors import MissingFile
+
 
 @dataclass(frozen=True)
 class LiveFrame:
@@ -50,7 +52,7 @@ def frames_in_folder(folder: Path, timeout_s: float, poll_s: float = 0.02) -> It
     skipped (a writer renames a finished file into place). Stops after ``timeout_s`` with
     no new frame. A missing folder is refused at the call, not at the first frame."""
     if not folder.is_dir():
-        raise FileNotFoundError(f"--watch {folder}: no such folder")
+        raise MissingFile(f"--watch {folder}: no such folder")
     return _poll_folder(folder, timeout_s, poll_s)
 
 

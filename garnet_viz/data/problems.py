@@ -4,12 +4,14 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from garnet_viz.errors import GarnetVizError
 
-class DatabaseError(Exception):
+
+class DatabaseError(GarnetVizError, ValueError):
     """The database cannot be used at all (missing root, no sequence)."""
 
 
-class LabelError(ValueError):
+class LabelError(GarnetVizError, ValueError):
     """A labels file or label edit is invalid; the message names the file, row or value."""
 
 
@@ -25,6 +27,6 @@ class Problem:
         return f"{self.kind}: {self.path}: {self.detail}"
 
 
-class BagError(ValueError):
+class BagError(GarnetVizError, ValueError):
     """A recorded ROS bag cannot be read as asked (damaged, unindexed, not a bag, a topic
     or encoding it lacks, too few frames); the message names the file."""

@@ -21,6 +21,7 @@ from pathlib import Path
 from garnet_viz.data.atomic import file_lock, write_text_atomic
 from garnet_viz.data.labels import GARMENTS_FILE
 from garnet_viz.data.layout import MODALITIES, parse_frame_name
+from garnet_viz.errors import UsageError
 
 LOCK = Path(".garnet_viz") / "import.lock"
 
@@ -60,7 +61,7 @@ def refuse_existing(root: Path, sequences: list[str], replace: bool) -> None:
         {parse_frame_name(p.name).sequence for p in sequence_files(root, set(sequences))}
     )
     if there:
-        raise ValueError(
+        raise UsageError(
             f"{root}: sequence(s) {', '.join(there)} there already; --replace replaces them"
         )
 

@@ -39,6 +39,8 @@ from typing import Any, BinaryIO
 
 import torch
 
+from garnet_viz.errors import GarnetVizError, MissingFile
+
 MAX_PICKLE_BYTES = 8 << 20  # a whole pickled ResNet-18 model is about 30 kB
 # a whole pickled ResNet-18 model is about 12,000 opcodes; each may make an object of a
 # few hundred bytes (an empty set), so this bounds what unpickling holds to tens of MB
@@ -97,7 +99,7 @@ _SHORT = reprlib.Repr()
 _SHORT.maxstring, _SHORT.maxother, _SHORT.maxlevel = 40, 40, 3
 
 
-class TorchFileError(ValueError):
+class TorchFileError(GarnetVizError, ValueError):
     """A torch file refused or unreadable; the message is one line naming the file."""
 
     def __init__(self, path: Path, detail: object) -> None:
@@ -514,7 +516,7 @@ class TorchZip:
         (at most its directory size) and scanned."""
         path = Path(path)
         if not path.is_file():
-            raise FileNotFoundError(f"no model file at {path}")
+            raise MissingFile(f"no model file at {path}")
         size = path.stat().st_size
         if size > limits.bytes:
             raise TorchFileError(

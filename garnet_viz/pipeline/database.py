@@ -7,7 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from garnet_viz.data.folds import Fold, make_folds
+from garnet_viz.data.folds import Fold, database_folds
 from garnet_viz.data.index import DatabaseIndex, index_database
 from garnet_viz.data.label_store import LabelStore
 from garnet_viz.data.labels import LabelSet, default_label_set
@@ -18,6 +18,7 @@ from garnet_viz.data.synth.database import (
     pending_captures,
     synthesise_database,
 )
+from garnet_viz.errors import UnknownName, UsageError
 
 
 @dataclass
@@ -33,7 +34,7 @@ class Database:
         for fold in self.folds:
             if fold.number == number:
                 return fold
-        raise ValueError(f"no fold {number}: folds are {[f.number for f in self.folds]}")
+        raise UsageError(f"no fold {number}: folds are {[f.number for f in self.folds]}")
 
     @property
     def fold_numbers(self) -> list[int]:
@@ -57,7 +58,8 @@ def open_database(root: str | Path, labels: LabelSet | None = None) -> Database:
     """Index ``root`` and attach its label set (or the one given) and its folds."""
     index = index_database(root)
     garment_ids = list(index.garments.index)
-    return Database(index, labels or current_labels(root, garment_ids), make_folds(garment_ids))
+    folds = database_folds(root, garment_ids)
+    return Database(index, labels or current_labels(root, garment_ids), folds)
 
 
 def data_kind(root: str | Path) -> str:
@@ -75,7 +77,7 @@ def label_version(db: Database) -> str:
 def fold_of_sequence(db: Database, sequence: str) -> int:
     """The fold that tests this sequence's garment (its out-of-fold map)."""
     if sequence not in db.index.sequences.index:
-        raise KeyError(f"no sequence {sequence!r} in {db.index.root}")
+        raise UnknownName(f"no sequence {sequence!r} in {db.index.root}")
     garment = db.index.sequences.loc[sequence, "garment_id"]
     return next(f.number for f in db.folds if garment in f.test)
 

@@ -29,6 +29,7 @@ from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.labels import class_names
 from garnet_viz.data.synth.database import is_simulated, simulator_mismatch
 from garnet_viz.data.tasks import versioned_task
+from garnet_viz.errors import MissingFile
 from garnet_viz.model.checkpoints import FILE_DIGESTS, file_digest, kernels_of, seed_of
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.provenance import library_versions, machine
@@ -89,8 +90,10 @@ class Evaluation:
     def meta(self) -> dict:
         """What the results were computed from: data, labels, rules, warnings, and what
         computed them: the machine, its kernel level, the library versions, the networks'
-        files."""
+        files. The kernel level is remembered beside the networks' embeddings cache, so
+        that an evaluation on cached points does not import torch to say it."""
         db = self.db
+        folder = self.checkpoints[0][0].parent / "embeddings" if self.checkpoints else None
         return {
             "root": str(db.index.root),
             "simulated": is_simulated(db.index.root),
@@ -102,7 +105,7 @@ class Evaluation:
             "seed": self.seed,
             "warnings": self.warnings,
             "intervals": interval_settings(),
-            "machine": machine(),
+            "machine": machine(folder / KERNEL_MEMO if folder else None),
             "versions": library_versions(),
             "database_digest": db.index.digest,
             "checkpoints": checkpoint_records(self.checkpoints),
@@ -180,6 +183,7 @@ def map_notes(checkpoints: Sequence[tuple[Path, dict]]) -> dict[str, str]:
 
 
 TRIPLET_MEMO = "triplet_accuracies.json"
+KERNEL_MEMO = "kernel_levels.json"  # torch's kernel level, by what decides it
 
 
 class TripletAccuracyMemo:
@@ -234,7 +238,7 @@ def training_table(
     with a bin none of their shape's training garments has, the network's figure is read
     against that, not against 1."""
     versioned = versioned_task()
-    shape_alone = shape_only_triplet_accuracy(db.labels.weight, versioned.classes)
+    shape_alone = shape_only_triplet_accuracy(db.labels.weight, versioned.classes, folds=db.folds)
     folder = checkpoints[0][0].parent / "embeddings" if checkpoints else None
     memo = TripletAccuracyMemo(folder / TRIPLET_MEMO if folder else None)
     rows = []
@@ -298,7 +302,7 @@ def view_maps(
             & (embeddings.modality == modality)
         ]
         if part.empty:
-            raise FileNotFoundError(
+            raise MissingFile(
                 f"no {modality} checkpoint for {task}, fold {fold}: "
                 f"train it with garnet-viz train --task {task} --fold {fold}"
             )

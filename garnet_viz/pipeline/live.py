@@ -29,6 +29,7 @@ from garnet_viz.data.live_frames import (  # noqa: F401 (the frame sources, impo
     frames_of_sequence,
 )
 from garnet_viz.data.tasks import task_names
+from garnet_viz.errors import UsageError
 from garnet_viz.model.checkpoints import garment_window_of, load_checkpoint
 from garnet_viz.model.inference import PointNetwork, cached_onnx, point_network
 from garnet_viz.pipeline.database import open_database
@@ -242,7 +243,7 @@ def live_session(
     """Replay, watch or play, decide and log each frame through the live view at
     ``sink``, and write its rows to ``csv``."""
     if sink is not None and sink.mode == "serve":
-        raise ValueError("live streams frame by frame: use --connect, --spawn or --save FILE")
+        raise UsageError("live streams frame by frame: use --connect, --spawn or --save FILE")
     db = open_database(root)
     fold, frames = source.frames(db, fold, report)
     perceiver = build_perceiver(root, checkpoints, tasks, fold, "depth", rules, db, runtime)

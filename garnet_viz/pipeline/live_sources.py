@@ -9,6 +9,7 @@ from pathlib import Path
 
 from garnet_viz.data.bag_options import BagOptions
 from garnet_viz.data.live_frames import frames_in_folder, frames_of_sequence
+from garnet_viz.errors import UsageError
 from garnet_viz.pipeline.database import fold_of_sequence
 
 
@@ -29,7 +30,7 @@ class LiveSource:
 
     def __post_init__(self) -> None:
         if sum(x is not None for x in (self.sequence, self.watch, self.bag)) != 1:
-            raise ValueError("live needs exactly one source: a sequence, a folder or a bag")
+            raise UsageError("live needs exactly one source: a sequence, a folder or a bag")
 
     def frames(self, db, fold: int | None, report) -> tuple[int, Iterator]:
         """The fold whose maps decide, and the frames; a missing folder or a bad bag is
