@@ -62,7 +62,7 @@ def screenshot_workbench(root: Path, checkpoints: Path, out: Path) -> Path:
         server.start()
         browser = launch(pw)
         page = local_page(browser, PAGE_SIZE)
-        page.goto(f"{server.url}?sequence=jeans_1_video_01&frame=30")
+        page.goto(f"{server.link}&sequence=jeans_1_video_01&frame=30")
         page.wait_for_function(
             "(document.body.dataset.opened || '').includes('jeans_1_video_01')",
             timeout=180_000,
@@ -91,7 +91,7 @@ def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path
         page_server.start()
         browser = launch(playwright)
         page = local_page(browser, PAGE_SIZE)
-        page.goto(page_server.url)
+        page.goto(page_server.link)
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
         page.click(f"#suggestion-{garment}")
         page.wait_for_selector("#selected-garment", timeout=30_000)

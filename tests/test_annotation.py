@@ -221,10 +221,12 @@ def request(server, path, body=None, headers=None):
         return err.code, err.read()
 
 
-def test_the_page_carries_its_token_and_serves_the_viewer_bundle(page):
-    status, html = request(page, "/")
-    assert status == 200 and json.dumps(page.token).encode() in html
-    status, js = request(page, "/widget.js")
+def test_the_page_opens_from_its_link_without_its_token_and_serves_the_viewer_bundle(page):
+    assert request(page, "/")[0] == 403
+    status, html = request(page, "/?token=" + page.token)
+    assert status == 200 and page.token.encode() not in html
+    assert request(page, "/widget.js")[0] == 403
+    status, js = request(page, "/widget.js", headers={TOKEN_HEADER: page.token})
     assert status == 200 and b"_on_raw_event" in js  # the viewer sends its events
 
 
@@ -269,18 +271,21 @@ def test_a_content_length_that_is_not_a_count_gets_400(page, length):
     answer = raw_request(
         page, f"POST /api/state HTTP/1.1\r\nHost: {host}\r\nContent-Length: {length}\r\n\r\n"
     )
-    assert answer.startswith(b"HTTP/1.0 400") and b"bad Content-Length" in answer
+    assert answer.startswith(b"HTTP/1.1 400") and b"Invalid HTTP request" in answer
 
 
-def test_a_body_that_never_arrives_times_out(page, monkeypatch):
+def test_a_body_that_never_arrives_times_out(session):
     import time
 
-    from garnet_viz.web import server
+    from garnet_viz.web.server import Limits
 
-    monkeypatch.setattr(server._Handler, "timeout", 0.5)
-    host = f"127.0.0.1:{page.server_address[1]}"
-    start = time.perf_counter()
-    answer = raw_request(
-        page, f"POST /api/state HTTP/1.1\r\nHost: {host}\r\nContent-Length: 10\r\n\r\n"
-    )
-    assert answer.startswith(b"HTTP/1.0 408") and time.perf_counter() - start < 5
+    server = AnnotationServer(session, "rerun+http://127.0.0.1:1/proxy", limits=Limits(body_s=0.5))
+    server.start()
+    try:
+        host = f"127.0.0.1:{server.server_address[1]}"
+        start = time.perf_counter()
+        head = f"POST /api/state HTTP/1.1\r\nHost: {host}\r\nContent-Length: 10\r\n"
+        answer = raw_request(server, f"{head}{TOKEN_HEADER}: {server.token}\r\n\r\n")
+        assert answer.startswith(b"HTTP/1.1 408") and time.perf_counter() - start < 5
+    finally:
+        server.close()

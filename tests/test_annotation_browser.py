@@ -58,7 +58,7 @@ def test_moving_a_garment_in_the_page_stores_a_version_and_redraws_the_maps(
     with sync_playwright() as playwright:
         browser = launch(playwright)
         page = local_page(browser, PAGE_SIZE)
-        page.goto(server.url)
+        page.goto(server.link)
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
         page.wait_for_function(
             "(document.body.dataset.opened || '').split(' ').includes('annotate')",

@@ -49,7 +49,7 @@ def test_a_click_on_a_training_point_shows_that_frames_depth_image(trained, tmp_
         server.start()
         browser = launch(playwright)
         page = local_page(browser, PAGE_SIZE)
-        page.goto(server.url)
+        page.goto(server.link)
         page.wait_for_function(
             "(document.body.dataset.opened || '').split(' ').includes('annotate')",
             timeout=90_000,
@@ -88,7 +88,7 @@ def test_a_link_with_a_frame_opens_the_sequence_at_that_frame_with_its_nearest_f
         server.start()
         browser = launch(playwright)
         page = local_page(browser, PAGE_SIZE)
-        page.goto(f"{server.url}?sequence={sequence}&frame=12")
+        page.goto(f"{server.link}&sequence={sequence}&frame=12")
         page.wait_for_function(
             "s => document.body.dataset.frameOf === s && document.body.dataset.frame === '12'",
             arg=sequence,

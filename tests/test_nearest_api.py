@@ -54,7 +54,7 @@ def test_the_nearest_frames_are_the_brute_force_nearest_with_every_field(page, s
         assert a["class"] == m.classes[int(train.label[i])]
         assert (a["x"], a["y"]) == (train.x[i], train.y[i])
         assert a["distance"] == pytest.approx(distances[i])
-        assert a["image"].startswith(f"/frame/{page.token}/depth/")
+        assert a["image"].startswith("/frame/depth/")
 
 
 def test_k_defaults_to_eight_frames(page):
@@ -66,7 +66,7 @@ def test_a_nearest_frames_image_is_the_databases_png_byte_for_byte(page, session
     _, answer = nearest(page, task="weight", fold=1, x=0.5, y=-0.5, k=3)
     index = session.db.index.frames
     for a in answer:
-        status, body = get(page, a["image"])
+        status, body = get(page, a["image"], {TOKEN_HEADER: page.token})
         row = index[
             (index.modality == "depth")
             & (index.sequence == a["sequence"])
@@ -84,6 +84,14 @@ BAD = {  # query -> a piece of the reason
     "k of none": ({"task": "shape", "fold": 1, "x": 0, "y": 0, "k": 0}, "k=0"),
     "k too many": ({"task": "shape", "fold": 1, "x": 0, "y": 0, "k": 1000}, "k=1000"),
     "k not whole": ({"task": "shape", "fold": 1, "x": 0, "y": 0, "k": 2.5}, "k '2.5'"),
+    "a fold past any number": ({"task": "shape", "fold": 10**400, "x": 0, "y": 0}, "fold '1000"),
+    "a place past any number": ({"task": "shape", "fold": 1, "x": 10**400, "y": 0}, "x '1000"),
+    "k past any number": ({"task": "shape", "fold": 1, "x": 0, "y": 0, "k": 10**400}, "k '1000"),
+    "a place far off the map": ({"task": "shape", "fold": 1, "x": 1e200, "y": 0}, "x '1e+200'"),
+    "a fold in spaces": ({"task": "shape", "fold": " 1 ", "x": 0, "y": 0}, "fold ' 1 '"),
+    "a fold in Arabic-Indic digits": ({"task": "shape", "fold": "\u0661", "x": 0, "y": 0}, "fold"),
+    "a place in Arabic-Indic digits": ({"task": "shape", "fold": 1, "x": "\u0660", "y": 0}, "x"),
+    "a place that is infinite": ({"task": "shape", "fold": 1, "x": "inf", "y": 0}, "x 'inf'"),
 }
 
 
@@ -99,13 +107,13 @@ def test_without_the_token_nearest_and_its_images_get_403(page):
     request = f"GET {path} HTTP/1.1\r\nHost: {host(page)}\r\n\r\n".encode()
     assert raw(page, request)[0] == 403
     _, answer = nearest(page, task="shape", fold=1, x=0, y=0, k=1)
-    wrong = answer[0]["image"].replace(page.token, "x" * len(page.token))
-    assert get(page, wrong)[0] == 403
+    assert get(page, answer[0]["image"])[0] == 403
+    assert get(page, answer[0]["image"], {TOKEN_HEADER: "x" * len(page.token)})[0] == 403
 
 
 def test_a_frame_the_index_lacks_or_a_path_gets_404(page):
     for name in ("nosuch_1/3.png", "..%2F..%2Fsimulation.json/1.png", "jeans_1_1/x.png"):
-        assert get(page, f"/frame/{page.token}/depth/{name}")[0] == 404
+        assert get(page, f"/frame/depth/{name}", {TOKEN_HEADER: page.token})[0] == 404
 
 
 def selection(recording: str, path: str, instance: int) -> dict:
@@ -131,9 +139,9 @@ def test_a_clicked_training_point_is_its_frame_with_class_bin_regions_and_images
     inside = m.regions.contains(np.array([[r.x, r.y]]))[0]
     assert point["regions"] == [c for c, held in zip(m.classes, inside, strict=True) if held]
     file = session.db.index.frame_paths(r.sequence)[int(r.frame) - 1]
-    assert get(page, point["image"]) == (200, file.read_bytes())
+    assert get(page, point["image"], {TOKEN_HEADER: page.token}) == (200, file.read_bytes())
     grey = session.db.index.frame_paths(r.sequence, "rgb")[int(r.frame) - 1]
-    assert get(page, point["grey"]) == (200, grey.read_bytes())
+    assert get(page, point["grey"], {TOKEN_HEADER: page.token}) == (200, grey.read_bytes())
 
 
 def test_a_sequences_decision_point_at_time_t_is_its_frame_t(session):

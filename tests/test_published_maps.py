@@ -120,7 +120,7 @@ def test_the_annotation_page_opens_the_maps_read_only_and_names_a_clicked_video(
     assert not (maps / "labels").exists()  # nothing written
     with session_servers(session) as page:
         page.start()
-        html = urllib.request.urlopen(page.url, timeout=30).read().decode()
+        html = urllib.request.urlopen(page.link, timeout=30).read().decode()
         assert 'const MODE = "maps"' in html
         request = urllib.request.Request(
             page.url + "api/select_video",

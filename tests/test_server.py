@@ -1,13 +1,12 @@
 """The page's HTTP server: requests it cannot read get a 4xx answer with a reason and the
-server goes on; bound beyond loopback the token comes only with the printed link; the
-origin of either local name is accepted; requests served at once are bounded.
+server goes on; the token comes only with the printed link, and becomes the session's
+cookie; the origin of either local name is accepted; requests served at once are bounded.
 
 Every connection goes to 127.0.0.1, even to a server bound to 0.0.0.0."""
 
 import json
 import socket
 import threading
-import time
 import urllib.error
 import urllib.request
 
@@ -20,7 +19,7 @@ from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
 from garnet_viz.pipeline.map_session import MapSession
 from garnet_viz.pipeline.workbench import Workbench
-from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
+from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer, Limits
 
 GRPC = "rerun+http://127.0.0.1:1/proxy"
 
@@ -99,25 +98,44 @@ def test_a_token_that_is_not_ascii_is_refused_with_403_and_the_server_goes_on(pa
         request = post(page, "state", b"{}", {TOKEN_HEADER: token})
         status, body = raw(page, request)
         assert status == 403 and b"wrong session token" in body
-        status, _ = raw(page, b"GET /rrd/" + token + b"/folds.rrd HTTP/1.1\r\n\r\n")
-        assert status in (400, 403)
+        for line in (TOKEN_HEADER.encode() + b": ", cookie_name(page).encode() + b"="):
+            line = line if line.startswith(b"X-") else b"Cookie: " + line
+            head = b"Host: " + host(page).encode() + b"\r\n" + line + token + b"\r\n"
+            assert raw(page, _get(b"/rrd/folds.rrd", head))[0] in (400, 403)
     assert answers(page)
 
 
-def _get(path: bytes, host_line: bytes = b"Host: HOST\r\n") -> bytes:
-    return b"GET " + path + b" HTTP/1.1\r\n" + host_line + b"\r\n"
+def _get(path: bytes, lines: bytes = b"Host: HOST\r\nX-Garnet-Token: TOKEN\r\n") -> bytes:
+    return b"GET " + path + b" HTTP/1.1\r\n" + lines + b"\r\n"
 
 
+def cookie_name(server: AnnotationServer) -> str:
+    return f"garnet_viz_{server.server_address[1]}"
+
+
+# h11 (uvicorn's parser) refuses a request line or headers it cannot read before the
+# application sees them, with its own reason
+UNREADABLE_HTTP = b"Invalid HTTP request"
 UNREADABLE = {  # a request the server cannot read -> its status, a piece of its reason
-    "a path that is not ASCII": (_get(b"/api/st\xe4te"), 400, b"not ASCII"),
+    "a path that is not ASCII": (_get(b"/api/st\xe4te"), 400, UNREADABLE_HTTP),
     "a path whose escapes are not UTF-8": (_get(b"/api/%ff%fe"), 400, b"does not decode"),
     "a query whose escapes are not UTF-8": (_get(b"/?sequence=%ff"), 400, b"does not decode"),
     "a Host that is not UTF-8": (_get(b"/", b"Host: \xff\xfe\r\n"), 403, b"unexpected Host"),
-    "no Host": (_get(b"/api/state", b""), 403, b"unexpected Host"),
-    "two Hosts": (_get(b"/", b"Host: HOST\r\nHost: HOST\r\n"), 400, b"more than one Host"),
-    "an rrd name that does not decode": (_get(b"/rrd/TOKEN/%c3.rrd"), 400, b"does not decode"),
-    "an rrd name of no test video": (_get(b"/rrd/TOKEN/nosuch_9.rrd"), 404, b"no sequence"),
-    "an rrd name that is a path": (_get(b"/rrd/TOKEN/..%2F..%2Fx.rrd"), 404, b"no sequence"),
+    "no Host": (_get(b"/api/state", b"X-Garnet-Token: TOKEN\r\n"), 400, UNREADABLE_HTTP),
+    "two Hosts": (_get(b"/", b"Host: HOST\r\nHost: HOST\r\n"), 400, UNREADABLE_HTTP),
+    "two tokens": (
+        _get(b"/api/state", b"Host: HOST\r\nX-Garnet-Token: TOKEN\r\nX-Garnet-Token: TOKEN\r\n"),
+        400,
+        b"more than one x-garnet-token",
+    ),
+    "an rrd name that does not decode": (_get(b"/rrd/%c3.rrd"), 400, b"does not decode"),
+    "an rrd name of no test video": (_get(b"/rrd/nosuch_9.rrd"), 404, b"no sequence"),
+    "an rrd name that is a path": (_get(b"/rrd/..%2F..%2Fx.rrd"), 404, b"no sequence"),
+    "a frame number of 5,000 digits": (
+        _get(b"/frame/depth/jeans_1_1/" + b"9" * 5000 + b".png"),
+        404,
+        b"no depth frame",
+    ),
 }
 
 
@@ -214,17 +232,41 @@ def test_a_fold_that_is_not_a_number_gets_400_on_the_maps_page(tmp_path):
         server.close()
 
 
-def test_bound_beyond_loopback_the_page_needs_its_links_token_and_does_not_hold_it(open_page):
+def test_the_page_needs_its_links_token_which_becomes_a_cookie_it_does_not_hold(open_page):
     token = open_page.token
     assert open_page.link == f"http://127.0.0.1:{open_page.server_address[1]}/?token={token}"
     status, body = get(open_page, "/")
     assert status == 403 and token.encode() not in body
     assert get(open_page, "/?token=guess")[0] == 403
-    status, html = get(open_page, f"/?token={token}")
-    assert status == 200 and token.encode() not in html
-    assert b"const TOKEN = null ??" in html  # it reads the token from its address
+    url = f"http://127.0.0.1:{open_page.server_address[1]}/?token={token}"
+    with urllib.request.urlopen(url, timeout=30) as response:
+        html, cookie = response.read(), response.headers["Set-Cookie"]
+    assert token.encode() not in html  # the page's script never holds it
+    assert cookie == f"{cookie_name(open_page)}={token}; Path=/; HttpOnly; SameSite=Strict"
+    assert response.headers["Referrer-Policy"] == "no-referrer"
     status, _ = get(open_page, f"/?sequence=x&token={token}")  # a link to one video
     assert status == 200
+
+
+def test_the_sessions_cookie_serves_the_page_and_its_reads_and_a_change_with_its_origin(page):
+    store = label_store(page.session.root)
+    before = store.numbers()
+    cookie = {"Cookie": f"{cookie_name(page)}={page.token}"}
+    assert get(page, "/", cookie)[0] == 200
+    assert get(page, "/api/state", cookie)[0] == 200
+    assert get(page, "/widget.js", {})[0] == 403  # nothing is served without the session
+    edit = b'{"garment": "towels_1", "bin": "heavy"}'
+    as_cookie = {TOKEN_HEADER: b"", "Cookie": cookie["Cookie"].encode()}
+    status, body = raw(page, post(page, "set_bin", edit, as_cookie))
+    assert status == 403 and b"names no Origin" in body  # not this page's script
+    other = {**as_cookie, "Origin": f"http://{host(page, 'localhost')}".encode()}
+    status, body = raw(page, post(page, "set_bin", edit, other))  # another page's
+    assert status == 403 and b"cross-origin" in body
+    another_port = {"Cookie": f"garnet_viz_1={page.token}".encode(), TOKEN_HEADER: b""}
+    assert raw(page, post(page, "state", b"{}", another_port))[0] == 403
+    assert store.numbers() == before
+    own = {**as_cookie, "Origin": f"http://{host(page)}".encode()}
+    assert raw(page, post(page, "state", b"{}", own))[0] == 200
 
 
 def test_bound_beyond_loopback_the_api_without_the_token_gets_403(open_page):
@@ -243,10 +285,10 @@ def test_bound_beyond_loopback_any_name_of_the_machine_serves_with_its_own_origi
     assert get(open_page, "/api/state", headers)[0] == 403
 
 
-def test_on_loopback_the_page_holds_its_token_and_other_hosts_are_refused(page):
+def test_on_loopback_too_the_page_needs_the_token_and_other_hosts_are_refused(page):
     status, html = get(page, "/")
-    assert status == 200 and json.dumps(page.token).encode() in html
-    assert page.link == page.url
+    assert status == 403 and page.token.encode() not in html
+    assert page.link == f"{page.url}?token={page.token}"
     headers = {"Host": host(page, "garnet-box.lan"), TOKEN_HEADER: page.token}
     status, body = get(page, "/api/state", headers)
     assert status == 403 and b"unexpected Host" in body
@@ -275,28 +317,25 @@ def test_the_page_opened_as_localhost_may_edit(page):
     assert store.numbers() == [*before, before[-1] + 1]
 
 
-def test_idle_connections_hold_at_most_the_bound_of_threads_and_the_rest_get_503(session):
-    server = AnnotationServer(session, GRPC, max_handlers=4)
+def test_connections_that_send_nothing_hold_no_thread_and_shut_no_one_out(session):
+    limits = Limits(per_client=8, head_s=30.0)
+    server = AnnotationServer(session, GRPC, limits=limits)
     server.start()
     before = threading.active_count()
     port = server.server_address[1]
     idle = []
     try:
-        idle = [socket.create_connection(("127.0.0.1", port), 5) for _ in range(12)]
-        with socket.create_connection(("127.0.0.1", port), 5) as sock:
-            answer = sock.recv(65536)  # accepted after the 12: no thread is free for it
-        assert answer.startswith(b"HTTP/1.0 503") and b"busy" in answer
-        assert threading.active_count() - before <= 4
+        idle = [socket.create_connection(("127.0.0.1", port), 5) for _ in range(20)]
+        assert answers(server)  # the client's oldest idle connections made room
+        assert threading.active_count() - before <= 2  # the worker threads of the calls
+        closed = 0
+        for sock in idle[:12]:  # past its share of 8: the oldest are answered 408, closed
+            sock.settimeout(10)
+            closed += sock.recv(65536).startswith(b"HTTP/1.1 408")
+        assert closed == 12
     finally:
         for sock in idle:
             sock.close()
-    deadline = time.monotonic() + 10  # the held ones end as their clients leave
-    while time.monotonic() < deadline and not answers(server):
-        time.sleep(0.1)
-    try:
-        assert answers(server)
-        assert threading.active_count() - before <= 4
-    finally:
         server.close()
 
 
@@ -320,7 +359,7 @@ def test_in_a_browser_the_printed_link_and_the_localhost_address_both_edit(train
             page = local_page(browser, (1200, 800))
             for address, garment, moved, version in (
                 (open_server.link, "towels_1", "heavy", 2),  # the token read from its address
-                (f"http://localhost:{local_server.server_address[1]}/", "jeans_2", "light", 3),
+                (local_server.link.replace("127.0.0.1", "localhost"), "jeans_2", "light", 3),
             ):
                 page.goto(address)
                 page.wait_for_selector(f"body[data-version='{version - 1}']", timeout=60_000)

@@ -78,15 +78,17 @@ def test_recordings_and_the_list_need_the_token(workbench):
     server.start()
     try:
         sequence = workbench.videos()[0]["sequence"]
-        assert get(server, f"/rrd/guess/{sequence}.rrd")[0] == 403
-        assert get(server, f"/rrd/{server.token}/nosuch_video_01.rrd")[0] == 404
-        status, data = get(server, f"/rrd/{server.token}/{sequence}.rrd")
+        token = {TOKEN_HEADER: server.token}
+        assert get(server, f"/rrd/{sequence}.rrd")[0] == 403
+        assert get(server, f"/rrd/{sequence}.rrd", {TOKEN_HEADER: "guess"})[0] == 403
+        assert get(server, "/rrd/nosuch_video_01.rrd", token)[0] == 404
+        status, data = get(server, f"/rrd/{sequence}.rrd", token)
         assert status == 200 and data.startswith(b"RRF2")
-        status, data = get(server, f"/rrd/{server.token}/folds.rrd")
+        status, data = get(server, "/rrd/folds.rrd", token)
         assert status == 200 and data.startswith(b"RRF2")
         assert get(server, "/api/videos")[0] == 403
-        status, body = get(server, "/api/videos", {TOKEN_HEADER: server.token})
+        status, body = get(server, "/api/videos", token)
         assert status == 200 and sequence.encode() in body
-        assert b'"workbench"' in get(server, "/")[1]  # the page opens as the workbench
+        assert b'"workbench"' in get(server, "/", token)[1]  # the page opens as the workbench
     finally:
         server.close()

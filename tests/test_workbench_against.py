@@ -145,7 +145,7 @@ def test_the_pages_flipped_rows_and_filter_are_compare_csvs_flipped_videos(compa
         server.start()
         browser = launch(p)
         page = local_page(browser, (1600, 900))
-        page.goto(server.url)
+        page.goto(server.link)
         page.wait_for_selector("body[data-videos]", timeout=90_000)
         rows = "rows => rows.map(r => r.dataset.sequence).sort()"
         assert page.eval_on_selector_all("tr[data-flipped=true]", rows) == flipped

@@ -43,7 +43,7 @@ def test_a_row_opens_its_sequence_and_the_annotate_tab_still_relabels(running_wo
     with sync_playwright() as playwright:
         browser = launch(playwright)
         page = local_page(browser, PAGE_SIZE)
-        page.goto(server.url)
+        page.goto(server.link)
         page.wait_for_selector("body[data-viewer=ready]", timeout=90_000)
         page.wait_for_selector("body[data-videos]", timeout=30_000)
         listed = page.eval_on_selector_all(

@@ -126,7 +126,7 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
         server.start()
         browser = launch(pw)
         page = local_page(browser, PAGE_SIZE)
-        page.goto(server.url)
+        page.goto(server.link)
         page.wait_for_selector("body[data-viewer=ready]", timeout=180_000)
         page.wait_for_selector("body[data-videos]", timeout=60_000)
         x, y, width, height = page.eval_on_selector(

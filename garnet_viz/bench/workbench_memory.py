@@ -31,7 +31,7 @@ def measure_workbench_server(root: Path, checkpoints: Path, count: int) -> dict:
     many recordings were made (the rest were kept ones)."""
     from garnet_viz.pipeline.annotation import AnnotationSession
     from garnet_viz.pipeline.workbench import Workbench
-    from garnet_viz.web.server import session_servers
+    from garnet_viz.web.server import TOKEN_HEADER, session_servers
 
     session = AnnotationSession(root, checkpoints)
     workbench = Workbench(session, checkpoints)
@@ -40,8 +40,9 @@ def measure_workbench_server(root: Path, checkpoints: Path, count: int) -> dict:
         page.start()
 
         def fetch(name: str) -> None:
-            url = f"{page.url}rrd/{page.token}/{name}.rrd"
-            with urllib.request.urlopen(url, timeout=120) as response:
+            url = f"{page.url}rrd/{name}.rrd"
+            request = urllib.request.Request(url, headers={TOKEN_HEADER: page.token})
+            with urllib.request.urlopen(request, timeout=120) as response:
                 response.read()
 
         fetch(names[0])

@@ -1,5 +1,5 @@
-"""The annotation page: a small HTTP server on 127.0.0.1 that hosts Rerun's web viewer
-next to a panel, and turns the page's requests into ``AnnotationSession`` calls.
+"""The annotation page's server: Rerun's web viewer next to a panel, the page's requests
+turned into ``AnnotationSession`` calls, and the viewer's gRPC-web stream, all on one port.
 
 Why this host (docs/guides/relabel.md says more): only an embedded web viewer sends selections
 back, and the viewer bundle of the ``rerun-notebook`` wheel (``widget.js`` and its Wasm)
@@ -7,50 +7,46 @@ installs with pip, works offline and runs in headless Chromium. The page gives t
 bundle the few calls it expects from a notebook widget and forwards the viewer's events
 here; no Jupyter or marimo kernel runs.
 
-Security: bound to loopback unless asked. Every API request carries the session's token
-(a page of another origin can neither read it nor send the header without a CORS
-preflight, which this server never grants) and, when it has an Origin, the origin of the
-Host it was made to. Bound to loopback, the page carries the token (only this machine's
-users reach it) and a request must name this server as its Host (DNS rebinding). Bound to
-any other address, the page is served only to a request that brings the token
-(``/?token=...``, the link printed at the start, as Jupyter does), so the token reaches
-no one who has not got the link; the page then reads it from its own address. A request
-the server cannot read gets a 4xx answer saying why, and at most ``MAX_HANDLERS``
-requests are served at once (each may take ``_Handler.timeout`` seconds to arrive); one
-beyond that gets 503.
+The web stack is Starlette on uvicorn: request parsing (h11), limits, error answers and
+streaming come from them, TLS from uvicorn's ssl options, and the viewer's stream is
+forwarded with httpx (``web.proxy``). Starlette is small (one dependency, anyio), its
+streaming answers notice a browser that goes away, and uvicorn takes a socket bound here,
+so the port is known before it serves. What they lack is in ``web.limits``.
+
+Security (``web.guard``): bound to loopback unless asked; Rerun's gRPC server always on
+127.0.0.1, reached only through this server. Every request needs the session: the printed
+link's token, kept as an HttpOnly cookie, or the token in a header.
 """
 
 from __future__ import annotations
 
 import contextlib
 import importlib.util
-import ipaddress
 import json
-import re
-import secrets
-import shutil
 import socket
-import sys
 import threading
-import traceback
+import time
 from collections.abc import Iterator
-from http import HTTPStatus
-from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from pathlib import Path
-from urllib.parse import parse_qs, quote, unquote, urlsplit
+from urllib.parse import quote
+
+import uvicorn
 
 from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
 from garnet_viz.pipeline.map_session import MapSession, connect_map_session
 from garnet_viz.pipeline.nearest import NearestFrames
 from garnet_viz.pipeline.workbench import FOLDS_RECORDING, Workbench
 from garnet_viz.viz.sinks import free_port, grpc_url, reachable_host, start_grpc_server
-from garnet_viz.web.api import RequestError, act, bad
+from garnet_viz.web.api import act
+from garnet_viz.web.guard import TOKEN_HEADER, Access, is_loopback, session_token
+from garnet_viz.web.limits import Limits, protocol_for
+from garnet_viz.web.proxy import ViewerProxy, upstream_of
+from garnet_viz.web.routes import application
+
+__all__ = ["TOKEN_HEADER", "AnnotationServer", "Limits", "session_servers", "viewer_assets"]
 
 PAGE = Path(__file__).with_name("page.html")
-MAX_BODY = 1 << 20
-TOKEN_HEADER = "X-Garnet-Token"
-MAX_HANDLERS = 32  # requests served at once; the page itself opens a few at a time
-HOST_NAME = re.compile(r"[A-Za-z0-9.\-]+(:[0-9]+)?|\[[0-9A-Fa-f:.]+\](:[0-9]+)?")
+GRPC_HOST = "127.0.0.1"  # Rerun's gRPC server, whatever the page's --bind
 
 
 def viewer_assets() -> Path:
@@ -68,27 +64,16 @@ def viewer_assets() -> Path:
     return folder
 
 
-def is_loopback(bind: str) -> bool:
-    """Whether only this machine reaches a server bound to ``bind``."""
-    if bind == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(bind).is_loopback
-    except ValueError:  # a host name: reachable from wherever it resolves
-        return False
+def _listening(bind: str, port: int, backlog: int) -> socket.socket:
+    """The page's socket, bound and listening now, so that its port is known at once and
+    connections made before the server runs wait in the queue."""
+    family = socket.AF_INET6 if ":" in bind else socket.AF_INET
+    return socket.create_server((bind, port), family=family, backlog=backlog)
 
 
-def same_token(given: str | None, token: str) -> bool:
-    """Whether ``given`` is ``token``, compared in constant time; text that is not ASCII
-    (a header's odd bytes, a path's escapes) is simply not the token."""
-    return given is not None and given.isascii() and secrets.compare_digest(given, token)
-
-
-class AnnotationServer(ThreadingHTTPServer):
-    """Serves one session's page and API until ``shutdown()``, at most ``max_handlers``
-    requests at a time."""
-
-    daemon_threads = True
+class AnnotationServer:
+    """Serves one session's page, API and viewer stream (``start()`` in a thread, or
+    ``serve_forever()``) until ``close()``."""
 
     def __init__(
         self,
@@ -98,80 +83,95 @@ class AnnotationServer(ThreadingHTTPServer):
         port: int = 0,
         workbench: Workbench | None = None,
         *,
-        max_handlers: int = MAX_HANDLERS,
+        token: str | None = None,
+        limits: Limits = Limits(),
+        certfile: str | Path | None = None,
+        keyfile: str | Path | None = None,
     ) -> None:
-        super().__init__((bind, port), _Handler)
         self.session = session
         self.workbench = workbench  # None: the Annotate tab alone (garnet-viz annotate)
         # the frames of the maps' points and the nearest ones (a database of maps has none)
         self.frames = None if isinstance(session, MapSession) else NearestFrames(session)
-        self.grpc_url = grpc_url
-        self.token = secrets.token_urlsafe(24)
+        self.limits = limits
+        self.token = session_token(token, bind)  # None: no token (loopback only)
         self.assets = viewer_assets()
-        self.handlers = threading.BoundedSemaphore(max_handlers)
-        port_ = self.server_address[1]
-        self.origin = f"http://{reachable_host(bind)}:{port_}"
-        # Bound to loopback, the Hosts this machine names the server by (DNS rebinding);
-        # beyond it, the token guards the page too, and any name of the machine serves.
-        self.loopback = is_loopback(bind)
-        loopback_hosts = {f"127.0.0.1:{port_}", f"localhost:{port_}", f"{bind}:{port_}"}
-        self.hosts = frozenset(loopback_hosts) if self.loopback else None
+        self.bind = bind
+        self.socket = _listening(bind, port, limits.backlog)
+        self.secure = certfile is not None
+        access = Access.of(self.token, bind, self.server_address[1])
+        proxy = ViewerProxy(upstream_of(grpc_url), limits)
+        config = uvicorn.Config(
+            application(self, access, proxy),
+            http=protocol_for(limits),
+            lifespan="on",
+            log_config=None,
+            log_level="error",  # a refused request is the client's, not the log's
+            access_log=False,
+            server_header=False,
+            timeout_keep_alive=limits.keep_alive_s,
+            timeout_graceful_shutdown=2,  # the viewer's endless stream is cut, not awaited
+            backlog=limits.backlog,
+            ssl_certfile=None if certfile is None else str(certfile),
+            ssl_keyfile=None if keyfile is None else str(keyfile),
+        )
+        self._server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
+
+    @property
+    def server_address(self) -> tuple[str, int]:
+        return self.socket.getsockname()[:2]
+
+    @property
+    def loopback(self) -> bool:
+        return is_loopback(self.bind)
 
     @property
     def url(self) -> str:
         """The page's address, without the token (requests build on it)."""
-        return self.origin + "/"
+        scheme = "https" if self.secure else "http"
+        return f"{scheme}://{reachable_host(self.bind)}:{self.server_address[1]}/"
 
     @property
     def link(self) -> str:
-        """The address to open: bound beyond loopback, it carries the token the page needs
-        (and that the page then does not hold itself)."""
-        return self.url if self.loopback else f"{self.url}?token={self.token}"
+        """The address to open: it carries the token, which the page turns into a cookie."""
+        return self.url if self.token is None else f"{self.url}?token={self.token}"
 
-    def start(self) -> None:
-        """Serve in a background thread (tests, the bench, the screenshots)."""
-        self._thread = threading.Thread(target=self.serve_forever, daemon=True)
+    def start(self, timeout_s: float = 30.0) -> None:
+        """Serve in a background thread (tests, the bench, the screenshots), from when
+        this returns."""
+        self._thread = threading.Thread(target=self._run, daemon=True)
         self._thread.start()
+        deadline = time.monotonic() + timeout_s
+        while not self._server.started:
+            if not self._thread.is_alive() or time.monotonic() > deadline:
+                raise RuntimeError(f"the page's server did not start within {timeout_s} s")
+            time.sleep(0.01)
+
+    def serve_forever(self) -> None:
+        """Serve in this thread until Ctrl-C (then KeyboardInterrupt) or ``close()``."""
+        self._run()
+
+    def _run(self) -> None:
+        self._server.run(sockets=[self.socket])
 
     def close(self) -> None:
-        """Stop the background thread, if one serves, and close the socket."""
+        """Stop serving (open streams are cut after a moment) and close the socket."""
         if self._thread is not None:
-            self.shutdown()
-            self._thread.join()
+            self._server.should_exit = True
+            self._thread.join(10)
+            if self._thread.is_alive():
+                self._server.force_exit = True
+                self._thread.join(10)
             self._thread = None
-        self.server_close()
-
-    def process_request(self, request, client_address) -> None:
-        """Serve the request in a thread of its own while fewer than ``max_handlers`` are
-        busy; beyond that, answer 503 at once and close (a client that opens connections
-        and sends nothing holds a thread for the handler's timeout, no longer)."""
-        if not self.handlers.acquire(blocking=False):
-            _turn_away(request)
-            self.shutdown_request(request)
-            return
-        try:
-            super().process_request(request, client_address)
-        except BaseException:  # no thread started: its place is free again
-            self.handlers.release()
-            raise
-
-    def process_request_thread(self, request, client_address) -> None:
-        try:
-            super().process_request_thread(request, client_address)
-        finally:
-            self.handlers.release()
+        self.socket.close()
 
     def page(self) -> bytes:
-        """The page, with its gRPC address and mode filled in, and its token when only
-        this machine reaches the server (else the page reads it from its address)."""
-        text = PAGE.read_text()
-        text = text.replace("__TOKEN__", json.dumps(self.token if self.loopback else None))
+        """The page, with its mode filled in (it builds the viewer's address itself)."""
         mode = "maps" if isinstance(self.session, MapSession) else "annotate"
-        text = text.replace("__MODE__", json.dumps("workbench" if self.workbench else mode))
-        return text.replace("__GRPC_URL__", json.dumps(self.grpc_url)).encode()
+        mode = "workbench" if self.workbench else mode
+        return PAGE.read_text().replace("__MODE__", json.dumps(mode)).encode()
 
-    def act(self, action: str, body) -> dict:
+    def act(self, action: str, body) -> dict | list:  # noqa: ANN001 (any JSON value)
         """One API call: the session method it names, with the page's arguments checked
         (``web.api``); ``RequestError`` says why a call was refused."""
         return act(self, action, body)
@@ -193,12 +193,16 @@ class AnnotationServer(ThreadingHTTPServer):
         }
 
     def frame_url(self, modality: str, sequence: str, frame: int) -> str | None:
-        """The address of one frame's PNG on this server (``/frame/TOKEN/MODALITY/SEQUENCE/
+        """The address of one frame's PNG on this server (``/frame/MODALITY/SEQUENCE/
         FRAME.png``), or None where the database's index has no such file."""
         if self.frames is None or self.frames.frame_file(modality, sequence, frame) is None:
             return None
-        parts = (self.token, modality, sequence, f"{int(frame)}.png")
+        parts = (modality, sequence, f"{int(frame)}.png")
         return "/frame/" + "/".join(quote(p, safe="") for p in parts)
+
+    def frame_bytes(self, file: Path) -> bytes:
+        """The bytes of a frame's PNG that the database's index names."""
+        return file.read_bytes()
 
     def recording(self, name: str) -> bytes:
         """An .rrd the viewer opens by URL: the folds, or one test sequence."""
@@ -214,17 +218,19 @@ def session_servers(
     port: int = 0,
     grpc_port: int = 0,
     workbench: Workbench | None = None,
+    **options,  # noqa: ANN003 (AnnotationServer's: token, limits, certfile, keyfile)
 ) -> Iterator[AnnotationServer]:
-    """A gRPC viewer server, the session's recording connected to it and the page's server
-    (not yet serving: ``serve_forever()`` or ``start()``); all closed on exit."""
+    """Rerun's gRPC server on 127.0.0.1, the session's recording connected to it, and the
+    page's server on ``bind`` (not yet serving: ``serve_forever()`` or ``start()``),
+    which forwards the viewer's stream to it; all closed on exit."""
     grpc_port = grpc_port or free_port()
-    viewer_server = start_grpc_server(bind, grpc_port)
+    viewer_server = start_grpc_server(GRPC_HOST, grpc_port)
     rec = page = None
     try:
-        url = grpc_url(bind, grpc_port)
+        url = grpc_url(GRPC_HOST, grpc_port)
         connect = connect_map_session if isinstance(session, MapSession) else connect_session
         rec = connect(session, url)
-        page = AnnotationServer(session, url, bind, port, workbench)
+        page = AnnotationServer(session, url, bind, port, workbench, **options)
         yield page
     finally:
         if page is not None:
@@ -233,203 +239,3 @@ def session_servers(
             rec.disconnect()
         viewer_server.terminate()
         viewer_server.wait(10)
-
-
-def _query_fields(query: dict[str, list[str]]) -> dict[str, str]:
-    """A GET request's query as a call's fields, each given once."""
-    for name, values in query.items():
-        if len(values) > 1:
-            raise bad(f"{name} is given {len(values)} times")
-    return {name: values[0] for name, values in query.items()}
-
-
-def _turn_away(request: socket.socket) -> None:
-    """Answer 503 on a connection no thread will serve, without waiting on the client."""
-    body = json.dumps({"error": "busy: too many requests at once; try again"}).encode()
-    head = (
-        "HTTP/1.0 503 Service Unavailable\r\nContent-Type: application/json\r\n"
-        f"Content-Length: {len(body)}\r\nRetry-After: 1\r\nConnection: close\r\n\r\n"
-    )
-    with contextlib.suppress(OSError):
-        request.setblocking(False)
-        request.send(head.encode() + body)
-        with contextlib.suppress(BlockingIOError):
-            for _ in range(16):  # what already came: left unread, closing would reset
-                if not request.recv(65536):
-                    break
-
-
-class _Handler(BaseHTTPRequestHandler):
-    server: AnnotationServer
-    timeout = 10.0  # seconds a request (its headers or its body) may take to arrive
-    _answered = False  # whether a status line went out (then no other answer may follow)
-
-    def log_message(self, format: str, *args) -> None:  # noqa: A002 (the base's name)
-        return
-
-    def send_response(self, code: int, message: str | None = None) -> None:
-        self._answered = True
-        super().send_response(code, message)
-
-    def _send(self, status: int, body: bytes, content_type: str) -> None:
-        self.send_response(status)
-        self.send_header("Content-Type", content_type)
-        self.send_header("Content-Length", str(len(body)))
-        self.send_header("Cache-Control", "no-store")
-        self.end_headers()
-        self.wfile.write(body)
-
-    def _json(self, status: int, data: dict) -> None:
-        self._send(status, json.dumps(data, allow_nan=False).encode(), "application/json")
-
-    def do_GET(self) -> None:
-        self._answer(self._get)
-
-    def do_POST(self) -> None:
-        self._answer(self._post)
-
-    def _answer(self, route) -> None:
-        """Run ``route``; a request it cannot read gets its 4xx answer with the reason, a
-        client that left gets nothing, and a fault of the server 500 (its traceback goes
-        to the log, as a fault's should)."""
-        try:
-            route()
-        except RequestError as err:
-            self.close_connection = True
-            if not self._answered:
-                self._json(err.status, {"error": str(err)})
-        except (BrokenPipeError, ConnectionResetError, TimeoutError):
-            self.close_connection = True  # the client left or stalled while answered
-        except Exception:
-            self.close_connection = True
-            traceback.print_exc(file=sys.stderr)
-            if not self._answered:
-                self._json(HTTPStatus.INTERNAL_SERVER_ERROR, {"error": "internal error"})
-
-    def _header(self, name: str) -> str | None:
-        """The request's one ``name`` header, or None; sent twice, it is refused."""
-        values = self.headers.get_all(name) or []
-        if len(values) > 1:
-            raise bad(f"more than one {name} header")
-        return values[0] if values else None
-
-    def _host(self) -> str:
-        """The Host the request was made to, if this server answers to it."""
-        host = self._header("Host")
-        known = self.server.hosts
-        if host is None or not HOST_NAME.fullmatch(host) or (known and host not in known):
-            raise RequestError(HTTPStatus.FORBIDDEN, f"unexpected Host {host!r}")
-        return host
-
-    def _path(self) -> tuple[str, dict[str, list[str]]]:
-        """The request's path and query, both decoded; odd ones are refused."""
-        if not self.path.isascii():
-            raise bad("the path is not ASCII: escape it (%XX)")
-        try:
-            parts = urlsplit(self.path)
-            path = unquote(parts.path, errors="strict")
-            query = parse_qs(parts.query, errors="strict")
-        except ValueError as err:  # escapes of no UTF-8 text
-            raise bad(f"the path does not decode: {err}") from None
-        return path, query
-
-    def _check_origin(self, host: str) -> None:
-        """A request a browser marks with an Origin must come from this page: the origin
-        of the Host it was made to (127.0.0.1 and localhost each are one)."""
-        origin = self._header("Origin")
-        if origin is not None and origin != f"http://{host}":
-            raise RequestError(HTTPStatus.FORBIDDEN, f"cross-origin request from {origin!r}")
-
-    def _check_token(self, given: str | None) -> None:
-        if not same_token(given, self.server.token):
-            raise RequestError(HTTPStatus.FORBIDDEN, "missing or wrong session token")
-
-    def _get(self) -> None:
-        path, query = self._path()  # the page takes a query (?sequence=NAME, ?token=...)
-        host = self._host()
-        if path in ("/", "/index.html"):
-            if not self.server.loopback:  # the page is its link's: the token comes with it
-                self._check_token(next(iter(query.get("token", [])), None))
-            self._send(HTTPStatus.OK, self.server.page(), "text/html; charset=utf-8")
-        elif path in ("/widget.js", "/re_viewer_bg.wasm"):
-            self._asset(path[1:])
-        elif path in ("/api/state", "/api/videos"):
-            self._api(host, path.removeprefix("/api/"), {})
-        elif path == "/api/nearest":
-            self._api(host, "nearest", _query_fields(query))
-        elif path.startswith("/frame/") and self.server.frames is not None:
-            self._frame(path.removeprefix("/frame/"))
-        elif path.startswith("/rrd/") and self.server.workbench is not None:
-            self._rrd(path.removeprefix("/rrd/"))
-        else:
-            raise RequestError(HTTPStatus.NOT_FOUND, f"not found: {path}")
-
-    def _post(self) -> None:
-        path, _ = self._path()
-        host = self._host()
-        if not path.startswith("/api/"):
-            raise RequestError(HTTPStatus.NOT_FOUND, f"not found: {path}")
-        self._api(host, path.removeprefix("/api/"), self._body())
-
-    def _body(self):
-        """The request's JSON body (an empty one reads as {})."""
-        if self._header("Transfer-Encoding") is not None:
-            raise RequestError(HTTPStatus.LENGTH_REQUIRED, "send the body with a Content-Length")
-        text = (self._header("Content-Length") or "0").strip()
-        if not (text.isascii() and text.isdigit()):  # a count, not negative: else refused
-            raise bad(f"bad Content-Length {text!r}")
-        if int(text) > MAX_BODY:
-            raise RequestError(HTTPStatus.REQUEST_ENTITY_TOO_LARGE, "request too large")
-        try:
-            raw = self.rfile.read(int(text))
-        except TimeoutError:  # the body never came: answer, and free the thread
-            raise RequestError(
-                HTTPStatus.REQUEST_TIMEOUT, "the request's body did not arrive"
-            ) from None
-        try:
-            return json.loads(raw or b"{}")
-        except (ValueError, RecursionError) as err:  # not UTF-8, not JSON, nested too deep
-            raise bad(f"the request is not JSON: {err}") from None
-
-    def _api(self, host: str, action: str, body) -> None:
-        self._check_origin(host)
-        self._check_token(self._header(TOKEN_HEADER))
-        self._json(HTTPStatus.OK, self.server.act(action, body))
-
-    def _rrd(self, rest: str) -> None:
-        """``/rrd/TOKEN/NAME.rrd`` (the path already decoded): the viewer fetches it
-        without our header, so the token is in the path; a wrong one, or a name of no test
-        video, gets 403 or 404."""
-        token, _, name = rest.partition("/")
-        self._check_token(token)
-        try:
-            data = self.server.recording(name.removesuffix(".rrd"))
-        except KeyError as err:
-            raise RequestError(HTTPStatus.NOT_FOUND, str(err).strip("'\"")) from None
-        self._send(HTTPStatus.OK, data, "application/octet-stream")
-
-    def _frame(self, rest: str) -> None:
-        """``/frame/TOKEN/MODALITY/SEQUENCE/FRAME.png`` (decoded): the PNG file the
-        database's index holds for that frame, byte for byte; the request names a frame,
-        never a path, and a frame the index lacks is 404."""
-        token, _, rest = rest.partition("/")
-        self._check_token(token)
-        modality, _, rest = rest.partition("/")
-        sequence, _, name = rest.rpartition("/")
-        number = name.removesuffix(".png")
-        file = None
-        if name.endswith(".png") and number.isascii() and number.isdigit():
-            file = self.server.frames.frame_file(modality, sequence, int(number))
-        if file is None:
-            raise RequestError(HTTPStatus.NOT_FOUND, f"no {modality} frame {name} of {sequence!r}")
-        self._send(HTTPStatus.OK, file.read_bytes(), "image/png")
-
-    def _asset(self, name: str) -> None:
-        path = self.server.assets / name
-        kind = "text/javascript" if name.endswith(".js") else "application/wasm"
-        self.send_response(HTTPStatus.OK)
-        self.send_header("Content-Type", kind)
-        self.send_header("Content-Length", str(path.stat().st_size))
-        self.end_headers()
-        with path.open("rb") as handle:
-            shutil.copyfileobj(handle, self.wfile)
