@@ -90,7 +90,7 @@ def test_app_annotate_opens_the_session_on_the_evaluated_database(
     root, checkpoints = trained_copy
     opened = {}
 
-    def serve(session, bind, port, grpc_port=0):  # the page itself: test_annotation*.py
+    def serve(session, bind, port, grpc_port=0, **options):  # the page itself: test_annotation*.py
         opened.update(session=session, bind=bind, port=port)
 
     monkeypatch.setattr(annotate, "serve_session", serve)
@@ -195,7 +195,9 @@ def test_app_without_a_display_opens_the_workbench_on_every_fold_with_networks(
     root, checkpoints = trained_copy
     opened = {}
 
-    def serve(session, bind, port, grpc_port=0, workbench=None):  # the page: test_workbench*.py
+    def serve(
+        session, bind, port, grpc_port=0, workbench=None, **options
+    ):  # the page: test_workbench*.py
         opened.update(session=session, workbench=workbench, bind=bind, port=port)
 
     monkeypatch.setattr(annotate, "serve_session", serve)

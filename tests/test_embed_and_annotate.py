@@ -46,12 +46,12 @@ def test_the_annotate_command_serves_the_labels_until_interrupted(trained):
                 lines.append(line)
                 if line.startswith("annotating"):
                     break
-            link = re.search(r"at (http://127\.0\.0\.1:\d+/)", lines[-1])
+            link = re.search(r"at (http://127\.0\.0\.1:\d+/)\?token=([\w-]+)", lines[-1])
             assert link, "".join(lines)
-            page = urllib.request.urlopen(link.group(1), timeout=60).read().decode()
-            token = json.loads(re.search(r"const TOKEN = (\S+) \?\?", page).group(1))
+            page = urllib.request.urlopen(link.group(0)[3:], timeout=60).read().decode()
+            assert "const MODE" in page
             request = urllib.request.Request(
-                f"{link.group(1)}api/state", headers={TOKEN_HEADER: token}
+                f"{link.group(1)}api/state", headers={TOKEN_HEADER: link.group(2)}
             )
             state = json.loads(urllib.request.urlopen(request, timeout=60).read())
             assert state["root"] == str(root) and state["task"] == "weight"

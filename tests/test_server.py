@@ -9,6 +9,7 @@ import socket
 import threading
 import urllib.error
 import urllib.request
+from pathlib import Path
 
 import pytest
 from authors_files import write_published_map
@@ -19,7 +20,7 @@ from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
 from garnet_viz.pipeline.map_session import MapSession
 from garnet_viz.pipeline.workbench import Workbench
-from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer, Limits
+from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer, Limits, session_servers
 
 GRPC = "rerun+http://127.0.0.1:1/proxy"
 
@@ -156,6 +157,15 @@ BAD_BODIES = {  # action, body -> a piece of the reason
     "a version that is a list": ("revert", b'{"version": [1]}', b"version [1]"),
     "a version past any number": ("revert", b'{"version": 1e400}', b"expected a whole number"),
     "a version that is not whole": ("revert", b'{"version": 1.5}', b"expected a whole number"),
+    "a version of 400 digits": ("revert", b'{"version": 1' + b"0" * 400 + b"}", b"version 1000"),
+    "a base of 400 digits": ("undo", b'{"base": -1' + b"0" * 400 + b"}", b"base -1000"),
+    "a frame of 400 digits": ("event", b'{"event": {}, "frame": 1' + b"0" * 400 + b"}", b"frame 1"),
+    "a threshold of 400 digits": (
+        "thresholds",
+        b'{"thresholds": [1' + b"0" * 400 + b", 300]}",
+        b"every threshold must be a number",
+    ),
+    "a version of 5,000 digits": ("revert", b'{"version": 1' + b"0" * 5000 + b"}", b"not JSON"),
     "a version that is true": ("revert", b'{"version": true}', b"expected a whole number"),
     "a base that is text": ("undo", b'{"base": "2"}', b"base '2'"),
     "a base that is infinite": ("undo", b'{"base": Infinity}', b"expected a whole number"),
@@ -329,9 +339,9 @@ def test_connections_that_send_nothing_hold_no_thread_and_shut_no_one_out(sessio
         assert answers(server)  # the client's oldest idle connections made room
         assert threading.active_count() - before <= 2  # the worker threads of the calls
         closed = 0
-        for sock in idle[:12]:  # past its share of 8: the oldest are answered 408, closed
+        for sock in idle[:12]:  # past its share of 8: the oldest are answered 503, closed
             sock.settimeout(10)
-            closed += sock.recv(65536).startswith(b"HTTP/1.1 408")
+            closed += sock.recv(65536).startswith(b"HTTP/1.1 503")
         assert closed == 12
     finally:
         for sock in idle:
@@ -374,3 +384,21 @@ def test_in_a_browser_the_printed_link_and_the_localhost_address_both_edit(train
             server.close()
     weight = label_store(session.root).current().labels.weight
     assert (weight["towels_1"], weight["jeans_2"]) == ("heavy", "light")
+
+
+def test_rerun_s_server_listens_on_loopback_only_whatever_the_page_binds(session):
+    with session_servers(session, bind="0.0.0.0") as page:
+        grpc_port = int(page.upstream.rsplit(":", 1)[1])
+        assert listening(page.server_address[1]) == ["00000000"]  # the page: every address
+        assert listening(grpc_port) == ["0100007F"]  # Rerun's: 127.0.0.1 alone
+
+
+def listening(port: int) -> list[str]:
+    """The addresses (hex, as /proc/net/tcp and tcp6 write them) listening on ``port``."""
+    found = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        for row in Path(table).read_text().splitlines()[1:]:
+            local, state = row.split()[1], row.split()[3]
+            if state == "0A" and local.endswith(f":{port:04X}"):
+                found.append(local.rsplit(":", 1)[0])
+    return found

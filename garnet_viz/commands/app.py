@@ -172,7 +172,7 @@ def _opens_workbench(args: argparse.Namespace, sink) -> bool:
 def _annotate(args: argparse.Namespace, result, workbench: bool = False) -> None:
     """The annotation page on the evaluated database, or (``workbench``) the whole
     workbench: every fold with networks, not only the folds evaluated."""
-    from garnet_viz.commands.annotate import serve_session
+    from garnet_viz.commands.annotate import page_options, serve_session
     from garnet_viz.pipeline.annotation import AnnotationSession
 
     if not workbench:
@@ -185,7 +185,7 @@ def _annotate(args: argparse.Namespace, result, workbench: bool = False) -> None
             embeddings=result.embeddings,
             seed=result.seed,
         )
-        serve_session(session, args.bind, args.port, args.grpc_port)
+        serve_session(session, args.bind, args.port, args.grpc_port, **page_options(args))
         return
     from garnet_viz.pipeline.workbench import Workbench
 
@@ -193,9 +193,8 @@ def _annotate(args: argparse.Namespace, result, workbench: bool = False) -> None
     session = AnnotationSession(
         args.root, args.checkpoints, result.rules, db=result.db, seed=result.seed
     )
-    serve_session(
-        session, args.bind, args.port, args.grpc_port, Workbench(session, args.checkpoints)
-    )
+    workbench = Workbench(session, args.checkpoints)
+    serve_session(session, args.bind, args.port, args.grpc_port, workbench, **page_options(args))
 
 
 def _recordings(result, sequence: str | None, pending=(), only=None) -> list:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from garnet_viz.commands.annotate import add_arguments as add_page_session_arguments
-from garnet_viz.commands.annotate import serve_session
+from garnet_viz.commands.annotate import page_options, serve_session
 from garnet_viz.commands.args import rules_from_args
 from garnet_viz.commands.compare import add_run_arguments, runs_from_args
 
@@ -29,11 +29,12 @@ def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.annotation import AnnotationSession
     from garnet_viz.pipeline.workbench import Workbench
 
+    options = page_options(args)
     pair = paired_runs(args)
     print(f"loading {args.root}: index, labels, embeddings of {args.checkpoints} ...")
     session = AnnotationSession(args.root, args.checkpoints, rules_from_args(args), seed=args.seed)
     workbench = Workbench(session, args.checkpoints, pair=pair)
-    serve_session(session, args.bind, args.port, args.grpc_port, workbench)
+    serve_session(session, args.bind, args.port, args.grpc_port, workbench, **options)
     return 0
 
 

@@ -77,8 +77,11 @@ class Clients:
             if not waiting:
                 return False
             oldest = min(waiting, key=lambda c: c.waiting_since)
-            oldest.expire("this client opened more connections; the oldest waiting is closed")
+            oldest.refuse(
+                503, "busy: this client holds too many connections; its oldest idle one goes"
+            )
             own.discard(oldest)
+            oldest.counted = False
         own.add(connection)
         return True
 
@@ -95,27 +98,32 @@ class GuardedProtocol(H11Protocol):
     share of connections (``Clients``); built by ``protocol_for``."""
 
     clients: Clients  # set on the subclass ``protocol_for`` makes
+    LINGER_S = 1.0  # a refused connection waits this long for the request it sent
 
     def connection_made(self, transport) -> None:  # noqa: ANN001 (asyncio's transport)
         super().connection_made(transport)
         self.address = self.client[0] if self.client else "?"
         self.waiting_since: float | None = None
-        self._deadline = None
+        self._deadline = self._closer = None
+        self.counted = self.refusing = False
         if not self.clients.add(self):
-            self.address_counted = False
-            transport.write(raw_answer(503, "Service Unavailable", "busy: too many connections"))
-            transport.close()
+            self.refuse(503, "busy: too many connections at once; try again")
             return
-        self.address_counted = True
+        self.counted = True
         self._wait_for_request()
 
     def connection_lost(self, exc: Exception | None) -> None:
         self._cancel_deadline()
-        if getattr(self, "address_counted", False):
+        if self._closer is not None:
+            self._closer.cancel()
+        if self.counted:
             self.clients.remove(self)
         super().connection_lost(exc)
 
     def data_received(self, data: bytes) -> None:
+        if self.refusing:  # its request is read now: closing resets nothing the client needs
+            self.transport.close()
+            return
         super().data_received(data)
         if self.conn.their_state is not h11.IDLE:  # the request's head has come
             self.waiting_since = None
@@ -138,16 +146,22 @@ class GuardedProtocol(H11Protocol):
 
     def _head_late(self) -> None:
         self._deadline = None
-        if self.conn.their_state is h11.IDLE and not self.transport.is_closing():
-            self.expire(f"the request did not arrive within {self.clients.limits.head_s:g} s")
+        if self.conn.their_state is h11.IDLE:
+            limit = self.clients.limits.head_s
+            self.refuse(408, f"the request did not arrive within {limit:g} s")
 
-    def expire(self, why: str) -> None:
-        """Answer 408 and close a connection whose request has not come (yet)."""
+    def refuse(self, status: int, why: str) -> None:
+        """Answer a connection whose request has not come (yet) with ``status`` and close
+        it, once what it sent is read (or after ``LINGER_S``), so that the client reads
+        the answer instead of a reset."""
         self._cancel_deadline()
         self.waiting_since = None
-        if not self.transport.is_closing():
-            self.transport.write(raw_answer(408, "Request Timeout", why))
-            self.transport.close()
+        if self.refusing or self.transport.is_closing():
+            return
+        self.refusing = True
+        reason = "Request Timeout" if status == 408 else "Service Unavailable"
+        self.transport.write(raw_answer(status, reason, why))
+        self._closer = self.loop.call_later(self.LINGER_S, self.transport.close)
 
 
 def protocol_for(limits: Limits) -> type[GuardedProtocol]:

@@ -99,7 +99,8 @@ class AnnotationServer:
         self.socket = _listening(bind, port, limits.backlog)
         self.secure = certfile is not None
         access = Access.of(self.token, bind, self.server_address[1])
-        proxy = ViewerProxy(upstream_of(grpc_url), limits)
+        self.upstream = upstream_of(grpc_url)  # Rerun's gRPC server, on loopback
+        proxy = ViewerProxy(self.upstream, limits)
         config = uvicorn.Config(
             application(self, access, proxy),
             http=protocol_for(limits),
