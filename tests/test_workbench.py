@@ -1,6 +1,7 @@
 """The workbench: every test video listed, each sequence's recording made on demand, and
 the page's server handing recordings to the viewer only with the session's token."""
 
+import json
 import urllib.error
 import urllib.request
 
@@ -89,6 +90,14 @@ def test_recordings_and_the_list_need_the_token(workbench):
         assert get(server, "/api/videos")[0] == 403
         status, body = get(server, "/api/videos", token)
         assert status == 200 and sequence.encode() in body
-        assert b'"workbench"' in get(server, "/", token)[1]  # the page opens as the workbench
+        html = get(server, "/", token)[1]
+        assert b'"workbench"' in html  # the page opens as the workbench
+        # the viewer fetches with no cookie: the page's key opens the recordings, alone
+        assert json.dumps(server.recordings).encode() in html
+        status, data = get(server, f"/rrd/{server.recordings}/{sequence}.rrd")
+        assert status == 200 and data.startswith(b"RRF2")
+        assert get(server, f"/rrd/{'x' * len(server.recordings)}/{sequence}.rrd")[0] == 403
+        assert get(server, f"/rrd/{server.recordings}/../api/state")[0] == 404
+        assert get(server, f"/api/state?key={server.recordings}")[0] == 403
     finally:
         server.close()

@@ -8,6 +8,7 @@ Chromium renders Rerun's web viewer with WebGL2 on SwiftShader; a one-shot
 from __future__ import annotations
 
 import base64
+import ipaddress
 import json
 import shutil
 import time
@@ -177,13 +178,34 @@ def capture_when(page, out: Path, ready: Callable[[Path], bool], timeout_s: floa
     return True
 
 
-def launch(playwright):
-    """Debian's chromium, headless, with the flags the web viewer renders under."""
-    return playwright.chromium.launch(executable_path=chromium_path(), args=CHROMIUM_FLAGS)
+def launch(playwright, *, names: dict[str, str] | None = None):
+    """Debian's chromium, headless, with the flags the web viewer renders under; ``names``
+    resolves host names to loopback addresses (``{"garnet-lab.test": "127.0.0.2"}``), as
+    another machine's name would be, so that a page has a remote origin and every byte
+    still goes to 127.0.0.0/8."""
+    rules = [f"MAP {name} {address}" for name, address in (names or {}).items()]
+    for address in (names or {}).values():
+        if not is_loopback_address(address):
+            raise ValueError(f"{address}: the browser may reach loopback addresses only")
+    extra = [f"--host-resolver-rules={', '.join(rules)}"] if rules else []
+    return playwright.chromium.launch(
+        executable_path=chromium_path(), args=[*CHROMIUM_FLAGS, *extra]
+    )
 
 
-def local_page(browser, size: tuple[int, int]):
-    """A page of ``size`` that may load from 127.0.0.1 only.
+def is_loopback_address(host: str | None) -> bool:
+    """Whether ``host`` is localhost or an address of 127.0.0.0/8 (or ::1)."""
+    if host in LOCAL_HOSTS:
+        return True
+    try:
+        return ipaddress.ip_address(host or "").is_loopback
+    except ValueError:
+        return False
+
+
+def local_page(browser, size: tuple[int, int], *, names: tuple[str, ...] = ()):
+    """A page of ``size`` that may load from 127.0.0.0/8 (and the host ``names`` that
+    ``launch`` mapped to it) only.
 
     The web viewer also asks fonts.googleapis.com, GitHub and Rerun's telemetry. On a
     machine with no network those requests can hang instead of failing, and Playwright's
@@ -191,9 +213,14 @@ def local_page(browser, size: tuple[int, int]):
     hermetic (the viewer draws with the fonts it bundles).
     """
     page = browser.new_page(viewport={"width": size[0], "height": size[1]})
+
+    def outside(url: str) -> bool:
+        host = urlsplit(url).hostname
+        return not (is_loopback_address(host) or host in names)
+
     # a predicate, not "**/*": only the outside requests are intercepted, and the
     # viewer's streaming gRPC-web fetch from the local server goes through untouched
-    page.route(lambda url: urlsplit(url).hostname not in LOCAL_HOSTS, lambda route: route.abort())
+    page.route(outside, lambda route: route.abort())
     return page
 
 

@@ -10,6 +10,8 @@ which can carry no header of ours), brings the cookie; a script sends the token 
 ``X-Garnet-Token`` header instead. A request that the cookie alone vouches for and that
 changes something (a POST) must carry this page's Origin, which browsers always send with
 one: a page of another port of the same host (the same site, to a cookie) cannot make it.
+The viewer fetches a recording without the cookie: the page gives it a key for those
+addresses alone (``Access.recordings``).
 
 Bound to loopback, a request must also name the server by one of this machine's names
 (DNS rebinding). The token may be switched off there, and only there.
@@ -20,7 +22,7 @@ from __future__ import annotations
 import ipaddress
 import re
 import secrets
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from http import HTTPStatus
 from http.cookies import CookieError, SimpleCookie
 from urllib.parse import parse_qs, unquote
@@ -33,6 +35,7 @@ TOKEN_ENV = "GARNET_VIZ_TOKEN"
 HOST_NAME = re.compile(r"[A-Za-z0-9.\-]+(:[0-9]+)?|\[[0-9A-Fa-f:.]+\](:[0-9]+)?")
 GIVEN_TOKEN = re.compile(r"[A-Za-z0-9._~-]{16,256}")
 PAGE_PATHS = ("/", "/index.html")  # where the printed link's ?token= opens a session
+SESSION, OPENS, RECORDING = "session", "opens", "recording"  # how a request is let in
 
 
 def is_loopback(bind: str) -> bool:
@@ -73,12 +76,16 @@ def session_token(given: str | None, bind: str) -> str | None:
 
 @dataclass(frozen=True)
 class Access:
-    """The checks of one server: its token (None: none asked), its port, and the Hosts it
-    answers to (None: any name of the machine, bound beyond loopback)."""
+    """The checks of one server: its token (None: none asked), its port, the Hosts it
+    answers to (None: any name of the machine, bound beyond loopback), and the key of its
+    recordings' addresses (``/rrd/KEY/NAME.rrd``): the viewer fetches a recording with no
+    cookie, so the page, which only the session gets, gives it this key, which opens
+    those recordings and nothing else."""
 
     token: str | None
     port: int
     hosts: frozenset[str] | None
+    recordings: str = field(default_factory=lambda: secrets.token_urlsafe(18))
 
     @classmethod
     def of(cls, token: str | None, bind: str, port: int) -> Access:
@@ -96,9 +103,10 @@ class Access:
         flags = "; Secure" if secure else ""
         return f"{self.cookie}={self.token}; Path=/; HttpOnly; SameSite=Strict{flags}".encode()
 
-    def check(self, scope: dict) -> bool:
-        """Refuse (``RequestError``) a request this server does not answer; True where it
-        opens the session (the printed link), so its answer is to set the cookie."""
+    def check(self, scope: dict) -> str:
+        """Refuse (``RequestError``) a request this server does not answer; else say how
+        it is let in: ``SESSION``, ``OPENS`` (the printed link: its answer sets the
+        cookie) or ``RECORDING`` (a recording's address with the key)."""
         headers = _headers(scope)
         path, query = decoded(scope)
         host = _one(headers, b"host")
@@ -108,17 +116,21 @@ class Access:
         own = f"{scope.get('scheme', 'http')}://{host}"
         if origin is not None and origin != own:
             raise RequestError(HTTPStatus.FORBIDDEN, f"cross-origin request from {origin!r}")
+        reading = scope["method"] in ("GET", "HEAD")
+        key, _, name = path.removeprefix("/rrd/").partition("/")
+        if path.startswith("/rrd/") and name and reading and same_token(key, self.recordings):
+            return RECORDING
         if self.token is None:
-            return False
+            return SESSION
         if same_token(_one(headers, TOKEN_HEADER.lower().encode()), self.token):
-            return False
+            return SESSION
         if same_token(self._cookie(headers), self.token):
-            if scope["method"] not in ("GET", "HEAD") and origin is None:
+            if not reading and origin is None:
                 raise RequestError(HTTPStatus.FORBIDDEN, "a change that names no Origin")
-            return False
+            return SESSION
         linked = query.get("token", [None])
-        if path in PAGE_PATHS and scope["method"] == "GET" and same_token(linked[-1], self.token):
-            return True
+        if path in PAGE_PATHS and reading and same_token(linked[-1], self.token):
+            return OPENS
         raise RequestError(HTTPStatus.FORBIDDEN, "missing or wrong session token")
 
     def _cookie(self, headers: list[tuple[bytes, bytes]]) -> str | None:
@@ -159,7 +171,8 @@ def decoded(scope: dict) -> tuple[str, dict[str, list[str]]]:
 
 class Guarded:
     """ASGI middleware: ``Access.check`` before anything is served; a refusal is answered
-    with its status and reason, and the session's opening sets the cookie."""
+    with its status and reason, the session's opening sets the cookie, and a recording's
+    address with the key is served as the recording's plain one."""
 
     def __init__(self, app, access: Access) -> None:  # noqa: ANN001 (an ASGI app)
         self.app, self.access = app, access
@@ -169,11 +182,15 @@ class Guarded:
             await self.app(scope, receive, send)
             return
         try:
-            opens = self.access.check(scope)
+            verdict = self.access.check(scope)
         except RequestError as err:
             await send_json(send, err.status, {"error": str(err)})
             return
-        if not opens:
+        if verdict == RECORDING:  # served as /rrd/NAME, the key checked and dropped
+            name = scope["path"].removeprefix("/rrd/").partition("/")[2]
+            raw = scope.get("raw_path", b"").removeprefix(b"/rrd/").partition(b"/")[2]
+            scope = {**scope, "path": f"/rrd/{name}", "raw_path": b"/rrd/" + raw}
+        if verdict != OPENS:
             await self.app(scope, receive, send)
             return
         cookie = self.access.set_cookie(secure=scope.get("scheme") == "https")

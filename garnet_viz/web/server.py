@@ -99,6 +99,7 @@ class AnnotationServer:
         self.socket = _listening(bind, port, limits.backlog)
         self.secure = certfile is not None
         access = Access.of(self.token, bind, self.server_address[1])
+        self.recordings = access.recordings  # the key of the recordings' addresses
         self.upstream = upstream_of(grpc_url)  # Rerun's gRPC server, on loopback
         proxy = ViewerProxy(self.upstream, limits)
         config = uvicorn.Config(
@@ -167,10 +168,12 @@ class AnnotationServer:
         self.socket.close()
 
     def page(self) -> bytes:
-        """The page, with its mode filled in (it builds the viewer's address itself)."""
+        """The page, with its mode and the key of its recordings' addresses filled in (it
+        builds the viewer's address itself)."""
         mode = "maps" if isinstance(self.session, MapSession) else "annotate"
         mode = "workbench" if self.workbench else mode
-        return PAGE.read_text().replace("__MODE__", json.dumps(mode)).encode()
+        text = PAGE.read_text().replace("__MODE__", json.dumps(mode))
+        return text.replace("__RECORDINGS__", json.dumps(self.recordings)).encode()
 
     def act(self, action: str, body) -> dict | list:  # noqa: ANN001 (any JSON value)
         """One API call: the session method it names, with the page's arguments checked
