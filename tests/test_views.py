@@ -1,6 +1,7 @@
 """The Rerun views, read back from the .rrd they write."""
 
 import argparse
+import time
 from pathlib import Path
 
 import numpy as np
@@ -102,6 +103,27 @@ def test_serve_binds_loopback_by_default():
     sink = sink_from_args(parser.parse_args(["--serve"]))
     assert (sink.mode, sink.bind) == ("serve", "127.0.0.1")
     assert viewer_url(sink.bind, 9090, 9876).startswith("http://127.0.0.1:9090/")
+
+
+def test_serve_beyond_loopback_serves_rerun_s_viewer_on_loopback_alone_and_says_so():
+    from test_server import listening
+
+    from garnet_viz.viz.sinks import Sink, free_port, served_url, serving_line, start_server
+
+    sink = Sink("serve", bind="0.0.0.0", web_port=free_port(), grpc_port=free_port())
+    server = start_server(sink)
+    try:
+        assert listening(sink.grpc_port) == ["0100007F"]  # no token: this machine alone
+        deadline = time.monotonic() + 30
+        while not listening(sink.web_port) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert listening(sink.web_port) == ["0100007F"]
+    finally:
+        server.terminate()
+        server.wait(10)
+    assert served_url(sink) == f"rerun+http://127.0.0.1:{sink.grpc_port}/proxy"
+    line = serving_line(sink)
+    assert "bound to 127.0.0.1, not 0.0.0.0" in line and "asks no token" in line
 
 
 def test_evaluate_records_the_stop_rule_and_grid_and_decides_at_the_last_frame(

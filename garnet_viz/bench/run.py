@@ -29,6 +29,7 @@ from garnet_viz.bench.network import (
     bench_training,
     precision_agreement_check,
 )
+from garnet_viz.bench.proxy import bench_workbench_proxy
 from garnet_viz.bench.serve import bench_serve_idle
 from garnet_viz.bench.simulator import bench_synth
 from garnet_viz.bench.workbench_memory import bench_workbench_server_memory
@@ -46,6 +47,7 @@ def run_benchmarks(quick: bool = False, only: str | None = None) -> dict:
         figures += _app_figures()
     if not quick and only in (None, "browser"):
         figures += bench_workbench_browser() or []
+        figures += [f for f in (bench_workbench_proxy(),) if f]
     if not quick and only in (None, "first-run"):
         figures += bench_app_first_run()
     return {

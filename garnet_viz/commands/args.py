@@ -179,7 +179,9 @@ def add_output_args(parser: argparse.ArgumentParser) -> None:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--save", type=Path, help="write the recording to this .rrd file")
     group.add_argument(
-        "--serve", action="store_true", help="serve the web viewer (bound to --bind)"
+        "--serve",
+        action="store_true",
+        help="serve Rerun's web viewer, on 127.0.0.1 only (it asks no token)",
     )
     group.add_argument(
         "--connect",
@@ -191,10 +193,9 @@ def add_output_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--bind",
         default="127.0.0.1",
-        help="address the web viewer (and app's workbench page) binds (default 127.0.0.1, "
-        "this machine only; bound to another, the web viewer is open to that network, which "
-        "it does not ask for a token, and app's page opens from its printed link alone, "
-        "which carries its token)",
+        help="address app's workbench page binds (default 127.0.0.1, this machine only); "
+        "it opens from its printed link, which carries its token. Rerun's web viewer of "
+        "--serve stays on 127.0.0.1 whatever this says",
     )
     parser.add_argument(
         "--web-port", type=int, default=9090, help="with --serve: the web viewer's port"

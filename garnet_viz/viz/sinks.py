@@ -1,5 +1,6 @@
 """Where a recording goes, as in Rerun's examples: a native viewer, a file, the web viewer
-(bound to 127.0.0.1 unless asked otherwise), or a viewer that is already running."""
+(on 127.0.0.1 alone: Rerun's web viewer and its gRPC server ask no token), or a viewer that
+is already running."""
 
 from __future__ import annotations
 
@@ -24,12 +25,16 @@ SINK_MODES = ("save", "serve", "connect", "spawn")
 # an interrupted delivery leaves the file as it was.
 _SAVING: dict[int, tuple[rr.RecordingStream, Path, Path]] = {}
 DEFAULT_GRPC_URL = "rerun+http://127.0.0.1:9876/proxy"
+# Rerun's web viewer and gRPC server have no authentication: served on loopback alone,
+# whatever --bind says (which places the workbench's page, guarded by its token)
+SERVE_HOST = "127.0.0.1"
 
 
 @dataclass(frozen=True)
 class Sink:
-    """One destination: ``save`` to ``path``, ``serve`` the web viewer on ``bind``,
-    ``connect`` to ``url``, or ``spawn`` a native viewer."""
+    """One destination: ``save`` to ``path``, ``serve`` the web viewer (on 127.0.0.1;
+    ``bind`` is where the app's workbench page listens), ``connect`` to ``url``, or
+    ``spawn`` a native viewer."""
 
     mode: str = "spawn"
     path: Path | None = None
@@ -106,6 +111,18 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
+def is_loopback(bind: str) -> bool:
+    """Whether only this machine reaches a server bound to ``bind``."""
+    import ipaddress
+
+    if bind == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(bind).is_loopback
+    except ValueError:  # a host name: reachable from wherever it resolves
+        return False
+
+
 def reachable_host(bind: str) -> str:
     """The address this machine reaches a server bound to ``bind`` at."""
     return "127.0.0.1" if bind in ("127.0.0.1", "0.0.0.0", "localhost") else bind
@@ -133,11 +150,13 @@ def check_ports_free(bind: str, ports: dict[str, int]) -> None:
 
 
 def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
-    """Start the web viewer and its gRPC server with no file, and wait until the gRPC port
-    accepts connections; recordings are then sent to it (idle, it costs no CPU)."""
-    check_ports_free(sink.bind, {"--web-port": sink.web_port, "--grpc-port": sink.grpc_port})
-    command = _serve_command(sink.bind, sink.web_port, sink.grpc_port)
-    return _start_listening(command, reachable_host(sink.bind), sink.grpc_port, timeout_s)
+    """Start the web viewer and its gRPC server with no file, on 127.0.0.1 whatever
+    ``sink.bind`` says (they ask no token), and wait until the gRPC port accepts
+    connections; recordings are then sent to it (idle, it costs no CPU)."""
+    ports = {"--web-port": sink.web_port, "--grpc-port": sink.grpc_port}
+    check_ports_free(SERVE_HOST, ports)
+    command = _serve_command(SERVE_HOST, sink.web_port, sink.grpc_port)
+    return _start_listening(command, SERVE_HOST, sink.grpc_port, timeout_s)
 
 
 def start_grpc_server(bind: str, port: int, timeout_s: float = 30.0) -> subprocess.Popen:
@@ -195,7 +214,7 @@ def grpc_url(bind: str, port: int) -> str:
 
 def served_url(sink: Sink) -> str:
     """The gRPC address recordings are sent to when serving."""
-    return grpc_url(sink.bind, sink.grpc_port)
+    return grpc_url(SERVE_HOST, sink.grpc_port)
 
 
 def merge_rrd(parts: list[Path], out: Path) -> Path:
@@ -209,9 +228,16 @@ def merge_rrd(parts: list[Path], out: Path) -> Path:
 
 
 def serving_line(sink: Sink) -> str:
-    """Where the served viewer is, for the console."""
-    url = viewer_url(sink.bind, sink.web_port, sink.grpc_port)
-    return f"serving the viewer at {url} (bound to {sink.bind})"
+    """Where the served viewer is, for the console; that it is this machine's alone when
+    another ``--bind`` was asked."""
+    url = viewer_url(SERVE_HOST, sink.web_port, sink.grpc_port)
+    line = f"serving the viewer at {url} (bound to {SERVE_HOST}"
+    if is_loopback(sink.bind):
+        return line + ")"
+    return (
+        f"{line}, not {sink.bind}: Rerun's web viewer asks no token, so only this machine "
+        "reaches it; forward --web-port and --grpc-port with ssh -L, or open the workbench)"
+    )
 
 
 def wait_for_ctrl_c(process: subprocess.Popen, sink: Sink) -> None:

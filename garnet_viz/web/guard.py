@@ -19,7 +19,6 @@ Bound to loopback, a request must also name the server by one of this machine's 
 
 from __future__ import annotations
 
-import ipaddress
 import re
 import secrets
 from dataclasses import dataclass, field
@@ -27,6 +26,7 @@ from http import HTTPStatus
 from http.cookies import CookieError, SimpleCookie
 from urllib.parse import parse_qs, unquote
 
+from garnet_viz.viz.sinks import is_loopback
 from garnet_viz.web.api import RequestError, bad
 from garnet_viz.web.limits import send_json
 
@@ -36,16 +36,6 @@ HOST_NAME = re.compile(r"[A-Za-z0-9.\-]+(:[0-9]+)?|\[[0-9A-Fa-f:.]+\](:[0-9]+)?"
 GIVEN_TOKEN = re.compile(r"[A-Za-z0-9._~-]{16,256}")
 PAGE_PATHS = ("/", "/index.html")  # where the printed link's ?token= opens a session
 SESSION, OPENS, RECORDING = "session", "opens", "recording"  # how a request is let in
-
-
-def is_loopback(bind: str) -> bool:
-    """Whether only this machine reaches a server bound to ``bind``."""
-    if bind == "localhost":
-        return True
-    try:
-        return ipaddress.ip_address(bind).is_loopback
-    except ValueError:  # a host name: reachable from wherever it resolves
-        return False
 
 
 def same_token(given: str | None, token: str) -> bool:

@@ -15,7 +15,8 @@ import re
 import sys
 import traceback
 from http import HTTPStatus
-from typing import TYPE_CHECKING
+from pathlib import Path
+from typing import Any, Protocol
 
 from starlette.applications import Starlette
 from starlette.concurrency import run_in_threadpool
@@ -26,11 +27,8 @@ from starlette.routing import Route
 
 from garnet_viz.web.api import RequestError, bad
 from garnet_viz.web.guard import Access, Guarded, decoded
-from garnet_viz.web.limits import Bounded, read_body, send_json
+from garnet_viz.web.limits import Bounded, Limits, read_body, send_json
 from garnet_viz.web.proxy import READ_MESSAGES, ViewerProxy
-
-if TYPE_CHECKING:
-    from garnet_viz.web.server import AnnotationServer
 
 GET_ACTIONS = ("state", "videos", "nearest")  # the calls a GET may make (they change nothing)
 FRAME_NUMBER = re.compile(r"[0-9]{1,9}")
@@ -44,39 +42,64 @@ PAGE_HEADERS = {
 }
 
 
-def application(server: AnnotationServer, access: Access, proxy: ViewerProxy):  # noqa: ANN201
-    """The server's ASGI application, checks included."""
+class PageServer(Protocol):
+    """What the routes ask of the server they serve (``web.server.AnnotationServer``)."""
 
-    async def page(request: Request) -> Response:
-        html = await run_in_threadpool(server.page)
+    assets: Path
+    limits: Limits
+    frames: Any  # the session's NearestFrames, or None on a database of maps
+    workbench: Any  # the Workbench, or None on the Annotate page alone
+
+    def page(self) -> bytes: ...
+
+    def act(self, action: str, body: Any) -> dict | list: ...
+
+    def recording(self, name: str) -> bytes: ...
+
+    def frame_bytes(self, file: Path) -> bytes: ...
+
+
+class Endpoints:
+    """The answers to each path, for one server."""
+
+    def __init__(self, server: PageServer) -> None:
+        self.server = server
+
+    async def page(self, request: Request) -> Response:
+        html = await run_in_threadpool(self.server.page)
         return Response(html, media_type="text/html; charset=utf-8", headers=PAGE_HEADERS)
 
-    async def asset(request: Request) -> Response:
+    async def asset(self, request: Request) -> Response:
         name = request.url.path.removeprefix("/")
         kind = "text/javascript" if name.endswith(".js") else "application/wasm"
-        return FileResponse(server.assets / name, media_type=kind, headers=NO_STORE)
+        return FileResponse(self.server.assets / name, media_type=kind, headers=NO_STORE)
 
-    async def api(request: Request) -> Response:
+    async def api(self, request: Request) -> Response:
         action = request.path_params["action"]
         if request.method == "GET":
             if action not in GET_ACTIONS:
                 raise RequestError(HTTPStatus.NOT_FOUND, f"not found: {request.url.path}")
             data = _query_fields(decoded(request.scope)[1])
         else:
-            data = _json(await read_body(request.scope, request.receive, server.limits))
-        answer = await run_in_threadpool(server.act, action, data)
+            data = _json(await read_body(request.scope, request.receive, self.server.limits))
+        answer = await run_in_threadpool(self.server.act, action, data)
         return JSONResponse(answer, headers=NO_STORE)
 
-    async def rrd(request: Request) -> Response:
+    async def rrd(self, request: Request) -> Response:
         name = request.path_params["name"]
         try:
-            data = await run_in_threadpool(server.recording, name.removesuffix(".rrd"))
+            data = await run_in_threadpool(self.server.recording, name.removesuffix(".rrd"))
         except KeyError as err:
             raise RequestError(HTTPStatus.NOT_FOUND, str(err).strip("'\"")) from None
         return Response(data, media_type="application/octet-stream", headers=NO_STORE)
 
-    async def frame(request: Request) -> Response:
-        return await run_in_threadpool(_frame, server, request.path_params["rest"])
+    async def frame(self, request: Request) -> Response:
+        return await run_in_threadpool(_frame, self.server, request.path_params["rest"])
+
+
+def application(server: PageServer, access: Access, proxy: ViewerProxy):  # noqa: ANN201
+    """The server's ASGI application, checks included."""
+    answer = Endpoints(server)
 
     @contextlib.asynccontextmanager
     async def lifespan(app):  # noqa: ANN001, ANN202
@@ -87,31 +110,24 @@ def application(server: AnnotationServer, access: Access, proxy: ViewerProxy):  
             await proxy.close()
 
     routes = [
-        Route("/", page),
-        Route("/index.html", page),
-        Route("/widget.js", asset),
-        Route("/re_viewer_bg.wasm", asset),
-        Route("/api/{action}", api, methods=["GET", "POST"]),
+        Route("/", answer.page),
+        Route("/index.html", answer.page),
+        Route("/widget.js", answer.asset),
+        Route("/re_viewer_bg.wasm", answer.asset),
+        Route("/api/{action}", answer.api, methods=["GET", "POST"]),
         Route(READ_MESSAGES, proxy),
     ]
     if server.frames is not None:
-        routes.append(Route("/frame/{rest:path}", frame))
+        routes.append(Route("/frame/{rest:path}", answer.frame))
     if server.workbench is not None:
-        routes.append(Route("/rrd/{name:path}", rrd))
-    app = Starlette(
-        routes=routes,
-        lifespan=lifespan,
-        exception_handlers={
-            RequestError: _refused,
-            HTTPException: _refused,
-            Exception: _fault,
-        },
-    )
+        routes.append(Route("/rrd/{name:path}", answer.rrd))
+    handlers = {RequestError: _refused, HTTPException: _refused, Exception: _fault}
+    app = Starlette(routes=routes, lifespan=lifespan, exception_handlers=handlers)
     exempt = lambda scope: scope["path"] == READ_MESSAGES  # noqa: E731 (bounded apart)
     return Faults(Bounded(Guarded(app, access), server.limits.requests, exempt))
 
 
-def _frame(server: AnnotationServer, rest: str) -> Response:
+def _frame(server: PageServer, rest: str) -> Response:
     """``MODALITY/SEQUENCE/FRAME.png``: the PNG file the database's index holds for that
     frame, byte for byte; the request names a frame, never a path, and a frame the index
     lacks is 404."""

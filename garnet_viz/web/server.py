@@ -36,9 +36,15 @@ from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
 from garnet_viz.pipeline.map_session import MapSession, connect_map_session
 from garnet_viz.pipeline.nearest import NearestFrames
 from garnet_viz.pipeline.workbench import FOLDS_RECORDING, Workbench
-from garnet_viz.viz.sinks import free_port, grpc_url, reachable_host, start_grpc_server
+from garnet_viz.viz.sinks import (
+    free_port,
+    grpc_url,
+    is_loopback,
+    reachable_host,
+    start_grpc_server,
+)
 from garnet_viz.web.api import act
-from garnet_viz.web.guard import TOKEN_HEADER, Access, is_loopback, session_token
+from garnet_viz.web.guard import TOKEN_HEADER, Access, session_token
 from garnet_viz.web.limits import Limits, protocol_for
 from garnet_viz.web.proxy import ViewerProxy, upstream_of
 from garnet_viz.web.routes import application
