@@ -1,6 +1,6 @@
 """The viewer's stream through the page's own port against straight from Rerun's gRPC
-server: the time for a message of 100,000 points to reach a page in headless Chromium
-both ways at once, the same messages, in one run.
+server: the time for a message of 100,000 points to reach a page in headless Chromium,
+one way then the other, in one run.
 
 The page reads both gRPC-web streams itself (``fetch``, frame by frame), so that the figure
 is the transport's: the viewer's decoding and drawing, the same either way, are left out.
@@ -18,56 +18,69 @@ import numpy as np
 from garnet_viz.bench.measure import figure
 
 POINTS = 100_000
-# Both streams, read frame by frame: each frame's size and the wall-clock time its last
-# byte came. The direct one is cross-origin (Rerun's server grants 127.0.0.1 origins).
+# One stream at a time, read frame by frame into ``window.frames``: each frame's size and
+# the wall-clock time its last byte came. Straight is cross-origin (Rerun's server grants
+# 127.0.0.1 origins); through the page, same-origin with the token.
 READER = """
-([direct, proxied, token]) => {
-  const frame = new Uint8Array(5);  // an empty gRPC-web frame: the viewer's request
-  window.arrived = {direct: [], proxied: []};
-  const read = async (name, url, headers) => {
-    const response = await fetch(url, {method: "POST", body: frame, headers: {
-      "Content-Type": "application/grpc-web+proto", "X-Grpc-Web": "1", ...headers}});
-    const reader = response.body.getReader();
-    let buffer = new Uint8Array(0);
-    for (;;) {
-      const {value, done} = await reader.read();
-      if (done) return;
-      const joined = new Uint8Array(buffer.length + value.length);
-      joined.set(buffer); joined.set(value, buffer.length); buffer = joined;
-      while (buffer.length >= 5) {
-        const size = new DataView(buffer.buffer, buffer.byteOffset + 1, 4).getUint32(0);
-        if (buffer.length < 5 + size) break;
-        window.arrived[name].push([size, performance.timeOrigin + performance.now()]);
-        buffer = buffer.slice(5 + size);
+() => {
+  window.open_stream = (url, headers) => {
+    window.frames_in = [];
+    window.stop_stream = new AbortController();
+    const frame = new Uint8Array(5);  // an empty gRPC-web frame: the viewer's request
+    (async () => {
+      const response = await fetch(url, {
+        method: "POST", body: frame, signal: window.stop_stream.signal,
+        headers: {"Content-Type": "application/grpc-web+proto", "X-Grpc-Web": "1", ...headers},
+      });
+      const reader = response.body.getReader();
+      let buffer = new Uint8Array(0);
+      for (;;) {
+        const {value, done} = await reader.read();
+        if (done) return;
+        const joined = new Uint8Array(buffer.length + value.length);
+        joined.set(buffer); joined.set(value, buffer.length); buffer = joined;
+        while (buffer.length >= 5) {
+          const size = new DataView(buffer.buffer, buffer.byteOffset + 1, 4).getUint32(0);
+          if (buffer.length < 5 + size) break;
+          window.frames_in.push([size, performance.timeOrigin + performance.now()]);
+          buffer = buffer.slice(5 + size);
+        }
       }
-    }
+    })().catch(() => {});
   };
-  read("direct", direct, {});
-  read("proxied", proxied, {"X-Garnet-Token": token});
 }
+"""
+# Resolves once the stream holds ``count`` frames and (with ``smallest``) a frame of at
+# least that many bytes at or past index ``count``: its [index, wall-clock ms]; so Python
+# waits without asking again and again.
+WAIT = """
+([count, smallest, timeout_ms]) => new Promise((resolve) => {
+  const start = performance.now();
+  const look = () => {
+    const frames = window.frames_in;
+    let found = null;
+    for (let i = count; smallest && i < frames.length && !found; i++)
+      if (frames[i][0] >= smallest) found = [i, frames[i][1]];
+    const ready = frames.length >= count && (!smallest || found);
+    if (ready || performance.now() - start > timeout_ms) resolve(ready ? (found || true) : null);
+    else setTimeout(look, 1);
+  };
+  look();
+})
 """
 
 
-def _arrival(page, stream: str, after: int, smallest: int) -> tuple[int, float] | None:
-    """The first frame of ``stream`` past index ``after`` of at least ``smallest`` bytes:
-    its index and the wall-clock second it came, or None yet."""
-    frames = page.evaluate(f"window.arrived.{stream}")
-    for i, (size, at_ms) in enumerate(frames[after:], start=after):
-        if size >= smallest:
-            return i, at_ms / 1000
-    return None
-
-
 def bench_workbench_proxy(repeats: int = 15, timeout_s: float = 60.0) -> dict | None:
-    """Messages of ``POINTS`` points logged one at a time, each read by the page straight
-    from Rerun's server and through the page's server: the ratio of their times, each
-    message's (median), with both medians. None without Chromium or Playwright."""
+    """Messages of ``POINTS`` points logged one at a time, each read by the page either
+    straight from Rerun's server or through the page's server, in turn, one stream open
+    at a time (each new one first catches up with what Rerun's server holds): the ratio of
+    the medians of their times, with both. None without Chromium or Playwright."""
     import rerun as rr
 
     from garnet_viz.viz.browser import chromium_path, launch
     from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
     from garnet_viz.web.proxy import READ_MESSAGES
-    from garnet_viz.web.server import AnnotationServer
+    from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
 
     if chromium_path() is None:
         return None
@@ -82,53 +95,53 @@ def bench_workbench_proxy(repeats: int = 15, timeout_s: float = 60.0) -> dict | 
     rec = rr.RecordingStream("proxy_bench")
     rec.connect_grpc(grpc_url("127.0.0.1", grpc_port))
     rng = np.random.default_rng(0)
-    direct_s, proxied_s, smallest = [], [], POINTS * 8 // 2  # the positions, half packed
+    paths = {
+        "direct": (f"http://127.0.0.1:{grpc_port}{READ_MESSAGES}", {}),
+        "proxied": (READ_MESSAGES, {TOKEN_HEADER: page_server.token}),
+    }
+    times: dict[str, list[float]] = {"direct": [], "proxied": []}
     try:
         with sync_playwright() as playwright:
             browser = launch(playwright)
             page = browser.new_page()
             page.goto(page_server.url + "nothing")  # a document of the page's origin
-            direct = f"http://127.0.0.1:{grpc_port}{READ_MESSAGES}"
-            page.evaluate(READER, [direct, READ_MESSAGES, page_server.token])
-            seen = {"direct": 0, "proxied": 0}
-            for i in range(repeats + 1):  # the first warms both paths up
-                points = rng.normal(size=(POINTS, 2)).astype(np.float32)
+            page.evaluate(READER)
+            held = 0  # frames Rerun's server holds: a new stream replays them first
+            for i in range(2 * repeats + 2):  # the first two warm both paths up
+                path = "direct" if i % 2 == 0 else "proxied"
+                page.evaluate("([url, headers]) => window.open_stream(url, headers)", paths[path])
+                _wait(page, [held, 0, 1000 * timeout_s])
                 start = time.time()
-                rec.log(f"points/{i}", rr.Points2D(points))
+                rec.log(f"points/{i}", rr.Points2D(rng.normal(size=(POINTS, 2)).astype("f4")))
                 rec.flush()
-                came = _wait_both(page, seen, smallest, timeout_s)
-                if i > 0:
-                    direct_s.append(came["direct"] - start)
-                    proxied_s.append(came["proxied"] - start)
+                index, at_ms = _wait(page, [held, POINTS * 4, 1000 * timeout_s])
+                held = index + 1
+                page.evaluate("window.stop_stream.abort()")
+                if i >= 2:
+                    times[path].append(at_ms / 1000 - start)
             browser.close()
     finally:
         rec.disconnect()
         page_server.close()
         viewer_server.terminate()
         viewer_server.wait(10)
-    ratios = [p / d for p, d in zip(proxied_s, direct_s, strict=True)]
+    direct, proxied = (float(np.median(times[k])) for k in ("direct", "proxied"))
     return figure(
         "workbench_proxy_ratio",
         "ratio",
-        ratios,
+        [proxied / direct],
         points=POINTS,
-        direct_median_ms=1000 * float(np.median(direct_s)),
-        proxied_median_ms=1000 * float(np.median(proxied_s)),
+        messages_each_way=repeats,
+        direct_median_ms=1000 * direct,
+        proxied_median_ms=1000 * proxied,
+        direct_ms=[round(1000 * t, 2) for t in times["direct"]],
+        proxied_ms=[round(1000 * t, 2) for t in times["proxied"]],
         target=1.2,
     )
 
 
-def _wait_both(page, seen: dict, smallest: int, timeout_s: float) -> dict[str, float]:
-    """The second each stream's next large frame came; ``seen`` moves past it."""
-    came: dict[str, float] = {}
-    deadline = time.monotonic() + timeout_s
-    while len(came) < 2:
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"a message of {POINTS} points did not come: {came}")
-        for stream in ("direct", "proxied"):
-            if stream not in came:
-                found = _arrival(page, stream, seen[stream], smallest)
-                if found is not None:
-                    seen[stream], came[stream] = found[0] + 1, found[1]
-        time.sleep(0.005)
-    return came
+def _wait(page, question: list):  # noqa: ANN001, ANN202
+    answer = page.evaluate(WAIT, question)
+    if answer is None:
+        raise RuntimeError(f"the stream did not bring {question[:2]} (frames, bytes) in time")
+    return answer
