@@ -195,9 +195,8 @@ def test_app_without_a_display_opens_the_workbench_on_every_fold_with_networks(
     root, checkpoints = trained_copy
     opened = {}
 
-    def serve(
-        session, bind, port, grpc_port=0, workbench=None, **options
-    ):  # the page: test_workbench*.py
+    # the page itself: test_workbench*.py
+    def serve(session, bind, port, grpc_port=0, workbench=None, **options):
         opened.update(session=session, workbench=workbench, bind=bind, port=port)
 
     monkeypatch.setattr(annotate, "serve_session", serve)

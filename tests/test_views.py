@@ -105,25 +105,42 @@ def test_serve_binds_loopback_by_default():
     assert viewer_url(sink.bind, 9090, 9876).startswith("http://127.0.0.1:9090/")
 
 
-def test_serve_beyond_loopback_serves_rerun_s_viewer_on_loopback_alone_and_says_so():
+def test_serve_beyond_loopback_is_one_port_with_a_token_and_rerun_s_server_on_loopback():
+    import urllib.error
+    import urllib.request
+
+    import httpx
     from test_server import listening
 
     from garnet_viz.viz.sinks import Sink, free_port, served_url, serving_line, start_server
+    from garnet_viz.web.proxy import READ_MESSAGES
 
     sink = Sink("serve", bind="0.0.0.0", web_port=free_port(), grpc_port=free_port())
     server = start_server(sink)
     try:
-        assert listening(sink.grpc_port) == ["0100007F"]  # no token: this machine alone
-        deadline = time.monotonic() + 30
-        while not listening(sink.web_port) and time.monotonic() < deadline:
-            time.sleep(0.1)
-        assert listening(sink.web_port) == ["0100007F"]
+        assert listening(sink.grpc_port) == ["0100007F"]  # Rerun's: this machine alone
+        assert listening(sink.web_port) == ["00000000"]  # the page: every address
+        page = f"http://127.0.0.1:{sink.web_port}"
+        assert serving_line(server) == f"serving the viewer at {page}/?token={server.link[-32:]}"
+        with pytest.raises(urllib.error.HTTPError, match="403"):
+            urllib.request.urlopen(f"{page}/", timeout=30)
+        with urllib.request.urlopen(server.link, timeout=30) as answer:
+            assert b"/widget.js" in answer.read()
+            cookie = answer.headers["Set-Cookie"].split(";")[0]
+        grpc_web = {"Content-Type": "application/grpc-web+proto"}
+        empty = b"\0\0\0\0\0"
+        assert httpx.post(page + READ_MESSAGES, content=empty, headers=grpc_web).status_code == 403
+        with httpx.stream(
+            "POST",
+            page + READ_MESSAGES,
+            content=empty,
+            headers={**grpc_web, "Cookie": cookie, "Origin": page},
+        ) as stream:
+            assert stream.status_code == 200
     finally:
         server.terminate()
         server.wait(10)
     assert served_url(sink) == f"rerun+http://127.0.0.1:{sink.grpc_port}/proxy"
-    line = serving_line(sink)
-    assert "bound to 127.0.0.1, not 0.0.0.0" in line and "asks no token" in line
 
 
 def test_evaluate_records_the_stop_rule_and_grid_and_decides_at_the_last_frame(
@@ -200,7 +217,6 @@ def test_a_viewer_server_does_not_outlive_a_killed_app():
     import os
     import subprocess
     import sys
-    import time
 
     import pytest
 

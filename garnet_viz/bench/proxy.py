@@ -10,8 +10,8 @@ The message's time starts when Python logs it and ends when its last byte is in 
 
 from __future__ import annotations
 
+import secrets
 import time
-import types
 
 import numpy as np
 
@@ -79,8 +79,9 @@ def bench_workbench_proxy(repeats: int = 15, timeout_s: float = 60.0) -> dict | 
 
     from garnet_viz.viz.browser import chromium_path, launch
     from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
+    from garnet_viz.web.guard import TOKEN_HEADER
     from garnet_viz.web.proxy import READ_MESSAGES
-    from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
+    from garnet_viz.web.viewer_front import front
 
     if chromium_path() is None:
         return None
@@ -90,35 +91,23 @@ def bench_workbench_proxy(repeats: int = 15, timeout_s: float = 60.0) -> dict | 
         return None
     grpc_port = free_port()
     viewer_server = start_grpc_server("127.0.0.1", grpc_port)
-    page_server = AnnotationServer(types.SimpleNamespace(), grpc_url("127.0.0.1", grpc_port))
+    token = secrets.token_urlsafe(24)
+    page_server = front("127.0.0.1", 0, grpc_port, token)  # the page's port, with its proxy
     page_server.start()
+    origin = f"http://127.0.0.1:{page_server.socket.getsockname()[1]}"
     rec = rr.RecordingStream("proxy_bench")
     rec.connect_grpc(grpc_url("127.0.0.1", grpc_port))
-    rng = np.random.default_rng(0)
     paths = {
         "direct": (f"http://127.0.0.1:{grpc_port}{READ_MESSAGES}", {}),
-        "proxied": (READ_MESSAGES, {TOKEN_HEADER: page_server.token}),
+        "proxied": (READ_MESSAGES, {TOKEN_HEADER: token}),
     }
-    times: dict[str, list[float]] = {"direct": [], "proxied": []}
     try:
         with sync_playwright() as playwright:
             browser = launch(playwright)
             page = browser.new_page()
-            page.goto(page_server.url + "nothing")  # a document of the page's origin
+            page.goto(f"{origin}/nothing")  # a document of the page's origin
             page.evaluate(READER)
-            held = 0  # frames Rerun's server holds: a new stream replays them first
-            for i in range(2 * repeats + 2):  # the first two warm both paths up
-                path = "direct" if i % 2 == 0 else "proxied"
-                page.evaluate("([url, headers]) => window.open_stream(url, headers)", paths[path])
-                _wait(page, [held, 0, 1000 * timeout_s])
-                start = time.time()
-                rec.log(f"points/{i}", rr.Points2D(rng.normal(size=(POINTS, 2)).astype("f4")))
-                rec.flush()
-                index, at_ms = _wait(page, [held, POINTS * 4, 1000 * timeout_s])
-                held = index + 1
-                page.evaluate("window.stop_stream.abort()")
-                if i >= 2:
-                    times[path].append(at_ms / 1000 - start)
+            times = _message_times(page, rec, paths, repeats, timeout_s)
             browser.close()
     finally:
         rec.disconnect()
@@ -138,6 +127,28 @@ def bench_workbench_proxy(repeats: int = 15, timeout_s: float = 60.0) -> dict | 
         proxied_ms=[round(1000 * t, 2) for t in times["proxied"]],
         target=1.2,
     )
+
+
+def _message_times(page, rec, paths: dict, repeats: int, timeout_s: float) -> dict:  # noqa: ANN001
+    """Each way's seconds for a message to come, ``repeats`` messages each, in turn."""
+    import rerun as rr
+
+    rng = np.random.default_rng(0)
+    times: dict[str, list[float]] = {"direct": [], "proxied": []}
+    held = 0  # frames Rerun's server holds: a new stream replays them first
+    for i in range(2 * repeats + 2):  # the first two warm both paths up
+        path = "direct" if i % 2 == 0 else "proxied"
+        page.evaluate("([url, headers]) => window.open_stream(url, headers)", paths[path])
+        _wait(page, [held, 0, 1000 * timeout_s])
+        start = time.time()
+        rec.log(f"points/{i}", rr.Points2D(rng.normal(size=(POINTS, 2)).astype("f4")))
+        rec.flush()
+        index, at_ms = _wait(page, [held, POINTS * 4, 1000 * timeout_s])
+        held = index + 1
+        page.evaluate("window.stop_stream.abort()")
+        if i >= 2:
+            times[path].append(at_ms / 1000 - start)
+    return times
 
 
 def _wait(page, question: list):  # noqa: ANN001, ANN202

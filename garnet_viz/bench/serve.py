@@ -40,7 +40,8 @@ def bench_serve_idle(settle_s: float = 3.0, measure_s: float = 10.0) -> list[dic
             rec.connect_grpc(served_url(sink))
             _small_recording(rec)
             time.sleep(settle_s)
-            sent = process_cpu_percent(server.pid, measure_s)
+            # both processes: Rerun's server and the page serving the viewer
+            sent = sum(process_cpu_percent(pid, measure_s) for pid in server.pids)
             rec.disconnect()
         finally:
             server.terminate()

@@ -128,7 +128,7 @@ class Building:
         if self.recorder is None:
             if self.sink.mode == "serve":
                 self.server = start_server(self.sink)
-                print(f"{serving_line(self.sink)}: the database and networks as they are made")
+                print(f"{serving_line(self.server)}: the database and networks as they are made")
             self.recorder = BuildRecorder(self.sink, self.root)
         return self.recorder
 

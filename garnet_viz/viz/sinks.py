@@ -1,6 +1,6 @@
 """Where a recording goes, as in Rerun's examples: a native viewer, a file, the web viewer
-(on 127.0.0.1 alone: Rerun's web viewer and its gRPC server ask no token), or a viewer that
-is already running."""
+(one port on ``--bind``, 127.0.0.1 unless asked, guarded by a token; Rerun's gRPC server
+on 127.0.0.1 alone), or a viewer that is already running."""
 
 from __future__ import annotations
 
@@ -25,16 +25,17 @@ SINK_MODES = ("save", "serve", "connect", "spawn")
 # an interrupted delivery leaves the file as it was.
 _SAVING: dict[int, tuple[rr.RecordingStream, Path, Path]] = {}
 DEFAULT_GRPC_URL = "rerun+http://127.0.0.1:9876/proxy"
-# Rerun's web viewer and gRPC server have no authentication: served on loopback alone,
-# whatever --bind says (which places the workbench's page, guarded by its token)
+# Rerun's gRPC server has no authentication: on loopback alone, whatever --bind says
+# (which places the page that serves the viewer, guarded by its token)
 SERVE_HOST = "127.0.0.1"
+TOKEN_ENV = "GARNET_VIZ_TOKEN"  # the served page's token, as the workbench's
 
 
 @dataclass(frozen=True)
 class Sink:
-    """One destination: ``save`` to ``path``, ``serve`` the web viewer (on 127.0.0.1;
-    ``bind`` is where the app's workbench page listens), ``connect`` to ``url``, or
-    ``spawn`` a native viewer."""
+    """One destination: ``save`` to ``path``, ``serve`` the web viewer on ``bind``
+    (``web_port``; the gRPC server on 127.0.0.1), ``connect`` to ``url``, or ``spawn`` a
+    native viewer."""
 
     mode: str = "spawn"
     path: Path | None = None
@@ -149,14 +150,56 @@ def check_ports_free(bind: str, ports: dict[str, int]) -> None:
                 ) from None
 
 
-def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
-    """Start the web viewer and its gRPC server with no file, on 127.0.0.1 whatever
-    ``sink.bind`` says (they ask no token), and wait until the gRPC port accepts
-    connections; recordings are then sent to it (idle, it costs no CPU)."""
-    ports = {"--web-port": sink.web_port, "--grpc-port": sink.grpc_port}
-    check_ports_free(SERVE_HOST, ports)
-    command = _serve_command(SERVE_HOST, sink.web_port, sink.grpc_port)
-    return _start_listening(command, SERVE_HOST, sink.grpc_port, timeout_s)
+class ServedViewer:
+    """The served web viewer: Rerun's gRPC server on 127.0.0.1, which recordings are sent
+    to, and the page that serves the viewer and forwards its stream, on ``bind`` with the
+    session's token (``garnet_viz.web.viewer_front``); stopped and awaited as one process."""
+
+    def __init__(self, grpc: subprocess.Popen, page: subprocess.Popen, *, link: str) -> None:
+        self.grpc, self.page, self.link = grpc, page, link
+        self.pid = grpc.pid  # Rerun's server, which holds the recordings
+
+    @property
+    def pids(self) -> tuple[int, int]:
+        return self.grpc.pid, self.page.pid
+
+    def poll(self) -> int | None:
+        """None while both serve, else the exit code of the first that stopped."""
+        for process in (self.grpc, self.page):
+            if process.poll() is not None:
+                return process.returncode
+        return None
+
+    def terminate(self) -> None:
+        self.page.terminate()
+        self.grpc.terminate()
+
+    def wait(self, timeout: float | None = None) -> int:
+        self.page.wait(timeout)
+        return self.grpc.wait(timeout)
+
+
+def start_server(sink: Sink, timeout_s: float = 30.0) -> ServedViewer:
+    """Start Rerun's gRPC server with no file on 127.0.0.1 (it asks no token) and the page
+    that serves the web viewer on ``sink.bind``, one port for the viewer and its stream,
+    guarded by a token (``$GARNET_VIZ_TOKEN``, else a new one); wait until both accept
+    connections. Recordings are then sent to the gRPC server (idle, it costs no CPU)."""
+    import secrets
+
+    check_ports_free(sink.bind, {"--web-port": sink.web_port})
+    check_ports_free(SERVE_HOST, {"--grpc-port": sink.grpc_port})
+    token = os.environ.get(TOKEN_ENV) or secrets.token_urlsafe(24)
+    grpc = start_grpc_server(SERVE_HOST, sink.grpc_port, timeout_s)
+    command = [sys.executable, "-m", "garnet_viz.web.viewer_front", "--bind", sink.bind]
+    command += ["--port", str(sink.web_port), "--grpc-port", str(sink.grpc_port)]
+    try:
+        env = {**os.environ, TOKEN_ENV: token}  # not in the command line, which ps shows
+        page = _start_listening(command, reachable_host(sink.bind), sink.web_port, timeout_s, env)
+    except BaseException:
+        grpc.terminate()
+        raise
+    link = f"http://{reachable_host(sink.bind)}:{sink.web_port}/?token={token}"
+    return ServedViewer(grpc, page, link=link)
 
 
 def start_grpc_server(bind: str, port: int, timeout_s: float = 30.0) -> subprocess.Popen:
@@ -168,11 +211,11 @@ def start_grpc_server(bind: str, port: int, timeout_s: float = 30.0) -> subproce
 
 
 def _start_listening(
-    command: list[str], host: str, port: int, timeout_s: float
+    command: list[str], host: str, port: int, timeout_s: float, env: dict | None = None
 ) -> subprocess.Popen:
     import socket
 
-    process = _spawn(command)
+    process = _spawn(command, env)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if process.poll() is not None:
@@ -186,10 +229,11 @@ def _start_listening(
     raise RuntimeError(f"the viewer server did not open port {port} in {timeout_s} s")
 
 
-def _spawn(command: list[str]) -> subprocess.Popen:
+def _spawn(command: list[str], env: dict | None = None) -> subprocess.Popen:
     """A viewer process, quiet, that dies with this one (see ``_die_with_parent``)."""
     return subprocess.Popen(
         command,
+        env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         preexec_fn=_die_with_parent if sys.platform == "linux" else None,
@@ -227,22 +271,14 @@ def merge_rrd(parts: list[Path], out: Path) -> Path:
     return out
 
 
-def serving_line(sink: Sink) -> str:
-    """Where the served viewer is, for the console; that it is this machine's alone when
-    another ``--bind`` was asked."""
-    url = viewer_url(SERVE_HOST, sink.web_port, sink.grpc_port)
-    line = f"serving the viewer at {url} (bound to {SERVE_HOST}"
-    if is_loopback(sink.bind):
-        return line + ")"
-    return (
-        f"{line}, not {sink.bind}: Rerun's web viewer asks no token, so only this machine "
-        "reaches it; forward --web-port and --grpc-port with ssh -L, or open the workbench)"
-    )
+def serving_line(server: ServedViewer) -> str:
+    """Where the served viewer is, for the console: its link, with the token."""
+    return f"serving the viewer at {server.link}"
 
 
-def wait_for_ctrl_c(process: subprocess.Popen, sink: Sink) -> None:
+def wait_for_ctrl_c(process: ServedViewer, sink: Sink) -> None:
     """Print the viewer's address and keep serving until Ctrl-C or the server exits."""
-    print(f"{serving_line(sink)}; Ctrl-C to stop")
+    print(f"{serving_line(process)}; Ctrl-C to stop")
     try:
         while process.poll() is None:
             time.sleep(0.5)

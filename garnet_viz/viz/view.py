@@ -154,7 +154,7 @@ class ViewerSession:
     def announce(self) -> None:
         """Print where the views are while the work goes on (serving only)."""
         if self.server is not None:
-            print(f"{serving_line(self.sink)}; the views fill in as the work goes on")
+            print(f"{serving_line(self.server)}; the views fill in as the work goes on")
 
     def __exit__(self, kind, error, trace) -> None:
         if self.server is None:

@@ -19,6 +19,7 @@ from typing import Any, Protocol
 
 from garnet_viz.pipeline.map_session import MapSession
 from garnet_viz.viz.style import class_colour
+from garnet_viz.web.errors import RequestError, bad
 
 NEAREST_K = 8  # training frames the panel shows beside a place
 
@@ -33,20 +34,6 @@ class Page(Protocol):
     def videos(self) -> dict: ...
 
     def frame_url(self, modality: str, sequence: str, frame: int) -> str | None: ...
-
-
-class RequestError(ValueError):
-    """A request the server cannot read or will not serve; ``status`` is its HTTP answer
-    and the message says why."""
-
-    def __init__(self, status: HTTPStatus, reason: str) -> None:
-        super().__init__(reason)
-        self.status = status
-
-
-def bad(reason: str) -> RequestError:
-    """A 400 answer saying ``reason``."""
-    return RequestError(HTTPStatus.BAD_REQUEST, reason)
 
 
 # A number sent as text (a query's field) is written as JSON writes one, in ASCII: no

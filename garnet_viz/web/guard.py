@@ -27,7 +27,7 @@ from http.cookies import CookieError, SimpleCookie
 from urllib.parse import parse_qs, unquote
 
 from garnet_viz.viz.sinks import is_loopback
-from garnet_viz.web.api import RequestError, bad
+from garnet_viz.web.errors import RequestError, bad
 from garnet_viz.web.limits import send_json
 
 TOKEN_HEADER = "X-Garnet-Token"

@@ -24,7 +24,7 @@ import anyio
 import h11
 from uvicorn.protocols.http.h11_impl import H11Protocol
 
-from garnet_viz.web.api import RequestError, bad
+from garnet_viz.web.errors import RequestError, bad
 
 
 @dataclass(frozen=True)

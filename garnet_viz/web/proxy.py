@@ -20,7 +20,7 @@ import anyio
 import httpx
 
 from garnet_viz.viz.sinks import is_loopback
-from garnet_viz.web.api import RequestError
+from garnet_viz.web.errors import RequestError
 from garnet_viz.web.limits import Limits, read_body, send_json
 
 READ_MESSAGES = "/rerun.sdk_comms.v1alpha1.MessageProxyService/ReadMessages"

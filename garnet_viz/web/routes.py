@@ -25,7 +25,7 @@ from starlette.requests import Request
 from starlette.responses import FileResponse, JSONResponse, Response
 from starlette.routing import Route
 
-from garnet_viz.web.api import RequestError, bad
+from garnet_viz.web.errors import RequestError, bad
 from garnet_viz.web.guard import Access, Guarded, decoded
 from garnet_viz.web.limits import Bounded, Limits, read_body, send_json
 from garnet_viz.web.proxy import READ_MESSAGES, ViewerProxy

@@ -21,16 +21,10 @@ link's token, kept as an HttpOnly cookie, or the token in a header.
 from __future__ import annotations
 
 import contextlib
-import importlib.util
 import json
-import socket
-import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 from urllib.parse import quote
-
-import uvicorn
 
 from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
 from garnet_viz.pipeline.map_session import MapSession, connect_map_session
@@ -45,36 +39,15 @@ from garnet_viz.viz.sinks import (
 )
 from garnet_viz.web.api import act
 from garnet_viz.web.guard import TOKEN_HEADER, Access, session_token
-from garnet_viz.web.limits import Limits, protocol_for
+from garnet_viz.web.limits import Limits
 from garnet_viz.web.proxy import ViewerProxy, upstream_of
 from garnet_viz.web.routes import application
+from garnet_viz.web.serving import Serving, listening, viewer_assets
 
 __all__ = ["TOKEN_HEADER", "AnnotationServer", "Limits", "session_servers", "viewer_assets"]
 
 PAGE = Path(__file__).with_name("page.html")
 GRPC_HOST = "127.0.0.1"  # Rerun's gRPC server, whatever the page's --bind
-
-
-def viewer_assets() -> Path:
-    """The folder holding the web viewer's ``widget.js`` and ``re_viewer_bg.wasm`` (from
-    the rerun-notebook wheel; found without importing it, which would load Jupyter)."""
-    spec = importlib.util.find_spec("rerun_notebook")
-    if spec is None or not spec.submodule_search_locations:
-        raise FileNotFoundError(
-            "the annotation page needs the rerun-notebook package (pip install -e .)"
-        )
-    folder = Path(next(iter(spec.submodule_search_locations))) / "static"
-    for name in ("widget.js", "re_viewer_bg.wasm"):
-        if not (folder / name).is_file():
-            raise FileNotFoundError(f"{folder / name} is missing: reinstall rerun-notebook")
-    return folder
-
-
-def _listening(bind: str, port: int, backlog: int) -> socket.socket:
-    """The page's socket, bound and listening now, so that its port is known at once and
-    connections made before the server runs wait in the queue."""
-    family = socket.AF_INET6 if ":" in bind else socket.AF_INET
-    return socket.create_server((bind, port), family=family, backlog=backlog)
 
 
 class AnnotationServer:
@@ -102,28 +75,14 @@ class AnnotationServer:
         self.token = session_token(token, bind)  # None: no token (loopback only)
         self.assets = viewer_assets()
         self.bind = bind
-        self.socket = _listening(bind, port, limits.backlog)
         self.secure = certfile is not None
+        self.upstream = upstream_of(grpc_url)  # Rerun's gRPC server, on loopback
+        self.socket = listening(bind, port, limits.backlog)
         access = Access.of(self.token, bind, self.server_address[1])
         self.recordings = access.recordings  # the key of the recordings' addresses
-        self.upstream = upstream_of(grpc_url)  # Rerun's gRPC server, on loopback
         proxy = ViewerProxy(self.upstream, limits)
-        config = uvicorn.Config(
-            application(self, access, proxy),
-            http=protocol_for(limits),
-            lifespan="on",
-            log_config=None,
-            log_level="error",  # a refused request is the client's, not the log's
-            access_log=False,
-            server_header=False,
-            timeout_keep_alive=limits.keep_alive_s,
-            timeout_graceful_shutdown=2,  # the viewer's endless stream is cut, not awaited
-            backlog=limits.backlog,
-            ssl_certfile=None if certfile is None else str(certfile),
-            ssl_keyfile=None if keyfile is None else str(keyfile),
-        )
-        self._server = uvicorn.Server(config)
-        self._thread: threading.Thread | None = None
+        app = application(self, access, proxy)
+        self._serving = Serving(app, self.socket, limits, certfile=certfile, keyfile=keyfile)
 
     @property
     def server_address(self) -> tuple[str, int]:
@@ -147,31 +106,15 @@ class AnnotationServer:
     def start(self, timeout_s: float = 30.0) -> None:
         """Serve in a background thread (tests, the bench, the screenshots), from when
         this returns."""
-        self._thread = threading.Thread(target=self._run, daemon=True)
-        self._thread.start()
-        deadline = time.monotonic() + timeout_s
-        while not self._server.started:
-            if not self._thread.is_alive() or time.monotonic() > deadline:
-                raise RuntimeError(f"the page's server did not start within {timeout_s} s")
-            time.sleep(0.01)
+        self._serving.start(timeout_s)
 
     def serve_forever(self) -> None:
         """Serve in this thread until Ctrl-C (then KeyboardInterrupt) or ``close()``."""
-        self._run()
-
-    def _run(self) -> None:
-        self._server.run(sockets=[self.socket])
+        self._serving.serve_forever()
 
     def close(self) -> None:
         """Stop serving (open streams are cut after a moment) and close the socket."""
-        if self._thread is not None:
-            self._server.should_exit = True
-            self._thread.join(10)
-            if self._thread.is_alive():
-                self._server.force_exit = True
-                self._thread.join(10)
-            self._thread = None
-        self.socket.close()
+        self._serving.close()
 
     def page(self) -> bytes:
         """The page, with its mode and the key of its recordings' addresses filled in (it
