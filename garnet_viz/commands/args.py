@@ -181,7 +181,8 @@ def add_output_args(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--serve",
         action="store_true",
-        help="serve Rerun's web viewer, on 127.0.0.1 only (it asks no token)",
+        help="serve the web viewer: one port (--web-port) on --bind, opened from its "
+        "printed link with the session's token; Rerun's gRPC server on 127.0.0.1",
     )
     group.add_argument(
         "--connect",
@@ -193,15 +194,18 @@ def add_output_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--bind",
         default="127.0.0.1",
-        help="address app's workbench page binds (default 127.0.0.1, this machine only); "
-        "it opens from its printed link, which carries its token. Rerun's web viewer of "
-        "--serve stays on 127.0.0.1 whatever this says",
+        help="address the served viewer's page (and app's workbench page) binds (default "
+        "127.0.0.1, this machine only); each opens from its printed link, which carries "
+        "its token",
     )
     parser.add_argument(
-        "--web-port", type=int, default=9090, help="with --serve: the web viewer's port"
+        "--web-port", type=int, default=9090, help="with --serve: the viewer's page's port"
     )
     parser.add_argument(
-        "--grpc-port", type=int, default=9876, help="with --serve: the viewer server's gRPC port"
+        "--grpc-port",
+        type=int,
+        default=9876,
+        help="with --serve: the port of Rerun's gRPC server, on 127.0.0.1",
     )
 
 
