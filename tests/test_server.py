@@ -402,3 +402,13 @@ def listening(port: int) -> list[str]:
             if state == "0A" and local.endswith(f":{port:04X}"):
                 found.append(local.rsplit(":", 1)[0])
     return found
+
+
+def test_forwarded_headers_and_upgrades_change_nothing(page):
+    own = f"http://{host(page)}"
+    forwarded = {TOKEN_HEADER: page.token, "X-Forwarded-Proto": "https", "Origin": own}
+    assert get(page, "/api/state", forwarded)[0] == 200  # still this http page's origin
+    upgrade = {"Connection": "Upgrade", "Upgrade": "websocket", "Sec-WebSocket-Version": "13"}
+    status, body = get(page, "/api/state", {**upgrade, "Sec-WebSocket-Key": "x" * 24})
+    assert status == 403 and b"session token" in body  # an ordinary request, checked
+    assert answers(page)

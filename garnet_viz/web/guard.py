@@ -79,7 +79,7 @@ class Access:
 
     @classmethod
     def of(cls, token: str | None, bind: str, port: int) -> Access:
-        names = {"127.0.0.1", "localhost", bind}
+        names = {"127.0.0.1", "localhost", f"[{bind}]" if ":" in bind else bind}
         hosts = frozenset(f"{n}:{port}" for n in names) if is_loopback(bind) else None
         return cls(token, port, hosts)
 
@@ -168,8 +168,10 @@ class Guarded:
         self.app, self.access = app, access
 
     async def __call__(self, scope, receive, send) -> None:  # noqa: ANN001 (ASGI)
-        if scope["type"] != "http":
+        if scope["type"] == "lifespan":
             await self.app(scope, receive, send)
+            return
+        if scope["type"] != "http":  # none is served (uvicorn here speaks no WebSocket)
             return
         try:
             verdict = self.access.check(scope)

@@ -60,6 +60,8 @@ class Serving:
             log_level="error",  # a refused request is the client's, not the log's
             access_log=False,
             server_header=False,
+            proxy_headers=False,  # no proxy in front: X-Forwarded-* headers change nothing
+            ws="none",  # no WebSocket: an Upgrade is an ordinary request, checked as any
             timeout_keep_alive=limits.keep_alive_s,
             timeout_graceful_shutdown=2,  # the viewer's endless stream is cut, not awaited
             backlog=limits.backlog,
