@@ -349,6 +349,22 @@ def test_connections_that_send_nothing_hold_no_thread_and_shut_no_one_out(sessio
         server.close()
 
 
+def test_a_full_server_closes_its_oldest_idle_connection_for_a_new_one(session):
+    server = AnnotationServer(session, GRPC, limits=Limits(connections=6, head_s=30.0))
+    server.start()
+    idle = []
+    try:
+        port = server.server_address[1]
+        idle = [socket.create_connection(("127.0.0.1", port), 5) for _ in range(6)]
+        assert answers(server)  # a seventh: the oldest idle one made room
+        idle[0].settimeout(10)
+        assert idle[0].recv(65536).startswith(b"HTTP/1.1 503")
+    finally:
+        for sock in idle:
+            sock.close()
+        server.close()
+
+
 @pytest.mark.slow
 def test_in_a_browser_the_printed_link_and_the_localhost_address_both_edit(trained_copy):
     pytest.importorskip("playwright")

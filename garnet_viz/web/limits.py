@@ -9,7 +9,8 @@ connections and send a byte now and then hold every place until they close. Here
 connection that has not sent its request line and headers within ``Limits.head_s`` of
 opening (or of its previous answer) gets 408 and is closed; a client past its share of
 connections loses its own oldest one still waiting to send a request, never another
-client's; and only requests whose head has arrived count against ``Limits.requests``.
+client's, and a full server its oldest waiting one; and only requests whose head has
+arrived count against ``Limits.requests``.
 """
 
 from __future__ import annotations
@@ -66,23 +67,30 @@ class Clients:
         return sum(len(c) for c in self.by_address.values())
 
     def add(self, connection: GuardedProtocol) -> bool:
-        """Count a new connection in; False where the server holds as many as it may (the
-        connection is then to be refused). A client at its share first loses its own
-        oldest connection that is still waiting to send a request."""
-        if self.total() >= self.limits.connections:
-            return False
+        """Count a new connection in; False where every place is held by a connection
+        whose request is being served (the new one is then to be refused). A client at
+        its share first loses its own oldest connection still waiting to send a request;
+        a full server, the oldest such connection of any client."""
         own = self.by_address.setdefault(connection.address, set())
-        if len(own) >= self.limits.per_client:
-            waiting = [c for c in own if c.waiting_since is not None]
-            if not waiting:
+        if len(own) >= self.limits.per_client and not self._drop_oldest(own):
+            return False
+        if self.total() >= self.limits.connections:
+            every = set().union(*self.by_address.values())
+            if not self._drop_oldest(every):
                 return False
-            oldest = min(waiting, key=lambda c: c.waiting_since)
-            oldest.refuse(
-                503, "busy: this client holds too many connections; its oldest idle one goes"
-            )
-            own.discard(oldest)
-            oldest.counted = False
-        own.add(connection)
+        self.by_address.setdefault(connection.address, set()).add(connection)
+        return True
+
+    def _drop_oldest(self, connections: set[GuardedProtocol]) -> bool:
+        """Refuse and forget the oldest of ``connections`` still waiting for its request;
+        False where none is waiting."""
+        waiting = [c for c in connections if c.waiting_since is not None]
+        if not waiting:
+            return False
+        oldest = min(waiting, key=lambda c: c.waiting_since)
+        oldest.refuse(503, "busy: too many connections at once; the oldest idle one goes")
+        self.remove(oldest)
+        oldest.counted = False
         return True
 
     def remove(self, connection: GuardedProtocol) -> None:
