@@ -15,7 +15,7 @@ from trained_fixture import copy_trained
 from garnet_viz.data.confined import read_confined
 from garnet_viz.data.index import index_database
 from garnet_viz.pipeline.annotation import AnnotationSession
-from garnet_viz.web.server import AnnotationServer
+from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
 
 SECRET = b"not a frame of the database: a secret of the machine"
 
@@ -58,6 +58,11 @@ def frame(server: AnnotationServer, number: int, modality: str = "depth") -> tup
     return url, server.frames.frame_file(modality, sequence, number)
 
 
+def fetch(server: AnnotationServer, path: str) -> tuple[int, bytes]:
+    """A GET of ``path`` with the session's token, as the page's scripts send it."""
+    return get(server, path, {TOKEN_HEADER: server.token})
+
+
 def replace_with_link(file: Path, target: Path | str) -> None:
     link = file.with_name(f".{file.name}.link")
     link.symlink_to(target)
@@ -66,7 +71,7 @@ def replace_with_link(file: Path, target: Path | str) -> None:
 
 def test_an_indexed_frame_is_served_byte_for_byte(page):
     url, file = frame(page, 1)
-    assert get(page, url) == (200, file.read_bytes())
+    assert fetch(page, url) == (200, file.read_bytes())
 
 
 @pytest.mark.parametrize("number, outside", [(2, "secret"), (3, "/etc/passwd")])
@@ -75,7 +80,7 @@ def test_a_frame_replaced_by_a_link_out_of_the_root_after_start_is_404(
 ):
     url, file = frame(page, number)
     replace_with_link(file, secret if outside == "secret" else outside)
-    status, body = get(page, url)
+    status, body = fetch(page, url)
     assert status == 404 and SECRET not in body and b"root:" not in body
 
 
@@ -84,7 +89,7 @@ def test_a_frame_replaced_by_a_fifo_is_404_at_once(page):
     file.unlink()
     os.mkfifo(file)
     start = time.monotonic()
-    assert get(page, url)[0] == 404
+    assert fetch(page, url)[0] == 404
     assert time.monotonic() - start < 10  # not held open waiting for a writer
 
 
@@ -92,14 +97,14 @@ def test_a_frame_replaced_by_a_folder_is_404(page):
     url, file = frame(page, 5)
     file.unlink()
     file.mkdir()
-    assert get(page, url)[0] == 404
+    assert fetch(page, url)[0] == 404
 
 
 def test_a_frame_replaced_by_a_link_to_another_frame_of_the_root_is_that_frame(page):
     url, file = frame(page, 6)
     _, other = frame(page, 7)
     replace_with_link(file, other)
-    assert get(page, url) == (200, other.read_bytes())
+    assert fetch(page, url) == (200, other.read_bytes())
 
 
 def test_a_modality_folder_swapped_for_a_link_out_of_the_root_is_404(trained, tmp_path, secret):
@@ -110,7 +115,7 @@ def test_a_modality_folder_swapped_for_a_link_out_of_the_root_is_404(trained, tm
         os.replace(root / "rgb", elsewhere)
         (elsewhere / file.name).write_bytes(SECRET)  # the same name, outside the root
         (root / "rgb").symlink_to(elsewhere)
-        status, body = get(server, url)
+        status, body = fetch(server, url)
         assert status == 404 and SECRET not in body
 
 
@@ -127,7 +132,7 @@ def test_a_link_out_of_the_root_present_at_start_is_not_indexed_and_is_404(
     assert [p.path for p in problems] == [f"depth/{name}"]
     with serving(root, checkpoints) as server:
         assert server.frames.frame_file("depth", sequence, number) is None
-        status, body = get(server, f"/frame/{server.token}/depth/{sequence}/{number}.png")
+        status, body = fetch(server, f"/frame/depth/{sequence}/{number}.png")
         assert status == 404 and SECRET not in body
 
 

@@ -49,11 +49,13 @@ def test_the_annotate_command_serves_the_labels_until_terminated(trained):
     command = [sys.executable, "-m", "garnet_viz.cli", "annotate", *argv]
     with started([*command, "--grpc-port", str(grpc_port)], ignore_sigint=True) as served:
         lines = lines_until(served, lambda line: line.startswith("annotating"), timeout_s=300)
-        link = re.search(r"at (http://127\.0\.0\.1:\d+/)", lines[-1])
+        link = re.search(r"at (http://127\.0\.0\.1:\d+/)\?token=([\w-]+)", lines[-1])
         assert link, "".join(lines)
-        page = urllib.request.urlopen(link.group(1), timeout=60).read().decode()
-        token = json.loads(re.search(r"const TOKEN = (\S+) \?\?", page).group(1))
-        request = urllib.request.Request(f"{link.group(1)}api/state", headers={TOKEN_HEADER: token})
+        page = urllib.request.urlopen(link.group(0)[3:], timeout=60).read().decode()
+        assert "const MODE" in page
+        request = urllib.request.Request(
+            f"{link.group(1)}api/state", headers={TOKEN_HEADER: link.group(2)}
+        )
         state = json.loads(urllib.request.urlopen(request, timeout=60).read())
         assert state["root"] == str(root) and state["task"] == "weight"
         assert {g["garment"] for g in state["garments"]} >= {"jeans_1", "towels_1"}

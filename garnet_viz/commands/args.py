@@ -180,7 +180,10 @@ def add_output_args(parser: argparse.ArgumentParser) -> None:
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--save", type=Path, help="write the recording to this .rrd file")
     group.add_argument(
-        "--serve", action="store_true", help="serve the web viewer (bound to --bind)"
+        "--serve",
+        action="store_true",
+        help="serve the web viewer: one port (--web-port) on --bind, opened from its "
+        "printed link with the session's token; Rerun's gRPC server on 127.0.0.1",
     )
     group.add_argument(
         "--connect",
@@ -192,16 +195,18 @@ def add_output_args(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--bind",
         default="127.0.0.1",
-        help="address the web viewer (and app's workbench page) binds (default 127.0.0.1, "
-        "this machine only; bound to another, the web viewer is open to that network, which "
-        "it does not ask for a token, and app's page opens from its printed link alone, "
-        "which carries its token)",
+        help="address the served viewer's page (and app's workbench page) binds (default "
+        "127.0.0.1, this machine only); each opens from its printed link, which carries "
+        "its token",
     )
     parser.add_argument(
-        "--web-port", type=int, default=9090, help="with --serve: the web viewer's port"
+        "--web-port", type=int, default=9090, help="with --serve: the viewer's page's port"
     )
     parser.add_argument(
-        "--grpc-port", type=int, default=9876, help="with --serve: the viewer server's gRPC port"
+        "--grpc-port",
+        type=int,
+        default=9876,
+        help="with --serve: the port of Rerun's gRPC server, on 127.0.0.1",
     )
 
 

@@ -1,5 +1,6 @@
 """Where a recording goes, as in Rerun's examples: a native viewer, a file, the web viewer
-(bound to 127.0.0.1 unless asked otherwise), or a viewer that is already running."""
+(one port on ``--bind``, 127.0.0.1 unless asked, guarded by a token; Rerun's gRPC server
+on 127.0.0.1 alone), or a viewer that is already running."""
 
 from __future__ import annotations
 
@@ -25,12 +26,17 @@ SINK_MODES = ("save", "serve", "connect", "spawn")
 # an interrupted delivery leaves the file as it was.
 _SAVING: dict[int, tuple[rr.RecordingStream, Path, Path]] = {}
 DEFAULT_GRPC_URL = "rerun+http://127.0.0.1:9876/proxy"
+# Rerun's gRPC server has no authentication: on loopback alone, whatever --bind says
+# (which places the page that serves the viewer, guarded by its token)
+SERVE_HOST = "127.0.0.1"
+TOKEN_ENV = "GARNET_VIZ_TOKEN"  # the served page's token, as the workbench's
 
 
 @dataclass(frozen=True)
 class Sink:
-    """One destination: ``save`` to ``path``, ``serve`` the web viewer on ``bind``,
-    ``connect`` to ``url``, or ``spawn`` a native viewer."""
+    """One destination: ``save`` to ``path``, ``serve`` the web viewer on ``bind``
+    (``web_port``; the gRPC server on 127.0.0.1), ``connect`` to ``url``, or ``spawn`` a
+    native viewer."""
 
     mode: str = "spawn"
     path: Path | None = None
@@ -107,6 +113,18 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
+def is_loopback(bind: str) -> bool:
+    """Whether only this machine reaches a server bound to ``bind``."""
+    import ipaddress
+
+    if bind == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(bind).is_loopback
+    except ValueError:  # a host name: reachable from wherever it resolves
+        return False
+
+
 def reachable_host(bind: str) -> str:
     """The address this machine reaches a server bound to ``bind`` at."""
     return "127.0.0.1" if bind in ("127.0.0.1", "0.0.0.0", "localhost") else bind
@@ -133,12 +151,60 @@ def check_ports_free(bind: str, ports: dict[str, int]) -> None:
                 ) from None
 
 
-def start_server(sink: Sink, timeout_s: float = 30.0) -> subprocess.Popen:
-    """Start the web viewer and its gRPC server with no file, and wait until the gRPC port
-    accepts connections; recordings are then sent to it (idle, it costs no CPU)."""
-    check_ports_free(sink.bind, {"--web-port": sink.web_port, "--grpc-port": sink.grpc_port})
-    command = _serve_command(sink.bind, sink.web_port, sink.grpc_port)
-    return _start_listening(command, reachable_host(sink.bind), sink.grpc_port, timeout_s)
+class ServedViewer:
+    """The served web viewer: Rerun's gRPC server on 127.0.0.1, which recordings are sent
+    to, and the page that serves the viewer and forwards its stream, on ``bind`` with the
+    session's token (``garnet_viz.web.viewer_front``); stopped and awaited as one process."""
+
+    def __init__(self, grpc: subprocess.Popen, page: subprocess.Popen, *, link: str) -> None:
+        self.grpc, self.page, self.link = grpc, page, link
+        self.pid = grpc.pid  # Rerun's server, which holds the recordings
+
+    @property
+    def pids(self) -> tuple[int, int]:
+        return self.grpc.pid, self.page.pid
+
+    def poll(self) -> int | None:
+        """None while both serve, else the exit code of the first that stopped."""
+        for process in (self.grpc, self.page):
+            if process.poll() is not None:
+                return process.returncode
+        return None
+
+    def terminate(self) -> None:
+        self.page.terminate()
+        self.grpc.terminate()
+
+    def wait(self, timeout: float | None = None) -> int:
+        self.page.wait(timeout)
+        return self.grpc.wait(timeout)
+
+    def kill(self) -> None:
+        self.page.kill()
+        self.grpc.kill()
+
+
+def start_server(sink: Sink, timeout_s: float = 30.0) -> ServedViewer:
+    """Start Rerun's gRPC server with no file on 127.0.0.1 (it asks no token) and the page
+    that serves the web viewer on ``sink.bind``, one port for the viewer and its stream,
+    guarded by a token (``$GARNET_VIZ_TOKEN``, else a new one); wait until both accept
+    connections. Recordings are then sent to the gRPC server (idle, it costs no CPU)."""
+    import secrets
+
+    check_ports_free(sink.bind, {"--web-port": sink.web_port})
+    check_ports_free(SERVE_HOST, {"--grpc-port": sink.grpc_port})
+    token = os.environ.get(TOKEN_ENV) or secrets.token_urlsafe(24)
+    grpc = start_grpc_server(SERVE_HOST, sink.grpc_port, timeout_s)
+    command = [sys.executable, "-m", "garnet_viz.web.viewer_front", "--bind", sink.bind]
+    command += ["--port", str(sink.web_port), "--grpc-port", str(sink.grpc_port)]
+    try:
+        env = {**os.environ, TOKEN_ENV: token}  # not in the command line, which ps shows
+        page = _start_listening(command, reachable_host(sink.bind), sink.web_port, timeout_s, env)
+    except BaseException:
+        grpc.terminate()
+        raise
+    link = f"http://{reachable_host(sink.bind)}:{sink.web_port}/?token={token}"
+    return ServedViewer(grpc, page, link=link)
 
 
 def start_grpc_server(bind: str, port: int, timeout_s: float = 30.0) -> subprocess.Popen:
@@ -150,11 +216,11 @@ def start_grpc_server(bind: str, port: int, timeout_s: float = 30.0) -> subproce
 
 
 def _start_listening(
-    command: list[str], host: str, port: int, timeout_s: float
+    command: list[str], host: str, port: int, timeout_s: float, env: dict | None = None
 ) -> subprocess.Popen:
     import socket
 
-    process = _spawn(command)
+    process = _spawn(command, env)
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
         if process.poll() is not None:
@@ -168,7 +234,7 @@ def _start_listening(
     raise RuntimeError(f"the viewer server did not open port {port} in {timeout_s} s")
 
 
-def stop_server(process: subprocess.Popen, timeout_s: float = 10.0) -> None:
+def stop_server(process: subprocess.Popen | ServedViewer, timeout_s: float = 10.0) -> None:
     """Stop a viewer server and wait until it has gone (its port free again); one that
     does not end within ``timeout_s`` of SIGTERM is killed."""
     process.terminate()
@@ -179,10 +245,11 @@ def stop_server(process: subprocess.Popen, timeout_s: float = 10.0) -> None:
         process.wait(timeout=timeout_s)
 
 
-def _spawn(command: list[str]) -> subprocess.Popen:
+def _spawn(command: list[str], env: dict | None = None) -> subprocess.Popen:
     """A viewer process, quiet, that dies with this one (see ``_die_with_parent``)."""
     return subprocess.Popen(
         command,
+        env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         preexec_fn=_die_with_parent if sys.platform == "linux" else None,
@@ -207,7 +274,7 @@ def grpc_url(bind: str, port: int) -> str:
 
 def served_url(sink: Sink) -> str:
     """The gRPC address recordings are sent to when serving."""
-    return grpc_url(sink.bind, sink.grpc_port)
+    return grpc_url(SERVE_HOST, sink.grpc_port)
 
 
 def merge_rrd(parts: list[Path], out: Path) -> Path:
@@ -220,16 +287,15 @@ def merge_rrd(parts: list[Path], out: Path) -> Path:
     return out
 
 
-def serving_line(sink: Sink) -> str:
-    """Where the served viewer is, for the console."""
-    url = viewer_url(sink.bind, sink.web_port, sink.grpc_port)
-    return f"serving the viewer at {url} (bound to {sink.bind})"
+def serving_line(server: ServedViewer) -> str:
+    """Where the served viewer is, for the console: its link, with the token."""
+    return f"serving the viewer at {server.link}"
 
 
-def wait_for_ctrl_c(process: subprocess.Popen, sink: Sink) -> None:
+def wait_for_ctrl_c(process: ServedViewer, sink: Sink) -> None:
     """Print the viewer's address and keep serving until Ctrl-C (or SIGTERM, which the
     command runner makes the same) or the server exits; the server has gone on return."""
-    print(f"{serving_line(sink)}; Ctrl-C to stop")
+    print(f"{serving_line(process)}; Ctrl-C to stop")
     try:
         while process.poll() is None:
             time.sleep(0.5)
