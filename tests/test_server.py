@@ -234,11 +234,11 @@ def test_a_key_error_of_a_bug_answers_500_not_404_and_keeps_its_traceback(
         raise KeyError("a bug's missing key")
 
     monkeypatch.setattr(page.workbench, "sequence_rrd", broken)
-    status, body = get(page, f"/rrd/{page.token}/any_video_01.rrd")
+    status, body = get(page, f"/rrd/{page.recordings}/any_video_01.rrd")
     assert status == 500 and b"internal error" in body
     assert "KeyError" in capsys.readouterr().err
     monkeypatch.undo()
-    assert get(page, f"/rrd/{page.token}/nosuch_video_01.rrd")[0] == 404  # a name of none
+    assert get(page, f"/rrd/{page.recordings}/nosuch_video_01.rrd")[0] == 404  # a name of none
 
 
 def test_a_fold_that_is_not_a_number_gets_400_on_the_maps_page(tmp_path):

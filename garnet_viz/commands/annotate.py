@@ -13,6 +13,7 @@ from garnet_viz.commands.args import (
     add_seed,
     rules_from_args,
 )
+from garnet_viz.errors import MissingFile, UsageError
 
 TOKEN_ENV = "GARNET_VIZ_TOKEN"  # as web.guard's, without loading the web stack to parse
 NAME = "annotate"
@@ -68,12 +69,12 @@ def page_options(args: argparse.Namespace) -> dict:
     from garnet_viz.web.guard import session_token
 
     token = args.token if args.token is not None else os.environ.get(TOKEN_ENV)
-    session_token(token, args.bind)  # ValueError: a token refused, or none beyond loopback
+    session_token(token, args.bind)  # UsageError: a token refused, or none beyond loopback
     if (args.certfile is None) != (args.keyfile is None):
-        raise ValueError("--certfile and --keyfile go together")
+        raise UsageError("--certfile and --keyfile go together")
     for file in (args.certfile, args.keyfile):
         if file is not None and not os.path.isfile(file):
-            raise ValueError(f"{file}: no such file")
+            raise MissingFile(f"{file}: no such file")
     return {"token": token, "certfile": args.certfile, "keyfile": args.keyfile}
 
 

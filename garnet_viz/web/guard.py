@@ -26,6 +26,7 @@ from http import HTTPStatus
 from http.cookies import CookieError, SimpleCookie
 from urllib.parse import parse_qs, unquote
 
+from garnet_viz.errors import UsageError
 from garnet_viz.viz.sinks import is_loopback
 from garnet_viz.web.errors import RequestError, bad
 from garnet_viz.web.limits import send_json
@@ -51,13 +52,13 @@ def session_token(given: str | None, bind: str) -> str | None:
         return secrets.token_urlsafe(24)
     if given == "":
         if not is_loopback(bind):
-            raise ValueError(
+            raise UsageError(
                 f"--token '': a server bound to {bind} is reached from other machines "
                 "and needs a token; bind 127.0.0.1 to go without one"
             )
         return None
     if not GIVEN_TOKEN.fullmatch(given):
-        raise ValueError(
+        raise UsageError(
             "--token: give 16 to 256 characters of A-Z, a-z, 0-9 and ._~- (it travels in a "
             "link and a cookie)"
         )

@@ -19,6 +19,7 @@ from http import HTTPStatus
 from pathlib import Path
 from typing import Any
 
+from garnet_viz.errors import UnknownName
 from garnet_viz.viz.sinks import grpc_url
 from garnet_viz.web.errors import RequestError
 from garnet_viz.web.guard import TOKEN_ENV, Access, session_token
@@ -49,10 +50,10 @@ class ViewerPage:
         raise RequestError(HTTPStatus.NOT_FOUND, f"no action {action!r}")
 
     def recording(self, name: str) -> bytes:
-        raise KeyError(name)
+        raise UnknownName(name)  # the viewer's page serves no recording by address
 
-    def frame_bytes(self, file: Path) -> bytes:
-        raise FileNotFoundError(file)
+    def frame_bytes(self, file: Path) -> bytes | None:
+        return None  # nor any frame
 
 
 def front(bind: str, port: int, grpc_port: int, token: str | None) -> Serving:
