@@ -8,6 +8,7 @@ import sys
 import urllib.request
 
 import pandas as pd
+from page_config import page_config
 from processes import lines_until, started, stop
 
 from garnet_viz.cli import main
@@ -52,7 +53,7 @@ def test_the_annotate_command_serves_the_labels_until_terminated(trained):
         link = re.search(r"at (http://127\.0\.0\.1:\d+/)\?token=([\w-]+)", lines[-1])
         assert link, "".join(lines)
         page = urllib.request.urlopen(link.group(0)[3:], timeout=60).read().decode()
-        assert "const MODE" in page
+        assert page_config(page)["mode"] == "annotate"
         request = urllib.request.Request(
             f"{link.group(1)}api/state", headers={TOKEN_HEADER: link.group(2)}
         )

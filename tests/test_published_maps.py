@@ -5,6 +5,7 @@ import json
 import pandas as pd
 import pytest
 from authors_files import write_published_map
+from page_config import page_config
 from rrd_table import read_rrd, values
 
 from garnet_viz.cli import main
@@ -121,7 +122,7 @@ def test_the_annotation_page_opens_the_maps_read_only_and_names_a_clicked_video(
     with session_servers(session) as page:
         page.start()
         html = urllib.request.urlopen(page.link, timeout=30).read().decode()
-        assert 'const MODE = "maps"' in html
+        assert page_config(html)["mode"] == "maps"
         request = urllib.request.Request(
             page.url + "api/select_video",
             json.dumps({"sequence": row.sequence}).encode(),

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 from authors_files import write_published_map
+from page_config import page_config, page_scripts
 from trained_fixture import copy_trained
 
 from garnet_viz.cli import main
@@ -20,9 +21,17 @@ from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
 from garnet_viz.pipeline.map_session import MapSession
 from garnet_viz.pipeline.workbench import Workbench
-from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer, Limits, session_servers
+from garnet_viz.web.server import (
+    PAGE,
+    TOKEN_HEADER,
+    AnnotationServer,
+    Limits,
+    page_with_config,
+    session_servers,
+)
 
 GRPC = "rerun+http://127.0.0.1:1/proxy"
+MODULE = {"type": "module", "src": "/page.js"}  # the page's script, a module of its own
 
 
 @pytest.fixture(scope="module")
@@ -316,6 +325,34 @@ def test_on_loopback_too_the_page_needs_the_token_and_other_hosts_are_refused(pa
     headers = {"Host": host(page, "garnet-box.lan"), TOKEN_HEADER: page.token}
     status, body = get(page, "/api/state", headers)
     assert status == 403 and b"unexpected Host" in body
+
+
+def test_the_pages_settings_are_data_with_its_mode_viewer_address_and_recordings_key(page):
+    for name in ("127.0.0.1", "localhost"):  # the viewer asks the name the browser used
+        headers = {"Host": host(page, name), TOKEN_HEADER: page.token}
+        status, html = get(page, "/", headers)
+        assert status == 200 and page_config(html) == {
+            "mode": "workbench",
+            "viewer": f"rerun+http://{host(page, name)}/proxy",
+            "recordings": page.recordings,
+        }
+    scripts = [attrs for attrs, _ in page_scripts(html)]
+    assert scripts == [{"type": "application/json", "id": "config"}, MODULE]
+    assert get(page, "/page.js")[0] == 403  # the page's script needs the session too
+    status, script = get(page, "/page.js", {TOKEN_HEADER: page.token})
+    assert status == 200 and b'JSON.parse(document.getElementById("config")' in script
+    assert page.token.encode() not in script
+
+
+def test_a_setting_that_holds_a_script_end_stays_inside_the_settings_element():
+    config = {"mode": "annotate", "viewer": "</script><script>alert(1)</script><!--&amp;"}
+    html = page_with_config(PAGE.read_text(), config)
+    assert page_config(html) == config  # read back as written, by an HTML parser
+    scripts = [attrs for attrs, _ in page_scripts(html)]
+    assert scripts == [{"type": "application/json", "id": "config"}, MODULE]
+    assert b"</script><script>" not in html and b"<!--&amp;" not in html
+    with pytest.raises(ValueError, match="2 places for its settings"):
+        page_with_config(PAGE.read_text() * 2, config)
 
 
 def test_the_page_opened_as_localhost_may_edit(page):

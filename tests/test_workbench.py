@@ -1,12 +1,12 @@
 """The workbench: every test video listed, each sequence's recording made on demand, and
 the page's server handing recordings to the viewer only with the session's token."""
 
-import json
 import re
 import urllib.error
 import urllib.request
 
 import pytest
+from page_config import page_config
 from rrd_table import play_state, read_rrd, recording_names
 
 from garnet_viz.pipeline.annotation import AnnotationSession
@@ -94,10 +94,10 @@ def test_recordings_and_the_list_need_the_token(workbench):
         assert get(server, "/api/videos")[0] == 403
         status, body = get(server, "/api/videos", token)
         assert status == 200 and sequence.encode() in body
-        html = get(server, "/", token)[1]
-        assert b'"workbench"' in html  # the page opens as the workbench
+        config = page_config(get(server, "/", token)[1])
+        assert config["mode"] == "workbench"  # the page opens as the workbench
         # the viewer fetches with no cookie: the page's key opens the recordings, alone
-        assert json.dumps(server.recordings).encode() in html
+        assert config["recordings"] == server.recordings
         status, data = get(server, f"/rrd/{server.recordings}/{sequence}.rrd")
         assert status == 200 and data.startswith(b"RRF2")
         assert get(server, f"/rrd/{'x' * len(server.recordings)}/{sequence}.rrd")[0] == 403

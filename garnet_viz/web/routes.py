@@ -1,5 +1,5 @@
-"""What the page's server answers, as a Starlette application: the page, the viewer's
-bundle, the API calls (``web.api``), the recordings and frames the viewer and the panel
+"""What the page's server answers, as a Starlette application: the page and its script,
+the viewer's bundle, the API calls (``web.api``), the recordings and frames the viewer and the panel
 fetch, and the viewer's gRPC-web stream (``web.proxy``); wrapped in the checks of who
 may ask (``web.guard``) and how many at once (``web.limits``).
 
@@ -47,11 +47,12 @@ class PageServer(Protocol):
     """What the routes ask of the server they serve (``web.server.AnnotationServer``)."""
 
     assets: Path
+    script: Path | None  # the page's module (page.js), or None: a page with none
     limits: Limits
     frames: Any  # the session's NearestFrames, or None on a database of maps
     workbench: Any  # the Workbench, or None on the Annotate page alone
 
-    def page(self) -> bytes: ...
+    def page(self, viewer: str) -> bytes: ...
 
     def act(self, action: str, body: Any) -> dict | list: ...
 
@@ -67,8 +68,14 @@ class Endpoints:
         self.server = server
 
     async def page(self, request: Request) -> Response:
-        html = await run_in_threadpool(self.server.page)
+        # the viewer's stream from this server, by the name the browser asked it by (the
+        # guard has checked the Host): a browser on another machine asks the name it knows
+        viewer = f"rerun+{request.url.scheme}://{request.headers['host']}/proxy"
+        html = await run_in_threadpool(self.server.page, viewer)
         return Response(html, media_type="text/html; charset=utf-8", headers=PAGE_HEADERS)
+
+    async def script(self, request: Request) -> Response:
+        return FileResponse(self.server.script, media_type="text/javascript", headers=NO_STORE)
 
     async def asset(self, request: Request) -> Response:
         name = request.url.path.removeprefix("/")
@@ -118,6 +125,8 @@ def application(server: PageServer, access: Access, proxy: ViewerProxy):  # noqa
         Route("/api/{action}", answer.api, methods=["GET", "POST"]),
         Route(READ_MESSAGES, proxy),
     ]
+    if server.script is not None:
+        routes.append(Route("/page.js", answer.script))
     if server.frames is not None:
         routes.append(Route("/frame/{rest:path}", answer.frame))
     if server.workbench is not None:

@@ -48,6 +48,12 @@ from garnet_viz.web.serving import Serving, listening, viewer_assets
 __all__ = ["TOKEN_HEADER", "AnnotationServer", "Limits", "session_servers", "viewer_assets"]
 
 PAGE = Path(__file__).with_name("page.html")
+SCRIPT = Path(__file__).with_name("page.js")
+CONFIG = "__CONFIG__"  # in page.html: the text of its JSON element of settings
+# Written as \u escapes, the three characters that could end the element or start markup
+# in it (``</script>``, ``<!--``); JSON.parse reads them back. Jinja's ``tojson`` does the
+# same, but three replacements do not warrant a template engine.
+HTML_SAFE = {ord("<"): "\\u003c", ord(">"): "\\u003e", ord("&"): "\\u0026"}
 GRPC_HOST = "127.0.0.1"  # Rerun's gRPC server, whatever the page's --bind
 
 
@@ -75,6 +81,7 @@ class AnnotationServer:
         self.limits = limits
         self.token = session_token(token, bind)  # None: no token (loopback only)
         self.assets = viewer_assets()
+        self.script = SCRIPT
         self.bind = bind
         self.secure = certfile is not None
         self.upstream = upstream_of(grpc_url)  # Rerun's gRPC server, on loopback
@@ -117,13 +124,13 @@ class AnnotationServer:
         """Stop serving (open streams are cut after a moment) and close the socket."""
         self._serving.close()
 
-    def page(self) -> bytes:
-        """The page, with its mode and the key of its recordings' addresses filled in (it
-        builds the viewer's address itself)."""
+    def page(self, viewer: str) -> bytes:
+        """The page, with its settings filled in: its mode, the address ``viewer`` of the
+        viewer's stream, and the key of its recordings' addresses."""
         mode = "maps" if isinstance(self.session, MapSession) else "annotate"
         mode = "workbench" if self.workbench else mode
-        text = PAGE.read_text().replace("__MODE__", json.dumps(mode))
-        return text.replace("__RECORDINGS__", json.dumps(self.recordings)).encode()
+        config = {"mode": mode, "viewer": viewer, "recordings": self.recordings}
+        return page_with_config(PAGE.read_text(), config)
 
     def act(self, action: str, body) -> dict | list:  # noqa: ANN001 (any JSON value)
         """One API call: the session method it names, with the page's arguments checked
@@ -168,6 +175,14 @@ class AnnotationServer:
         if name == FOLDS_RECORDING:
             return self.workbench.folds_rrd()
         return self.workbench.sequence_rrd(name)
+
+
+def page_with_config(template: str, config: dict) -> bytes:
+    """``template`` with ``config`` as the JSON of its settings' element (``CONFIG``),
+    written so that no value can end the element: a value is data, never markup or code."""
+    if template.count(CONFIG) != 1:
+        raise ValueError(f"the page has {template.count(CONFIG)} places for its settings, not 1")
+    return template.replace(CONFIG, json.dumps(config).translate(HTML_SAFE)).encode()
 
 
 @contextlib.contextmanager

@@ -37,12 +37,14 @@ class ViewerPage:
 
     frames = None
     workbench = None
+    script = None  # the viewer's page keeps its few lines of script inline
 
     def __init__(self, limits: Limits) -> None:
         self.limits = limits
         self.assets = viewer_assets()
 
-    def page(self) -> bytes:
+    def page(self, viewer: str) -> bytes:
+        """The viewer's page, as it is: it builds the viewer's address itself."""
         return PAGE.read_bytes()
 
     def act(self, action: str, body: Any) -> dict:
