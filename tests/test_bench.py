@@ -67,7 +67,7 @@ def test_the_bench_reports_the_training_seconds_the_default_networks_recorded(
     shutil.copytree(checkpoints, tmp_path / "checkpoints")
     found = recorded_training_check()
     recorded = {
-        p.name: read_checkpoint_meta(p)["train_seconds"]
+        p.name: read_checkpoint_meta(p).train_seconds
         for p in sorted((tmp_path / "checkpoints").glob("*_cpu_depth.pt"))
     }
     assert found["networks"] == 4 and found["train_seconds"] == recorded

@@ -161,8 +161,8 @@ def test_validation_garments_are_unseen_in_training_and_marked_in_the_points(tmp
     fold = db.fold(1)
     held = TrainRequest("shape", fold, tiny_config(), out=tmp_path, validation="garments")
     meta = read_checkpoint_meta(train(db.index, db.labels, held, progress=False))
-    assert meta["validation_garments"] == ["jeans_3", "towels_3"]
-    assert meta["train_garments"] == ["jeans_2", "towels_2"]
+    assert meta.validation_garments == ["jeans_3", "towels_3"]
+    assert meta.train_garments == ["jeans_2", "towels_2"]
     splits = split_sequences(db.index, fold, "garments", {g: g[0] for g in fold.train})
     garments = db.index.sequences.garment_id
     assert set(garments[splits["val"]]) == {"jeans_3", "towels_3"}
@@ -208,7 +208,7 @@ def test_a_network_trains_and_maps_every_frame_at_an_input_size_between_multiple
     config = with_overrides(tiny_config(), {"input_size": "40"})
     path = train(db.index, db.labels, TrainRequest("shape", db.fold(1), config, out=tmp_path))
     model, meta = load_checkpoint(path)
-    assert meta["input_size"] == model.input_size == 40
+    assert meta.input_size == model.input_size == 40
     table = embed_database(db.index, [path], db.labels.fingerprint)
     assert len(table) == len(db.index.frames[db.index.frames.modality == "depth"])
     assert np.isfinite(table[["x", "y"]].to_numpy()).all()
@@ -243,10 +243,10 @@ def test_stretch_augmentation_changes_the_width_alone():
 def test_checkpoint_round_trip_and_mismatch_refusal(trained):
     db, request, path = trained
     model, meta = load_checkpoint(path)
-    assert meta["task"] == "weight" and meta["fold"] == 1 and meta["epochs"] == 2
-    assert meta["class_names"] == ["light", "medium", "heavy"]
-    assert meta["train_garments"] == list(request.fold.train)
-    assert model.mirror_average and meta["train_config"]["mirror_average"]  # the cpu recipe
+    assert meta.task == "weight" and meta.fold == 1 and meta.epochs == 2
+    assert meta.class_names == ["light", "medium", "heavy"]
+    assert meta.train_garments == list(request.fold.train)
+    assert model.mirror_average and meta.train_config["mirror_average"]  # the cpu recipe
     raw = torch.load(path, weights_only=True)
     reloaded = GarNet(32, mirror_average=True)
     reloaded.load_state_dict(raw["state_dict"])
@@ -310,14 +310,12 @@ def test_points_come_from_the_garment_window_the_network_trained_on(trained):
 
     db, request, path = trained
     model, meta = load_checkpoint(path)
-    assert (
-        meta["garment_window"] == request.config.garment_window == get_config("cpu").garment_window
-    )
+    assert meta.garment_window == request.config.garment_window == get_config("cpu").garment_window
     table = embed_database(db.index, [path], db.labels.fingerprint)
     rows = db.index.frames[db.index.frames.modality == "depth"].sort_values(["sequence", "frame"])
-    for window, same in ((meta["garment_window"], True), (0.0, False)):
-        frames = load_frames_parallel(list(rows.path), meta["input_size"], window=window)
-        points = embed_frames(model, frames, meta["mean"], meta["std"])
+    for window, same in ((meta.garment_window, True), (0.0, False)):
+        frames = load_frames_parallel(list(rows.path), meta.input_size, window=window)
+        points = embed_frames(model, frames, meta.mean, meta.std)
         assert np.allclose(points, table[["x", "y"]], atol=1e-5) is same
 
 
@@ -453,8 +451,8 @@ def test_bf16_training_trains_and_records_its_precision(trained, tmp_path):
     config = dataclasses.replace(request.config, precision="bf16", epochs=1)
     bf16 = TrainRequest(request.task, request.fold, config, out=tmp_path)
     meta = read_checkpoint_meta(train(db.index, db.labels, bf16, progress=False))
-    assert meta["train_config"]["precision"] == "bf16"
-    assert np.isfinite(meta["history"][-1]["loss"])
+    assert meta.train_config["precision"] == "bf16"
+    assert np.isfinite(meta.history[-1]["loss"])
     with pytest.raises(ValueError, match="bad precision 'fp16'"):
         dataclasses.replace(request.config, precision="fp16")
 

@@ -15,6 +15,7 @@ from garnet_viz.cli import main
 from garnet_viz.data import index as index_module
 from garnet_viz.data.index import hash_frame_files, index_database
 from garnet_viz.data.synth.database import SIMULATION_FILE, SynthConfig, synthesise_database
+from garnet_viz.model.checkpoint_meta import CheckpointMeta
 from garnet_viz.model.checkpoints import read_checkpoint_meta
 from garnet_viz.model.provenance import CPU_FLAGS, LIBRARIES, kernel_level
 from garnet_viz.pipeline.evaluation import run_evaluation
@@ -51,13 +52,13 @@ def test_the_evaluation_meta_names_the_machine_versions_frames_and_networks(trai
     assert sorted(Path(c["path"]) for c in meta["checkpoints"]) == used
     for record in meta["checkpoints"]:
         assert record["sha256"] == hashlib.sha256(Path(record["path"]).read_bytes()).hexdigest()
-        assert record["kernels"] == read_checkpoint_meta(record["path"])["kernels"]
+        assert record["kernels"] == read_checkpoint_meta(record["path"]).kernels
 
 
 def test_a_network_trained_without_the_setting_records_the_level_torch_runs_at(trained):
     _, checkpoints = trained
     for path in checkpoints.glob("*.pt"):
-        assert read_checkpoint_meta(path)["kernels"] == kernel_level()
+        assert read_checkpoint_meta(path).kernels == kernel_level()
 
 
 def test_the_digest_changes_when_a_frame_changes_its_bytes_but_not_its_size(tmp_path):
@@ -117,7 +118,7 @@ def test_kernels_cannot_be_pinned_where_torch_already_runs_in_the_process(
     assert not out.exists()
 
 
-def _train_in_a_process(command: list[str], out: Path) -> dict:
+def _train_in_a_process(command: list[str], out: Path) -> CheckpointMeta:
     env = {k: v for k, v in os.environ.items() if k not in PINS}
     subprocess.run(command, check=True, env=env, capture_output=True, timeout=300)
     return read_checkpoint_meta(out / "shape_fold1_cpu_depth.pt")
@@ -128,7 +129,7 @@ def test_train_with_avx2_kernels_records_them_in_the_checkpoint(tmp_path):
     root, out = tiny_database(tmp_path / "db"), tmp_path / "ck"
     script = Path(sys.executable).with_name("garnet-viz")
     argv = [str(script), "train", str(root), *TINY_TRAINING, "--kernels", "avx2"]
-    assert _train_in_a_process([*argv, "--out", str(out)], out)["kernels"] == "avx2"
+    assert _train_in_a_process([*argv, "--out", str(out)], out).kernels == "avx2"
 
 
 @pytest.mark.slow
@@ -137,4 +138,4 @@ def test_a_process_that_imported_torch_first_starts_again_with_the_kernels_pinne
     # torch runs a kernel, at its own level, before the command starts
     code = "import sys, torch; torch.ones(2).sum(); import garnet_viz.cli as c; sys.exit(c.main())"
     argv = [sys.executable, "-c", code, "train", str(root), *TINY_TRAINING, "--kernels", "avx2"]
-    assert _train_in_a_process([*argv, "--out", str(out)], out)["kernels"] == "avx2"
+    assert _train_in_a_process([*argv, "--out", str(out)], out).kernels == "avx2"

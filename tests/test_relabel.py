@@ -1,5 +1,6 @@
 """Versioned weight labels: atomic history, revert, refusals, and exact recomputation."""
 
+import dataclasses
 import re
 from pathlib import Path
 
@@ -240,21 +241,23 @@ def test_retrain_trains_each_weight_network_again_with_its_own_recipe(trained_co
     paths = [*train_own_weight_networks(root, checkpoints, folds=(1,))]
     paths.append(checkpoints / checkpoint_name("weight", 2, "cpu", "depth"))
     before = [read_checkpoint_meta(p) for p in paths]
-    assert [m["train_config"]["share_map"] for m in before] == [False, True]
+    assert [m.train_config["share_map"] for m in before] == [False, True]
     common = [str(root), "--checkpoints", str(checkpoints)]
     assert main(["relabel", *common, "--set", "towels_1=medium", "--retrain"]) == 0
     labels = open_database(root).labels.fingerprint
     for path, old in zip(paths, before, strict=True):
         new = read_checkpoint_meta(path)
-        assert new["label_fingerprint"] == labels != old["label_fingerprint"]
+        assert new.label_fingerprint == labels != old.label_fingerprint
         # the same recipe (tiny, 32x32, two epochs of two steps), not the cpu config's
-        assert new["train_config"] == old["train_config"]
+        assert new.train_config == old.train_config
         # the backbone: the fold's shape network in this folder (the copy's, not the original's)
-        assert new["backbone_from"] == str(checkpoints / Path(old["backbone_from"]).name)
+        assert new.backbone_from == str(checkpoints / Path(old.backbone_from).name)
         training_figures = {"label_fingerprint", "label_source", "train_seconds", "history"}
-        assert {k for k in new if new[k] != old.get(k)} <= training_figures | {"backbone_from"}
-    assert read_checkpoint_meta(paths[0])["epochs"] == 2  # trained again, not shared
-    assert len(read_checkpoint_meta(paths[0])["history"]) == 2
+        stored, before_stored = new.as_dict(), old.as_dict()
+        changed = {k for k in stored if stored[k] != before_stored.get(k)}
+        assert changed <= training_figures | {"backbone_from"}
+    assert read_checkpoint_meta(paths[0]).epochs == 2  # trained again, not shared
+    assert len(read_checkpoint_meta(paths[0]).history) == 2
     assert not list(checkpoints.glob("*.partial.pt"))
 
 
@@ -274,7 +277,7 @@ def test_a_retrain_job_rebuilds_every_recorded_setting(trained):
         "input_size": "32",
     }
     request = job.requests(open_database(root))[-1]
-    assert request.path == path and request.config.as_dict() == meta["train_config"]
+    assert request.path == path and request.config.as_dict() == meta.train_config
     assert request.backbone_from == checkpoints / checkpoint_name("shape", 1, "cpu", "depth")
 
 
@@ -284,6 +287,6 @@ def test_a_retrain_refuses_a_setting_this_version_does_not_know(trained):
 
     root, checkpoints = trained
     meta = read_checkpoint_meta(checkpoints / checkpoint_name("weight", 1, "cpu", "depth"))
-    meta = {**meta, "train_config": {**meta["train_config"], "dropout": 0.5}}
+    meta = dataclasses.replace(meta, train_config={**meta.train_config, "dropout": 0.5})
     with pytest.raises(ValueError, match=r"weight fold 1 was trained with settings .*\(dropout\)"):
         retrain_job(meta, checkpoints)

@@ -42,8 +42,8 @@ def test_two_seeds_give_two_checkpoints_that_name_their_seed_and_differ(two_seed
     other = checkpoints / checkpoint_name("shape", 1, "cpu", "depth", OTHER)
     assert own.name == "shape_fold1_cpu_depth.pt"
     assert other.name == f"shape_fold1_cpu_depth_seed{OTHER}.pt"
-    assert read_checkpoint_meta(own)["seed"] == 42
-    assert read_checkpoint_meta(other)["seed"] == OTHER
+    assert read_checkpoint_meta(own).seed == 42
+    assert read_checkpoint_meta(other).seed == OTHER
     a, b = (read_checkpoint(p)["state_dict"]["backbone.conv1.weight"] for p in (own, other))
     assert not torch.equal(a, b)
 
@@ -52,7 +52,7 @@ def test_a_seeds_weight_map_is_that_seeds_shape_map(two_seeds):
     _, checkpoints = two_seeds
     meta = read_checkpoint_meta(checkpoints / checkpoint_name("weight", 2, "cpu", "depth", OTHER))
     shape = checkpoints / checkpoint_name("shape", 2, "cpu", "depth", OTHER)
-    assert meta["share_map"] and meta["backbone_from"] == str(shape)
+    assert meta.share_map and meta.backbone_from == str(shape)
 
 
 def test_seeds_and_set_seed_together_are_refused(trained):

@@ -69,11 +69,14 @@ def test_a_checkpoints_metadata_reads_the_same_without_torch_as_with_it(trained)
         assert read_meta_without_torch(path) == with_torch
 
 
-def test_a_checkpoint_holding_more_than_tensors_and_data_is_read_by_torch(tmp_path):
+def test_a_checkpoint_holding_more_than_tensors_and_data_is_read_by_torch(trained, tmp_path):
+    _, checkpoints = trained
+    made = read_checkpoint_meta(sorted(checkpoints.glob("*.pt"))[0]).as_dict()
+    stored = {**made, "device": torch.device("cpu")}
     path = tmp_path / "odd.pt"
-    save_checkpoint(path, GarNet(32), {"task": "shape", "device": torch.device("cpu")})
+    save_checkpoint(path, GarNet(32), stored)
     assert read_meta_without_torch(path) is None  # a torch.device: not this reader's
-    assert read_checkpoint_meta(path) == {"task": "shape", "device": torch.device("cpu")}
+    assert read_checkpoint_meta(path).as_dict() == stored
     (tmp_path / "broken.pt").write_bytes(path.read_bytes()[:200])
     assert read_meta_without_torch(tmp_path / "broken.pt") is None
     with pytest.raises(ValueError, match="broken.pt: not a readable garnet_viz checkpoint"):
@@ -86,13 +89,13 @@ def test_reading_a_checkpoints_metadata_does_not_import_torch(trained):
     code = (
         "import sys; from garnet_viz.model.checkpoints import read_checkpoint_meta; "
         f"meta = read_checkpoint_meta({str(path)!r}); "
-        "print(meta['task'], 'torch' in sys.modules)"
+        "print(meta.task, 'torch' in sys.modules)"
     )
     done = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=TOP
     )
     assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == [read_checkpoint_meta(path)["task"], "False"]
+    assert done.stdout.split() == [read_checkpoint_meta(path).task, "False"]
 
 
 GARMENTS = [f"{shape}_{k}" for shape in ("jeans", "towels", "shirts") for k in (1, 2, 3)]

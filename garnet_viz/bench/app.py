@@ -160,7 +160,7 @@ def recorded_training_check() -> dict | None:
     found = default_database_checkpoints()
     if not found:
         return None
-    seconds = {path.name: read_checkpoint_meta(path)["train_seconds"] for path in found}
+    seconds = {path.name: read_checkpoint_meta(path).train_seconds for path in found}
     total = sum(seconds.values())
     return {
         "networks": len(seconds),

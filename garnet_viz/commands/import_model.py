@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"fold {args.fold}: the authors' folds are 1-4")
     path = import_authors_model(args.file, args.task, args.fold, args.modality, args.out)
     meta = read_checkpoint_meta(path)
-    source, size = meta["imported_from"], meta["input_size"]
+    source, size = meta.imported_from, meta.input_size
     print(
         f"wrote {path}: {args.task} fold {args.fold} ({args.modality}, paper config, "
         f"{size}x{size} frames, as its head was made for; the authors' normalisation) "

@@ -7,7 +7,6 @@ read or written: the metadata is read without it (``model.meta_reader``).
 
 from __future__ import annotations
 
-import copy
 import hashlib
 import json
 from pathlib import Path
@@ -15,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 from garnet_viz.data.atomic import write_bytes_atomic, write_text_atomic
 from garnet_viz.errors import GarnetVizError, MissingFile, UnreadableFile
+from garnet_viz.model.checkpoint_meta import CheckpointMeta
 from garnet_viz.model.configs import own_seed
 from garnet_viz.model.meta_reader import read_meta_without_torch
 
@@ -39,21 +39,17 @@ def checkpoint_name(
     return f"{task}_fold{fold}_{config}_{modality}{tail}.pt"
 
 
-def seed_of(meta: dict[str, Any]) -> int:
-    """The training seed a checkpoint records (its config's own seed for an imported
-    network, which records none)."""
-    if "seed" in meta:
-        return int(meta["seed"])
-    recorded = meta.get("train_config", {}).get("seed")
-    return int(recorded) if recorded is not None else own_seed(meta.get("config", ""))
-
-
-def save_checkpoint(path: str | Path, model: GarNet, meta: dict[str, Any], **extra) -> None:
-    """Write weights, metadata and any extra state (optimiser, for resuming) atomically."""
+def save_checkpoint(
+    path: str | Path, model: GarNet, meta: CheckpointMeta | dict[str, Any], **extra
+) -> None:
+    """Write weights, metadata (a record, or the dictionary to store as it is) and any
+    extra state (optimiser, for resuming) atomically."""
     import io
 
     import torch
 
+    if isinstance(meta, CheckpointMeta):
+        meta = meta.as_dict()
     buffer = io.BytesIO()
     torch.save({"state_dict": model.state_dict(), "meta": meta, **extra}, buffer)
     write_bytes_atomic(path, buffer.getvalue())
@@ -76,7 +72,7 @@ def read_checkpoint(path: str | Path, mmap: bool = False) -> dict[str, Any]:
 _META_MEMO: dict[tuple[str, int, int, int], dict[str, Any]] = {}
 
 
-def read_checkpoint_meta(path: str | Path) -> dict[str, Any]:
+def read_checkpoint_meta(path: str | Path) -> CheckpointMeta:
     """A checkpoint's metadata without reading its weights (nor importing torch, where
     ``model.meta_reader`` reads the file), for the start-up checks of which networks are
     usable. Read once per file version in a process (a start asks six
@@ -90,49 +86,24 @@ def read_checkpoint_meta(path: str | Path) -> dict[str, Any]:
     if key not in _META_MEMO:
         meta = read_meta_without_torch(path)
         _META_MEMO[key] = meta if meta is not None else read_checkpoint(path, mmap=True)["meta"]
-    return copy.deepcopy(_META_MEMO[key])
+    return CheckpointMeta.from_dict(_META_MEMO[key], source=str(path))
 
 
-def garment_window_of(meta: dict[str, Any]) -> float:
-    """The share of the frame's height a network's input window takes around the garment
-    (0: the whole frame, as every checkpoint written before the field)."""
-    return float(meta.get("garment_window", 0.0))
-
-
-def load_checkpoint(path: str | Path) -> tuple[GarNet, dict[str, Any]]:
+def load_checkpoint(path: str | Path) -> tuple[GarNet, CheckpointMeta]:
     """The network in eval mode, and its metadata."""
     from garnet_viz.model.network import GarNet
 
     state = read_checkpoint(path)
-    meta = state["meta"]
+    meta = CheckpointMeta.from_dict(state["meta"], source=str(path))
     model = GarNet(
-        meta["input_size"], mirror_average=mirror_average_of(meta), point_heads=point_heads_of(meta)
+        meta.input_size, mirror_average=meta.mirror_average, point_heads=meta.point_heads
     )
     model.load_state_dict(state["state_dict"])
     return model.eval(), meta
 
 
-def point_heads_of(meta: dict[str, Any]) -> int:
-    """How many heads re-read another network's point (0: a network of its own, as every
-    checkpoint written before the setting, and the network whose point is read)."""
-    return int(meta.get("point_heads", 0))
-
-
-def kernels_of(meta: dict[str, Any]) -> str | None:
-    """The CPU kernel level torch trained a network at (``avx512``, ``avx2``: see
-    ``garnet_viz.model.provenance``); None for a checkpoint written before the field and
-    for one imported from the authors' files."""
-    return meta.get("kernels")
-
-
-def mirror_average_of(meta: dict[str, Any]) -> bool:
-    """Whether a network's points average each frame with its mirror image (False for
-    every checkpoint written before the setting, as they were used then)."""
-    return bool(meta.get("train_config", {}).get("mirror_average", False))
-
-
 def incompatibility(
-    meta: dict[str, Any],
+    meta: CheckpointMeta,
     database_fingerprint: str,
     label_fingerprint: str | None,
     check_labels: bool = True,
@@ -142,24 +113,24 @@ def incompatibility(
     A checkpoint records the label fingerprint only for a task whose labels are versioned, and
     one imported from the authors' files (``garnet_viz.model.authors``) neither.
     """
-    name = f"checkpoint {meta['task']} fold {meta['fold']} ({meta['config']}, {meta['modality']})"
+    name = f"checkpoint {meta.task} fold {meta.fold} ({meta.config}, {meta.modality})"
     # an imported network records no database (None): any database of the layout may use it
-    if meta["database_fingerprint"] not in (None, database_fingerprint):
+    if meta.database_fingerprint not in (None, database_fingerprint):
         return (
-            f"{name} was trained on database {meta['database_fingerprint']}, "
+            f"{name} was trained on database {meta.database_fingerprint}, "
             f"not this one ({database_fingerprint}): retrain, or point at its database"
         )
-    trained_on = meta["label_fingerprint"]
+    trained_on = meta.label_fingerprint
     if check_labels and trained_on is not None and trained_on != label_fingerprint:
         return (
-            f"{name} was trained on {meta['task']} labels {trained_on}, "
+            f"{name} was trained on {meta.task} labels {trained_on}, "
             f"not the current ones ({label_fingerprint}): retrain with --retrain"
         )
     return None
 
 
 def check_compatible(
-    meta: dict[str, Any],
+    meta: CheckpointMeta,
     database_fingerprint: str,
     label_fingerprint: str | None,
     check_labels: bool = True,

@@ -26,10 +26,8 @@ from garnet_viz.model.checkpoints import (
     FILE_DIGESTS,
     check_compatible,
     file_digest,
-    garment_window_of,
     load_checkpoint,
     read_checkpoint_meta,
-    seed_of,
 )
 from garnet_viz.model.configs import PRECISIONS
 
@@ -150,30 +148,30 @@ def embed_database(
     for path in paths:
         cache = _cache_file(path, index.fingerprint, cache_dir, precision)
         if cache is not None and cache.is_file():
-            tables.append(pd.read_parquet(cache).assign(seed=seed_of(read_checkpoint_meta(path))))
+            tables.append(pd.read_parquet(cache).assign(seed=read_checkpoint_meta(path).seed))
             continue
         model, meta = load_checkpoint(path)
         check_compatible(
             meta, index.fingerprint, label_fingerprint, check_labels=label_fingerprint is not None
         )
-        key = (meta["modality"], meta["input_size"], garment_window_of(meta))
+        key = (meta.modality, meta.input_size, meta.garment_window)
         if key not in loaded:
-            rows = index.frames[index.frames.modality == meta["modality"]]
+            rows = index.frames[index.frames.modality == meta.modality]
             rows = rows.sort_values(["sequence", "frame"]).reset_index(drop=True)
             frames = load_frames_parallel(list(rows.path), key[1], window=key[2])
             loaded[key] = rows, frames
         rows, frames = loaded[key]
-        points = embed_frames(model, frames, meta["mean"], meta["std"], precision=precision)
-        train, val = set(meta["train_garments"]), set(meta.get("validation_garments", []))
+        points = embed_frames(model, frames, meta.mean, meta.std, precision=precision)
+        train, val = set(meta.train_garments), set(meta.validation_garments)
         tables.append(
             pd.DataFrame(
                 {
                     "sequence": rows.sequence,
                     "frame": rows.frame,
                     "garment_id": rows.garment_id,
-                    "fold": meta["fold"],
-                    "task": meta["task"],
-                    "modality": meta["modality"],
+                    "fold": meta.fold,
+                    "task": meta.task,
+                    "modality": meta.modality,
                     "x": points[:, 0],
                     "y": points[:, 1],
                     "split": _splits(rows.garment_id, train, val),
@@ -183,7 +181,7 @@ def embed_database(
         if cache is not None:
             cache.parent.mkdir(parents=True, exist_ok=True)
             write_bytes_atomic(cache, tables[-1].to_parquet(index=False))
-        tables[-1] = tables[-1].assign(seed=seed_of(meta))
+        tables[-1] = tables[-1].assign(seed=meta.seed)
     return pd.concat(tables, ignore_index=True)
 
 
@@ -199,10 +197,10 @@ def cache_mapped_points(
     computed from that network's points (a point reader, a shared map), so that the views
     read its points at once instead of running the network over every frame again."""
     meta = read_checkpoint_meta(path)
-    train, val = set(meta["train_garments"]), set(meta.get("validation_garments", []))
+    train, val = set(meta.train_garments), set(meta.validation_garments)
     table = source.drop(columns="seed", errors="ignore").assign(
-        task=meta["task"],
-        fold=meta["fold"],
+        task=meta.task,
+        fold=meta.fold,
         x=points[:, 0],
         y=points[:, 1],
         split=_splits(source.garment_id, train, val),

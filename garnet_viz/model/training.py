@@ -30,7 +30,6 @@ from garnet_viz.model.checkpoints import (
     read_checkpoint,
     read_checkpoint_meta,
     save_checkpoint,
-    seed_of,
 )
 from garnet_viz.model.configs import PAPER_MEAN, PAPER_STD, VALIDATIONS, TrainConfig
 from garnet_viz.model.dataset import load_split, split_sequences
@@ -207,18 +206,19 @@ def _check_backbone_source(request: TrainRequest, index: DatabaseIndex, train: l
         "input_size": config.input_size,
         "garment_window": config.garment_window,
     }
+    recorded = meta.as_dict()  # as stored: a key an older file lacks is refused
     for key, value in expected.items():
-        if meta.get(key) != value:
+        if recorded.get(key) != value:
             raise CheckpointMismatch(
-                f"backbone {request.backbone_from}: its {key} is {meta.get(key)!r}, this "
+                f"backbone {request.backbone_from}: its {key} is {recorded.get(key)!r}, this "
                 f"network's {value!r}: delete it to train the current one first"
             )
-    if seed_of(meta) != config.seed:
+    if meta.seed != config.seed:
         raise CheckpointMismatch(
-            f"backbone {request.backbone_from}: trained with seed {seed_of(meta)}, this "
+            f"backbone {request.backbone_from}: trained with seed {meta.seed}, this "
             f"network with seed {config.seed}: a seed's networks take the same seed's backbone"
         )
-    unseen = sorted(set(meta["train_garments"]) - set(train))
+    unseen = sorted(set(meta.train_garments) - set(train))
     if unseen:
         raise CheckpointMismatch(
             f"backbone {request.backbone_from} trained on {', '.join(unseen)}, which "
@@ -575,7 +575,7 @@ def _fit_point_reader(
             f"{request.task} fold {request.fold.number}: {how} of {request.backbone_from.name}, "
             f"val triplet accuracy {accuracy['val_triplet_accuracy']:.3f}"
         )
-    meta = _metadata(request, index, labels, splits, source_meta["mean"], source_meta["std"])
+    meta = _metadata(request, index, labels, splits, source_meta.mean, source_meta.std)
     progress_meta = {
         "point_heads": config.point_heads,
         "share_map": config.share_map,

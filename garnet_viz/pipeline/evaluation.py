@@ -30,7 +30,8 @@ from garnet_viz.data.labels import class_names
 from garnet_viz.data.synth.database import is_simulated, simulator_mismatch
 from garnet_viz.data.tasks import versioned_task
 from garnet_viz.errors import MissingFile
-from garnet_viz.model.checkpoints import FILE_DIGESTS, file_digest, kernels_of, seed_of
+from garnet_viz.model.checkpoint_meta import CheckpointMeta
+from garnet_viz.model.checkpoints import FILE_DIGESTS, file_digest
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.provenance import library_versions, machine
 from garnet_viz.model.triplets import triplet_accuracy
@@ -57,12 +58,12 @@ class Evaluation:
     rules: DecisionRules
     warnings: list[str]
     maps: dict[tuple[str, int, str], FoldMap]  # (task, fold, modality): regions made once
-    checkpoints: list[tuple[Path, dict]]  # (path, metadata) of the networks, read once
+    checkpoints: list[tuple[Path, CheckpointMeta]]  # (path, metadata) of the networks, read once
 
     @property
     def seed(self) -> int | None:
         """The training seed of the networks evaluated (one seed an evaluation)."""
-        return seed_of(self.checkpoints[0][1]) if self.checkpoints else None
+        return self.checkpoints[0][1].seed if self.checkpoints else None
 
     def only_folds(self, folds: Sequence[int]) -> Evaluation:
         """The same evaluation restricted to some folds."""
@@ -74,7 +75,7 @@ class Evaluation:
             self.rules,
             self.warnings,
             {key: m for key, m in self.maps.items() if key[1] in folds},
-            [(p, m) for p, m in self.checkpoints if m["fold"] in folds],
+            [(p, m) for p, m in self.checkpoints if m.fold in folds],
         )
 
     def tables(self, *, ablation: bool = True) -> dict[str, pd.DataFrame]:
@@ -112,14 +113,14 @@ class Evaluation:
         }
 
 
-def checkpoint_records(checkpoints: Sequence[tuple[Path, dict]]) -> list[dict]:
+def checkpoint_records(checkpoints: Sequence[tuple[Path, CheckpointMeta]]) -> list[dict]:
     """Per network used: its file, the SHA-256 of its bytes (remembered beside its
     embeddings cache) and the CPU kernel level that trained it."""
     return [
         {
             "path": str(path),
             "sha256": file_digest(path, path.parent / "embeddings" / FILE_DIGESTS),
-            "kernels": kernels_of(meta),
+            "kernels": meta.kernels,
         }
         for path, meta in checkpoints
     ]
@@ -140,7 +141,7 @@ def run_evaluation(
     db = db or open_database(root)
     metas = usable_checkpoint_metas(db, checkpoints, seed)
     if tasks is not None:
-        metas = [(p, m) for p, m in metas if m["task"] in tasks]
+        metas = [(p, m) for p, m in metas if m.task in tasks]
     embeddings = load_embeddings(root, checkpoints, db, metas=metas)
     maps = fold_maps(embeddings, *label_functions(db), rules)
     warnings = clipping_warnings(maps)
@@ -150,32 +151,32 @@ def run_evaluation(
     return Evaluation(db, embeddings, per_video, rules, warnings, maps, metas)
 
 
-def map_source(meta: dict) -> str:
+def map_source(meta: CheckpointMeta) -> str:
     """Where a checkpoint's map comes from, in a few words: its own network, another
     task's map shared as it is, or heads placed on that map (so that no view shows a
     shared map as if a network had learnt it)."""
-    source = Path(meta.get("backbone_from") or "").name.split("_fold")[0]
-    if meta.get("share_map"):
+    source = Path(meta.backbone_from or "").name.split("_fold")[0]
+    if meta.share_map:
         return f"the {source} map"
-    if meta.get("point_heads"):
-        return f"{meta['point_heads']} head(s) on the {source} map"
-    if meta.get("imported_from"):
-        return f"the authors' network ({Path(meta['imported_from']['file']).name})"
+    if meta.point_heads:
+        return f"{meta.point_heads} head(s) on the {source} map"
+    if meta.imported_from:
+        return f"the authors' network ({Path(meta.imported_from['file']).name})"
     return "its own network"
 
 
-def map_notes(checkpoints: Sequence[tuple[Path, dict]]) -> dict[str, str]:
+def map_notes(checkpoints: Sequence[tuple[Path, CheckpointMeta]]) -> dict[str, str]:
     """Per task whose maps are not its own networks' (a shared map, a point reader), a
     sentence for its views saying what its map is."""
     notes = {}
     for _, meta in checkpoints:
-        task, source, config = meta["task"], map_source(meta), meta["config"]
-        if meta.get("share_map"):
+        task, source, config = meta.task, map_source(meta), meta.config
+        if meta.share_map:
             notes[task] = (
                 f"The {task} map of each fold is {source} of that fold ({config} config): no "
                 f"{task} network was trained; the {task} classes' regions are drawn on it."
             )
-        elif meta.get("point_heads"):
+        elif meta.point_heads:
             notes[task] = (
                 f"The {task} map of each fold is placed by {source} of that fold ({config} config)."
             )
@@ -226,7 +227,7 @@ class TripletAccuracyMemo:
 
 
 def training_table(
-    db: Database, checkpoints: list[tuple[Path, dict]], embeddings: pd.DataFrame
+    db: Database, checkpoints: list[tuple[Path, CheckpointMeta]], embeddings: pd.DataFrame
 ) -> pd.DataFrame:
     """Per task, modality and fold of the (path, metadata) ``checkpoints`` that have points
     in ``embeddings``: training seconds and epochs, and triplet accuracy on the training
@@ -244,13 +245,13 @@ def training_table(
     rows = []
     for _, meta in checkpoints:
         part = embeddings[
-            (embeddings.task == meta["task"])
-            & (embeddings.fold == meta["fold"])
-            & (embeddings.modality == meta["modality"])
+            (embeddings.task == meta.task)
+            & (embeddings.fold == meta.fold)
+            & (embeddings.modality == meta.modality)
         ]
         if part.empty:
             continue
-        label = part.garment_id.map(lambda gid, task=meta["task"]: db.labels.label(task, gid))
+        label = part.garment_id.map(lambda gid, task=meta.task: db.labels.label(task, gid))
         points = {s: part.loc[part.split == s, ["x", "y"]].to_numpy() for s in ("train", "test")}
         accuracy = {
             split: memo(points[split], label[part.split == split].to_numpy()) for split in points
@@ -259,14 +260,14 @@ def training_table(
             {
                 **{k: meta[k] for k in ("task", "modality", "fold", "config", "input_size")},
                 "map": map_source(meta),
-                "epochs": meta["epochs"],
-                "train_seconds": round(meta["train_seconds"], 1),
+                "epochs": meta.epochs,
+                "train_seconds": round(meta.train_seconds, 1),
                 "train_triplet_accuracy": round(accuracy["train"], 3),
-                "validation": meta.get("validation", "videos"),
+                "validation": meta.validation,
                 "val_triplet_accuracy": _last_validation(meta),
                 "held_out_triplet_accuracy": round(accuracy["test"], 3),
                 "shape_alone_triplet_accuracy": (
-                    round(shape_alone[meta["fold"]], 3) if meta["task"] == versioned.name else None
+                    round(shape_alone[meta.fold], 3) if meta.task == versioned.name else None
                 ),
                 "map_axis_ratio": round(map_axis_ratio(points["train"]), 2),
             }
@@ -277,10 +278,10 @@ def training_table(
     return pd.DataFrame(rows).set_index(["task", "modality", "fold"]).sort_index()
 
 
-def _last_validation(meta: dict) -> float | None:
+def _last_validation(meta: CheckpointMeta) -> float | None:
     """The last epoch's validation triplet accuracy; None for a network trained elsewhere
     (an imported one records no epochs)."""
-    history = meta.get("history") or []
+    history = meta.history or []
     return round(history[-1]["val_triplet_accuracy"], 3) if history else None
 
 

@@ -30,7 +30,7 @@ from garnet_viz.data.live_frames import (  # noqa: F401 (the frame sources, impo
 )
 from garnet_viz.data.tasks import task_names
 from garnet_viz.errors import UsageError
-from garnet_viz.model.checkpoints import garment_window_of, load_checkpoint
+from garnet_viz.model.checkpoints import load_checkpoint
 from garnet_viz.model.inference import PointNetwork, cached_onnx, point_network
 from garnet_viz.pipeline.database import open_database
 from garnet_viz.pipeline.evaluation import view_maps
@@ -285,8 +285,8 @@ def build_perceiver(
     maps = view_maps(db, embeddings, tasks, fold, modality, rules)
     paths = {}
     for path, meta in usable_checkpoint_metas(db, checkpoints):
-        if meta["task"] in tasks and meta["fold"] == fold and meta["modality"] == modality:
-            paths[meta["task"]] = path
+        if meta.task in tasks and meta.fold == fold and meta.modality == modality:
+            paths[meta.task] = path
     return LivePerceiver({t: task_state(maps[t], paths[t], rules, runtime) for t in tasks})
 
 
@@ -301,11 +301,11 @@ def task_state(fold: FoldMap, checkpoint: Path, rules, runtime: str = "onnx") ->
     return TaskState(
         fold,
         network,
-        meta["mean"],
-        meta["std"],
-        meta["input_size"],
+        meta.mean,
+        meta.std,
+        meta.input_size,
         rules,
-        garment_window_of(meta),
+        meta.garment_window,
     )
 
 

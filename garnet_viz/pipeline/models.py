@@ -14,7 +14,8 @@ from garnet_viz.data.atomic import file_lock
 from garnet_viz.data.folds import Fold, validation_fold
 from garnet_viz.data.tasks import get_task
 from garnet_viz.errors import MissingFile, UsageError
-from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta, seed_of
+from garnet_viz.model.checkpoint_meta import CheckpointMeta
+from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta
 from garnet_viz.model.configs import TrainConfig, get_config, own_seed, with_overrides
 from garnet_viz.model.embeddings import embed_database
 from garnet_viz.model.training import TrainRequest, train
@@ -148,17 +149,17 @@ def missing_requests(db: Database, job: TrainJob) -> list[TrainRequest]:
     return [r for r in job.requests(db) if not _finished(r.path, db)]
 
 
-def recipe_changes(meta: dict, config: TrainConfig) -> dict[str, tuple]:
+def recipe_changes(meta: CheckpointMeta, config: TrainConfig) -> dict[str, tuple]:
     """The settings in which a checkpoint's recorded recipe differs from ``config``, as
     {setting: (recorded, current)}; a setting the checkpoint predates counts at its
     default, which is what training did before the setting existed. Where another task
     takes its backbone from is no change to that task's own network."""
     fields = dataclasses.fields(TrainConfig)
     defaults = {f.name: f.default for f in fields if f.default is not dataclasses.MISSING}
-    recorded = {**defaults, **meta.get("train_config", {})}
+    recorded = {**defaults, **meta.train_config}
     current = config.as_dict()
     ignored = {"name"}
-    if meta.get("task") == config.backbone_from:
+    if meta.task == config.backbone_from:
         # the source task trains its own backbone and head either way
         ignored.update(("backbone_from", "point_heads", "share_map"))
     return {
@@ -220,10 +221,10 @@ def _plan(request: TrainRequest) -> str:
     )
 
 
-def usable(meta: dict, db: Database, check_labels: bool = True) -> bool:
+def usable(meta: CheckpointMeta, db: Database, check_labels: bool = True) -> bool:
     """Whether a checkpoint was trained on this database (and, for a versioned task,
     these labels)."""
-    labels = db.labels.fingerprint if get_task(meta["task"]).versioned else None
+    labels = db.labels.fingerprint if get_task(meta.task).versioned else None
     return incompatibility(meta, db.index.fingerprint, labels, check_labels) is None
 
 
@@ -238,19 +239,19 @@ def checkpoint_paths(folder: str | Path) -> list[Path]:
 
 def trained_seeds(db: Database, folder: str | Path) -> list[int]:
     """The training seeds of the checkpoints in ``folder`` trained on this database."""
-    return sorted({seed_of(m) for _, m in _usable_metas(db, folder)})
+    return sorted({m.seed for _, m in _usable_metas(db, folder)})
 
 
-def _usable_metas(db: Database, folder: str | Path) -> list[tuple[Path, dict]]:
+def _usable_metas(db: Database, folder: str | Path) -> list[tuple[Path, CheckpointMeta]]:
     found = [(p, read_checkpoint_meta(p)) for p in checkpoint_paths(folder)]
     return [(p, m) for p, m in found if usable(m, db, check_labels=False)]
 
 
-def chosen_seed(metas: list[tuple[Path, dict]], seed: int | None, folder) -> int | None:
+def chosen_seed(metas: list[tuple[Path, CheckpointMeta]], seed: int | None, folder) -> int | None:
     """The seed whose networks are used: ``seed``, refused where ``folder`` has none of
     it; by default the config's own seed, or where the folder holds none of that, its
     lowest (None for no networks)."""
-    seeds = sorted({seed_of(m) for _, m in metas})
+    seeds = sorted({m.seed for _, m in metas})
     if seed is not None and seed not in seeds:
         held = ", ".join(map(str, seeds)) or "none"
         raise MissingFile(
@@ -259,23 +260,23 @@ def chosen_seed(metas: list[tuple[Path, dict]], seed: int | None, folder) -> int
         )
     if seed is not None or not seeds:
         return seed
-    own = sorted({own_seed(m["config"]) for _, m in metas} & set(seeds))
+    own = sorted({own_seed(m.config) for _, m in metas} & set(seeds))
     return (own or seeds)[0]
 
 
 def usable_checkpoint_metas(
     db: Database, folder: str | Path, seed: int | None = None
-) -> list[tuple[Path, dict]]:
+) -> list[tuple[Path, CheckpointMeta]]:
     """(path, metadata) of the checkpoints in ``folder`` trained on this database with
     one seed (``chosen_seed``: by default the config's own), others left alone (labels
     are checked where the points are used); each file read once. One seed at a time, so
     that no map mixes the points of two seeds' networks."""
     found = _usable_metas(db, folder)
     picked = chosen_seed(found, seed, folder)
-    found = [(p, m) for p, m in found if seed_of(m) == picked]
+    found = [(p, m) for p, m in found if m.seed == picked]
     seen: dict[tuple, Path] = {}
     for path, meta in found:
-        key = (meta["task"], meta["fold"], meta["modality"])
+        key = (meta.task, meta.fold, meta.modality)
         if key in seen:  # their points would be mixed on one map
             raise UsageError(
                 f"two networks for {key[0]} fold {key[1]} ({key[2]}) in {folder}: "
@@ -302,7 +303,7 @@ def load_embeddings(
     *,
     check_labels: bool = True,
     precision: str = "fp32",
-    metas: list[tuple[Path, dict]] | None = None,
+    metas: list[tuple[Path, CheckpointMeta]] | None = None,
     seed: int | None = None,
 ) -> pd.DataFrame:
     """Points of every frame for every usable checkpoint of one seed (``seed``, by default

@@ -29,6 +29,7 @@ from garnet_viz.data.label_store import (
 from garnet_viz.data.labels import LabelSet, class_names, label_set_from_table, read_garments_table
 from garnet_viz.data.tasks import versioned_task
 from garnet_viz.errors import MissingFile, UsageError
+from garnet_viz.model.checkpoint_meta import CheckpointMeta
 from garnet_viz.model.configs import TrainConfig, get_config
 from garnet_viz.model.configs import with_overrides as with_settings
 from garnet_viz.pipeline.database import Database, label_store, open_database
@@ -173,49 +174,48 @@ def _as_text(value) -> str:
     return repr(value) if isinstance(value, float) else str(value)
 
 
-def recorded_recipe(meta: dict) -> dict:
+def recorded_recipe(meta: CheckpointMeta) -> dict:
     """Every setting a network was trained with, as its checkpoint records them; a setting
     the checkpoint predates at its default, which is what training did before it existed.
     A setting this version does not know is refused, naming it: it could not be honoured."""
     fields = dataclasses.fields(TrainConfig)
     known = {f.name for f in fields}
-    recorded = meta.get("train_config", {})
+    recorded = meta.train_config
     unknown = sorted(set(recorded) - known)
     if unknown:
         raise UsageError(
-            f"{meta['task']} fold {meta['fold']} was trained with settings this version does "
+            f"{meta.task} fold {meta.fold} was trained with settings this version does "
             f"not know ({', '.join(unknown)}): retrain it with the version that wrote it"
         )
     defaults = {f.name: f.default for f in fields if f.default is not dataclasses.MISSING}
     return {**defaults, **recorded}
 
 
-def retrain_job(meta: dict, folder: Path) -> TrainJob:
+def retrain_job(meta: CheckpointMeta, folder: Path) -> TrainJob:
     """The job that trains a network again as it was trained, for the current labels: its
     named config with every setting it was trained with (``--set`` overrides included),
     its modality, validation and backbone, into the folder it is in. ValueError where the
     recipe cannot be rebuilt exactly."""
     recipe = recorded_recipe(meta)
-    base = get_config(meta["config"])
+    base = get_config(meta.config)
     overrides = {k: _as_text(v) for k, v in recipe.items() if k != "name" and v != getattr(base, k)}
     rebuilt = with_settings(base, overrides).as_dict()
     if rebuilt != recipe:
         changed = sorted(k for k in recipe if rebuilt.get(k) != recipe[k])
         raise UsageError(
-            f"{meta['task']} fold {meta['fold']}: its recipe cannot be rebuilt "
-            f"({', '.join(changed)})"
+            f"{meta.task} fold {meta.fold}: its recipe cannot be rebuilt ({', '.join(changed)})"
         )
-    weights = meta.get("backbone_weights") or ""
+    weights = meta.backbone_weights or ""
     return TrainJob(
-        [meta["task"]],
-        [meta["fold"]],
-        config=meta["config"],
-        modality=meta["modality"],
+        [meta.task],
+        [meta.fold],
+        config=meta.config,
+        modality=meta.modality,
         epochs=None,
         out=Path(folder),
         backbone_weights=Path(weights) if weights else None,
-        freeze=bool(meta.get("frozen")) and not meta.get("backbone_from"),
-        validation=meta.get("validation", "videos"),
+        freeze=bool(meta.frozen) and not meta.backbone_from,
+        validation=meta.validation,
         overrides=overrides,
     )
 
@@ -235,12 +235,12 @@ def retraining(db: Database, folder: str | Path) -> Retraining:
     task = versioned_task().name
     jobs, imported = [], []
     for path, meta in usable_checkpoint_metas(db, folder):
-        if meta["task"] != task:
+        if meta.task != task:
             continue
-        if meta.get("label_fingerprint") is None:
+        if meta.label_fingerprint is None:
             imported.append(path)
             continue
-        if meta["label_fingerprint"] == db.labels.fingerprint:
+        if meta.label_fingerprint == db.labels.fingerprint:
             continue
         job = retrain_job(meta, path.parent)
         target = job.requests(db)[-1].path

@@ -36,14 +36,14 @@ def seed_accuracies(evaluation: Evaluation, checkpoints: str | Path) -> pd.DataF
     seeds = trained_seeds(db, checkpoints)
     if len(seeds) < 2:
         return None
-    tasks = {m["task"] for _, m in evaluation.checkpoints}
+    tasks = {m.task for _, m in evaluation.checkpoints}
     results = {}
     for seed in seeds:
         if seed == evaluation.seed:
             results[seed] = evaluation.per_video
             continue
         metas = usable_checkpoint_metas(db, checkpoints, seed)
-        metas = [(p, m) for p, m in metas if m["task"] in tasks]
+        metas = [(p, m) for p, m in metas if m.task in tasks]
         if not metas:
             continue
         embeddings = load_embeddings(db.index.root, checkpoints, db, metas=metas)
