@@ -10,6 +10,7 @@ from fake_database import make_fake_database
 from trained_fixture import tiny_config
 
 from garnet_viz.data.labels import LabelSet
+from garnet_viz.model.checkpoint_meta import REQUIRED, CheckpointMeta
 from garnet_viz.model.checkpoints import (
     FILE_DIGESTS,
     CheckpointMismatch,
@@ -319,21 +320,25 @@ def test_points_come_from_the_garment_window_the_network_trained_on(trained):
         assert np.allclose(points, table[["x", "y"]], atol=1e-5) is same
 
 
+def _recording(train_config: dict, task: str | None = None) -> CheckpointMeta:
+    """Metadata that records ``train_config`` (and ``task``), the rest left empty."""
+    stored = dict.fromkeys(REQUIRED) | {"task": task, "train_config": train_config}
+    return CheckpointMeta.from_dict(stored)
+
+
 def test_recipe_changes_count_a_setting_a_checkpoint_predates_at_its_default():
     from garnet_viz.pipeline.models import recipe_changes
 
     config = get_config("cpu")
     recorded = config.as_dict()
-    assert recipe_changes({"train_config": recorded}, config) == {}
+    assert recipe_changes(_recording(recorded), config) == {}
     del recorded["garment_window"]  # a checkpoint written before the window existed
-    assert recipe_changes({"train_config": recorded}, config) == {
+    assert recipe_changes(_recording(recorded), config) == {
         "garment_window": (0.0, config.garment_window)
     }
     before = {k: v for k, v in config.as_dict().items() if k != "backbone_from"}
-    assert recipe_changes({"task": "shape", "train_config": before}, config) == {}
-    assert recipe_changes({"task": "weight", "train_config": before}, config) == {
-        "backbone_from": ("", "shape")
-    }
+    assert recipe_changes(_recording(before, "shape"), config) == {}
+    assert recipe_changes(_recording(before, "weight"), config) == {"backbone_from": ("", "shape")}
 
 
 @pytest.mark.parametrize("mirror_average", [False, True])

@@ -258,7 +258,11 @@ def training_table(
         }
         rows.append(
             {
-                **{k: meta[k] for k in ("task", "modality", "fold", "config", "input_size")},
+                "task": meta.task,
+                "modality": meta.modality,
+                "fold": meta.fold,
+                "config": meta.config,
+                "input_size": meta.input_size,
                 "map": map_source(meta),
                 "epochs": meta.epochs,
                 "train_seconds": round(meta.train_seconds, 1),
