@@ -2,13 +2,16 @@
 older files supplied in one place, and written back as it was stored."""
 
 import dataclasses
+import pickle
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+import torch
 
 from garnet_viz.model.checkpoint_meta import CheckpointMeta
+from garnet_viz.model.checkpoints import read_checkpoint_meta
 from garnet_viz.model.configs import get_config
 
 TOP = Path(__file__).resolve().parent.parent
@@ -60,6 +63,16 @@ def test_metadata_is_written_back_with_the_keys_and_order_it_was_stored_with():
     written = meta.as_dict()
     assert written == stored and list(written) == list(stored)  # no default added
     assert "seed" not in written and "garment_window" not in written
+
+
+def test_every_trained_checkpoints_metadata_is_written_back_byte_for_byte(trained):
+    _, checkpoints = trained
+    paths = sorted(checkpoints.glob("*.pt"))
+    assert paths
+    for path in paths:
+        stored = torch.load(path, map_location="cpu", weights_only=True)["meta"]
+        written = read_checkpoint_meta(path).as_dict()
+        assert pickle.dumps(written) == pickle.dumps(stored), path.name
 
 
 def test_a_record_owns_its_values_and_a_changed_copy_writes_the_change():

@@ -105,12 +105,12 @@ def test_a_weight_map_from_the_shape_point_keeps_the_shape_network_and_serves_li
     shape_net, meta = load_checkpoint(shape_path)
     weight_net, _ = load_checkpoint(weight_path)
     frames = (np.random.default_rng(0).random((7, 32, 32)) * 255).astype(np.uint8)
-    shape_points = embed_frames(shape_net, frames, meta["mean"], meta["std"])
-    points = embed_frames(weight_net, frames, meta["mean"], meta["std"])
+    shape_points = embed_frames(shape_net, frames, meta.mean, meta.std)
+    points = embed_frames(weight_net, frames, meta.mean, meta.std)
     with torch.no_grad():
         expected = weight_net.reader(torch.from_numpy(shape_points)).numpy()
     assert np.allclose(points, expected, atol=1e-5)  # a map that re-reads the shape map
-    x = ((frames / 255.0 - meta["mean"]) / meta["std"]).astype(np.float32)[:, None]
+    x = ((frames / 255.0 - meta.mean) / meta.std).astype(np.float32)[:, None]
     for runtime in ("onnx", "torchscript"):
         live = point_network(weight_net, runtime, threads=1)(x)
         assert np.allclose(live, points, atol=1e-4), runtime
