@@ -56,10 +56,10 @@ def run(args: argparse.Namespace) -> int:
         f"{db.labels.source}; paper columns: the authors' real data"
     )
     print(format_report(tables, header))
-    meta = {**result.meta(), "resample_seeds": list(range(args.resample_seeds))}
-    if meta["simulator_mismatch"]:
-        print(f"note: {meta['simulator_mismatch']}")
-    out = write_report(tables, result.per_video, meta, args.out)
+    provenance = {**result.meta(), "resample_seeds": list(range(args.resample_seeds))}
+    if provenance["simulator_mismatch"]:
+        print(f"note: {provenance['simulator_mismatch']}")
+    out = write_report(tables, result.per_video, provenance, args.out)
     _write_spreads(result, args, out)
     print(f"wrote {out}")
     return 0
@@ -131,17 +131,17 @@ def _evaluate_published(args: argparse.Namespace) -> int:
     for line in warnings:
         print(f"warning: {line}", file=sys.stderr)
     print(
-        f"{maps.meta['kind']} ({args.root}): {maps.meta['note']}; {rules.describe()}\n"
+        f"{maps.record['kind']} ({args.root}): {maps.record['note']}; {rules.describe()}\n"
         "shape, decision points, % of videos right (leave one video out):"
     )
     print(table.to_string())
     args.out.mkdir(parents=True, exist_ok=True)
     write_text_atomic(args.out / "per_video.csv", per_video.to_csv(index=False))
     write_text_atomic(args.out / "accuracy_shape_lovo.csv", table.to_csv())
-    meta = {"root": str(args.root), **maps.meta, **rules.as_dict(), "warnings": warnings}
-    meta["resample_seeds"] = list(range(args.resample_seeds))
-    meta["machine"], meta["versions"] = machine(), library_versions()
-    write_text_atomic(args.out / "evaluation.json", json.dumps({"meta": meta}, indent=1))
+    provenance = {"root": str(args.root), **maps.record, **rules.as_dict(), "warnings": warnings}
+    provenance["resample_seeds"] = list(range(args.resample_seeds))
+    provenance["machine"], provenance["versions"] = machine(), library_versions()
+    write_text_atomic(args.out / "evaluation.json", json.dumps({"meta": provenance}, indent=1))
     if args.resample_seeds > 1:
         spread = published_resample_accuracies(maps, rules, args.resample_seeds, per_video)
         print("decision points, % right over the resample seeds:")

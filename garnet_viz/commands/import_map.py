@@ -26,7 +26,7 @@ def run(args: argparse.Namespace) -> int:
     )
 
     report = import_published_maps(args.csv, args.out)
-    for source in open_map_database(args.out).meta["files"]:
+    for source in open_map_database(args.out).record["files"]:
         rows = source["skipped_rows"]
         if rows:
             shown = ", ".join(map(str, rows[:5])) + (" ..." if len(rows) > 5 else "")

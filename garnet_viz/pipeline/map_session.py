@@ -45,7 +45,7 @@ class MapSession:
 
     def summary(self) -> str:
         """What the page serves, for the console."""
-        return f"{self.maps.meta['kind']}, read-only"
+        return f"{self.maps.record['kind']}, read-only"
 
     def state(self) -> dict:
         """The panel's state as JSON-ready data."""
@@ -56,9 +56,9 @@ class MapSession:
         path = self.root / REPORT_FILE
         report = pd.read_csv(path) if path.is_file() else None
         return {
-            "data": f"REAL: {self.maps.meta['kind']}",
+            "data": f"REAL: {self.maps.record['kind']}",
             "root": str(self.root),
-            "note": self.maps.meta["note"],
+            "note": self.maps.record["note"],
             "rules": self.rules.describe(),
             "folds": [m.fold for m in self.folds],
             "report": None if report is None else report.to_dict("records"),
@@ -155,7 +155,7 @@ def connect_map_session(session: MapSession, url: str):
     layout = folds_layout([m.fold for m in session.folds], "shape", scales, "", "shape: folds")
     rec.connect_grpc(url, default_blueprint=blueprint(layout, play_state=STILL))
     info = (
-        f"**{session.maps.meta['kind']}** (real data): {session.maps.meta['note']}. "
+        f"**{session.maps.record['kind']}** (real data): {session.maps.record['note']}. "
         f"{session.rules.describe()}. Click a point to name its video."
     )
     log_fold_grid(rec, session.folds, session.decided, info)

@@ -64,11 +64,12 @@ SEEN_GARMENTS = (
 
 @dataclass
 class MapDatabase:
-    """Imported maps: every fold's points (an embeddings table) and where they came from."""
+    """Imported maps: every fold's points (an embeddings table) and ``record``, where they
+    came from (kind, note, files: the database's ``maps.json``)."""
 
     root: Path
     points: pd.DataFrame
-    meta: dict
+    record: dict
 
     @property
     def folds(self) -> list[int]:
@@ -129,14 +130,14 @@ def import_published_maps(files: Sequence[str | Path], out: str | Path) -> pd.Da
         for path, m in zip(files, read, strict=True)
     ]
     points = pd.concat([m.points for m in read], ignore_index=True)
-    meta = {"kind": "published GarNet maps", "simulated": False, "note": SEEN_GARMENTS}
-    meta["files"] = sources
-    report = map_report(MapDatabase(out, points, meta))
+    record = {"kind": "published GarNet maps", "simulated": False, "note": SEEN_GARMENTS}
+    record["files"] = sources
+    report = map_report(MapDatabase(out, points, record))
     _write_database(
         out,
         {
             POINTS_FILE: points.to_parquet(index=False),
-            MAP_FILE: json.dumps(meta, indent=2).encode(),
+            MAP_FILE: json.dumps(record, indent=2).encode(),
             REPORT_FILE: report.to_csv(index=False).encode(),
         },
     )
@@ -241,8 +242,8 @@ def map_report(
     decision-point accuracy (%) under each mode (the other rules as given). The folds and
     modes are decided in ``workers`` processes (default: one per core, for maps of
     ``PARALLEL_POINTS`` points or more), with the same results as one."""
-    skipped = {s["fold"]: len(s["skipped_rows"]) for s in maps.meta["files"]}
-    files = {s["fold"]: s["file"] for s in maps.meta["files"]}
+    skipped = {s["fold"]: len(s["skipped_rows"]) for s in maps.record["files"]}
+    files = {s["fold"]: s["file"] for s in maps.record["files"]}
     tasks = [(fold, mode) for fold in maps.folds for mode in REPORT_MODES]
     jobs = [(_fold_only(maps, fold), fold, _in_mode(rules, mode)) for fold, mode in tasks]
     accuracy = {}
@@ -266,7 +267,7 @@ def map_report(
 
 def _fold_only(maps: MapDatabase, fold: int) -> MapDatabase:
     """The maps with one fold's points: what a worker needs to decide that fold."""
-    return MapDatabase(maps.root, maps.points[maps.points.fold == fold], maps.meta)
+    return MapDatabase(maps.root, maps.points[maps.points.fold == fold], maps.record)
 
 
 def _in_mode(rules: DecisionRules, mode: str) -> DecisionRules:

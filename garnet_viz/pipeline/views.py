@@ -208,10 +208,10 @@ def published_folds_view(maps: MapDatabase, rules: DecisionRules) -> View:
     decided = left_out_decisions(maps, rules)
     folds = sorted(decided)
     fold_maps_ = [decided[k][0] for k in folds]
-    files = ", ".join(Path(s["file"]).name for s in maps.meta["files"])
+    files = ", ".join(Path(s["file"]).name for s in maps.record["files"])
     info = (
-        f"**shape** maps of folds {', '.join(map(str, folds))}: **{maps.meta['kind']}** "
-        f"({files}; real data): {maps.meta['note']}. {rules.describe()}. Curves: share of "
+        f"**shape** maps of folds {', '.join(map(str, folds))}: **{maps.record['kind']}** "
+        f"({files}; real data): {maps.record['note']}. {rules.describe()}. Curves: share of "
         "each class's videos whose decision point votes right, frame by frame."
     )
     scales = [bounds(m.train[["x", "y"]].to_numpy()) for m in fold_maps_]
