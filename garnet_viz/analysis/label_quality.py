@@ -126,9 +126,9 @@ def shape_only_triplet_accuracy(
     scores = {}
     for fold in _folds_of(weight, folds):
         mix: dict[str, np.ndarray] = {}
-        for gid in fold.train:
-            counts = mix.setdefault(split_garment_id(gid)[0], np.zeros(len(classes)))
-            counts[list(classes).index(weight[gid])] += 1
+        for garment in fold.train:
+            counts = mix.setdefault(split_garment_id(garment)[0], np.zeros(len(classes)))
+            counts[list(classes).index(weight[garment])] += 1
         every = sum(mix.values())
         test = sorted(fold.test)
         counts = [mix.get(split_garment_id(g)[0], every) for g in test]

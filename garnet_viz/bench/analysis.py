@@ -88,24 +88,24 @@ def _database_sized_embeddings(folds: int = 4, videos: int = 10, frames: int = 6
     centres = {g: rng.uniform(-5, 5, 2) for g in garments}
     tables = []
     for fold in range(1, folds + 1):
-        for gid in garments:
-            points = rng.normal(centres[gid], 0.7, (videos * frames, 2))
+        for garment in garments:
+            points = rng.normal(centres[garment], 0.7, (videos * frames, 2))
             tables.append(
                 pd.DataFrame(
                     {
                         "sequence": [
-                            f"{gid}_video_{v:02d}"
+                            f"{garment}_video_{v:02d}"
                             for v in range(1, videos + 1)
                             for _ in range(frames)
                         ],
                         "frame": np.tile(np.arange(1, frames + 1), videos),
-                        "garment_id": gid,
+                        "garment_id": garment,
                         "fold": fold,
                         "task": "weight",
                         "modality": "depth",
                         "x": points[:, 0],
                         "y": points[:, 1],
-                        "split": "test" if gid.endswith(f"_{fold}") else "train",
+                        "split": "test" if garment.endswith(f"_{fold}") else "train",
                     }
                 )
             )
@@ -125,7 +125,7 @@ def bench_relabel(repeats: int) -> dict:
     rules = DecisionRules()
 
     def label_of(task: str):
-        return lambda gid: new.label(task, gid)
+        return lambda garment: new.label(task, garment)
 
     def run() -> None:
         compare(table, old, new, rules)

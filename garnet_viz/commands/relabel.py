@@ -102,9 +102,9 @@ def _print_versions(store: LabelStore) -> None:
 
 def _print_labels(version: Version) -> None:
     print(f"version {version.number}: {version.note}; bins {describe_bins(version.labels)}")
-    for gid, weight_bin in sorted(version.labels.weight.items()):
-        grams = version.labels.grams.get(gid)
-        print(f"  {gid:14s} {weight_bin:7s}" + (f" {grams:g} g" if grams else ""))
+    for garment, weight_bin in sorted(version.labels.weight.items()):
+        grams = version.labels.grams.get(garment)
+        print(f"  {garment:14s} {weight_bin:7s}" + (f" {grams:g} g" if grams else ""))
     _print_coverage(version.labels.weight)
 
 
@@ -136,8 +136,8 @@ def _print_coverage(weight: Mapping[str, str]) -> None:
 def _print_diff(store: LabelStore, a: int, b: int) -> None:
     rows = store.diff(a, b)
     print(f"{len(rows)} garment(s) differ between v{a} and v{b}")
-    for gid, left, right in rows:
-        print(f"  {gid:14s} {left} -> {right}")
+    for garment, left, right in rows:
+        print(f"  {garment:14s} {left} -> {right}")
 
 
 def _print_report(report) -> None:

@@ -336,12 +336,12 @@ def with_thresholds(labels: LabelSet, thresholds) -> LabelSet:
 def with_overrides(labels: LabelSet, overrides: dict[str, str]) -> LabelSet:
     """Bins set by hand for some garments (``{"towels_3": "medium"}``)."""
     weight = dict(labels.weight)
-    for gid, weight_bin in overrides.items():
-        if gid not in weight:
-            raise LabelError(f"unknown garment {gid!r} (garments: {', '.join(sorted(weight))})")
+    for garment, weight_bin in overrides.items():
+        if garment not in weight:
+            raise LabelError(f"unknown garment {garment!r} (garments: {', '.join(sorted(weight))})")
         if weight_bin not in WEIGHT_BINS:
-            raise LabelError(f"{gid}={weight_bin}: bin must be one of {', '.join(WEIGHT_BINS)}")
-        weight[gid] = weight_bin
+            raise LabelError(f"{garment}={weight_bin}: bin must be one of {', '.join(WEIGHT_BINS)}")
+        weight[garment] = weight_bin
     if weight == dict(labels.weight):  # every garment already in that bin: nothing to edit
         return labels
     return LabelSet(
@@ -362,8 +362,8 @@ def parse_overrides(items: list[str]) -> dict[str, str]:
     """``["towels_3=medium"]`` -> ``{"towels_3": "medium"}``, naming a malformed item."""
     out = {}
     for item in items:
-        gid, sep, weight_bin = item.partition("=")
+        garment, sep, weight_bin = item.partition("=")
         if not sep:
             raise LabelError(f"--set {item!r}: expected GARMENT=BIN, e.g. towels_3=medium")
-        out[gid.strip()] = weight_bin.strip()
+        out[garment.strip()] = weight_bin.strip()
     return out

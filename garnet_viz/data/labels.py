@@ -46,10 +46,12 @@ class LabelSet:
     grams: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for gid, weight_bin in self.weight.items():
-            split_garment_id(gid)
+        for garment, weight_bin in self.weight.items():
+            split_garment_id(garment)
             if weight_bin not in WEIGHT_BINS:
-                raise LabelError(f"garment {gid}: weight bin {weight_bin!r} not in {WEIGHT_BINS}")
+                raise LabelError(
+                    f"garment {garment}: weight bin {weight_bin!r} not in {WEIGHT_BINS}"
+                )
 
     @property
     def fingerprint(self) -> str:
@@ -57,16 +59,18 @@ class LabelSet:
         text = json.dumps(sorted(self.weight.items()))
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
-    def bin_of(self, gid: str) -> str:
+    def bin_of(self, garment: str) -> str:
         """The weight bin of one garment; KeyError naming it when the set has none."""
         try:
-            return self.weight[gid]
+            return self.weight[garment]
         except KeyError:
-            raise UnknownName(f"label set ({self.source}) has no weight bin for {gid}") from None
+            raise UnknownName(
+                f"label set ({self.source}) has no weight bin for {garment}"
+            ) from None
 
-    def label(self, task: str, gid: str) -> int:
+    def label(self, task: str, garment: str) -> int:
         """The class index of a garment for a task."""
-        return get_task(task).label(self, gid)
+        return get_task(task).label(self, garment)
 
 
 def check_thresholds(thresholds: Iterable[float]) -> tuple[float, float]:
@@ -83,13 +87,16 @@ def bins_from_grams(grams: Mapping[str, float], thresholds: Iterable[float]) -> 
     """Light below the first threshold, heavy from the second on, medium between."""
     low, high = check_thresholds(thresholds)
     return {
-        gid: "light" if g < low else "heavy" if g >= high else "medium" for gid, g in grams.items()
+        garment: "light" if g < low else "heavy" if g >= high else "medium"
+        for garment, g in grams.items()
     }
 
 
 def paper_label_set(garment_ids: Iterable[str]) -> LabelSet:
     """The authors' rule: the weight bin is a function of the shape category."""
-    weight = {gid: PAPER_WEIGHT_BY_SHAPE[split_garment_id(gid)[0]] for gid in garment_ids}
+    weight = {
+        garment: PAPER_WEIGHT_BY_SHAPE[split_garment_id(garment)[0]] for garment in garment_ids
+    }
     return LabelSet(weight, source="paper")
 
 
@@ -144,10 +151,10 @@ def read_garments_table(path: str | Path) -> pd.DataFrame:
             raise _row_error(path, line, f"unknown shape {row['shape']!r} (expected {SHAPES})")
         if not row["garment"].isdigit():
             raise _row_error(path, line, f"garment {row['garment']!r} is not a number")
-        gid = garment_id(row["shape"], int(row["garment"]))
-        if gid in ids:
-            raise _row_error(path, line, f"duplicate garment {gid}")
-        ids.append(gid)
+        garment = garment_id(row["shape"], int(row["garment"]))
+        if garment in ids:
+            raise _row_error(path, line, f"duplicate garment {garment}")
+        ids.append(garment)
         grams.append(_parse_grams(path, line, row.get("grams", "")))
         weight_bin = row.get("weight_bin", "")
         if weight_bin and weight_bin not in WEIGHT_BINS:
@@ -184,12 +191,12 @@ def label_set_from_table(table: pd.DataFrame) -> LabelSet:
 def check_garments_against_index(table: pd.DataFrame, garments: pd.DataFrame) -> list[Problem]:
     """Garments in the table with no sequences, and garments with sequences but no row."""
     problems = [
-        Problem("garment-no-sequences", f"{GARMENTS_FILE} {gid}", "no sequence of this garment")
-        for gid in table.index.difference(garments.index)
+        Problem("garment-no-sequences", f"{GARMENTS_FILE} {garment}", "no sequence of this garment")
+        for garment in table.index.difference(garments.index)
     ]
     problems += [
-        Problem("garment-no-row", gid, f"has sequences but no {GARMENTS_FILE} row")
-        for gid in garments.index.difference(table.index)
+        Problem("garment-no-row", garment, f"has sequences but no {GARMENTS_FILE} row")
+        for garment in garments.index.difference(table.index)
     ]
     return problems
 

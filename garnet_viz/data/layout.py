@@ -79,9 +79,9 @@ def frame_file_name(shape: str, garment: int, video: int, frame: int) -> str:
     return f"{sequence_id(shape, garment, video)}_{frame:04d}.png"
 
 
-def split_garment_id(gid: str) -> tuple[str, int]:
+def split_garment_id(garment: str) -> tuple[str, int]:
     """``shirts_2`` -> ``("shirts", 2)``; raises ValueError naming the id when malformed."""
-    shape, _, number = gid.rpartition("_")
+    shape, _, number = garment.rpartition("_")
     if shape not in SHAPES or not number.isdigit():
-        raise UsageError(f"not a garment id: {gid!r} (expected e.g. 'shirts_2')")
+        raise UsageError(f"not a garment id: {garment!r} (expected e.g. 'shirts_2')")
     return shape, int(number)

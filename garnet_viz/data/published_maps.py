@@ -112,7 +112,7 @@ def _points_table(rows: pd.DataFrame, fold: int) -> pd.DataFrame:
     shapes = rows.shape_labels.astype(int).map(AUTHORS_SHAPES).to_numpy()
     videos = rows.video_labels.to_numpy().astype(np.int64)
     run_start = np.r_[True, (shapes[1:] != shapes[:-1]) | (videos[1:] != videos[:-1])]
-    garment = np.zeros(len(rows), int)
+    garment_number = np.zeros(len(rows), int)  # of its shape, in file order
     frame = np.zeros(len(rows), int)
     last_video: dict[str, int] = {}
     count: dict[str, int] = {}
@@ -126,12 +126,14 @@ def _points_table(rows: pd.DataFrame, fold: int) -> pd.DataFrame:
             frame[i] = 1
         else:
             frame[i] = frame[i - 1] + 1
-        garment[i] = count[shape]
+        garment_number[i] = count[shape]
     numbers = _garment_numbers(fold, count)
-    ids = [f"{s}_{numbers[s][g - 1]}" for s, g in zip(shapes, garment, strict=True)]
+    ids = [f"{s}_{numbers[s][g - 1]}" for s, g in zip(shapes, garment_number, strict=True)]
     return pd.DataFrame(
         {
-            "sequence": [f"{gid}_video_{v:02d}" for gid, v in zip(ids, videos, strict=True)],
+            "sequence": [
+                f"{garment}_video_{v:02d}" for garment, v in zip(ids, videos, strict=True)
+            ],
             "frame": frame,
             "garment_id": ids,
             "fold": fold,

@@ -20,7 +20,7 @@ class GarmentBins(Protocol):
     weight bin of a garment. Named here so that the registry does not import the labels
     module, which imports the registry."""
 
-    def bin_of(self, gid: str) -> str: ...
+    def bin_of(self, garment: str) -> str: ...
 
 
 @dataclass(frozen=True)
@@ -69,5 +69,7 @@ def versioned_task() -> Task:
     return next(t for t in TASKS.values() if t.versioned)
 
 
-register(Task("shape", SHAPES, lambda labels, gid: split_garment_id(gid)[0]))
-register(Task("weight", WEIGHT_BINS, lambda labels, gid: labels.bin_of(gid), versioned=True))
+register(Task("shape", SHAPES, lambda labels, garment: split_garment_id(garment)[0]))
+register(
+    Task("weight", WEIGHT_BINS, lambda labels, garment: labels.bin_of(garment), versioned=True)
+)

@@ -81,7 +81,7 @@ def task_maps(
 ) -> TaskMaps:
     """Every trained fold's map of ``task`` under ``db``'s labels (depth modality); from
     ``previous`` (the same task's maps under other labels) where given, reusing its rows."""
-    label_of = lambda gid: db.labels.label(task, gid)  # noqa: E731
+    label_of = lambda garment: db.labels.label(task, garment)  # noqa: E731
     if previous is not None:
         maps = [relabel_fold_map(m, label_of, rules) for m in previous.maps]
         return TaskMaps(maps, [decide_fold(m, rules) for m in maps], previous.garments_at)
@@ -313,25 +313,25 @@ class AnnotationSession:
         return self._versions[number]
 
     def _selected_panel(self) -> dict | None:
-        gid = self.selected
-        if gid is None:
+        garment = self.selected
+        if garment is None:
             return None
         labels = self.version.labels
         row = self.suggestions.set_index("garment")
-        held_out = row.loc[gid].to_dict() if gid in row.index else {}
+        held_out = row.loc[garment].to_dict() if garment in row.index else {}
         return {
-            "garment": gid,
-            "grams": labels.grams.get(gid),
-            "bin": labels.weight[gid],
+            "garment": garment,
+            "grams": labels.grams.get(garment),
+            "bin": labels.weight[garment],
             "held_out": held_out,
-            "flagged": gid in self.flagged,
-            "frames": self._thumbnails(gid),
+            "flagged": garment in self.flagged,
+            "frames": self._thumbnails(garment),
         }
 
-    def _thumbnails(self, gid: str) -> list[str]:
+    def _thumbnails(self, garment: str) -> list[str]:
         """A few depth frames of the garment's first video, as PNG data URLs."""
         index = self.db.index
-        sequences = index.sequences[index.sequences.garment_id == gid]
+        sequences = index.sequences[index.sequences.garment_id == garment]
         if sequences.empty:
             return []
         row = sequences.iloc[0]
@@ -357,8 +357,8 @@ class AnnotationSession:
         if isinstance(event, str):
             event = json.loads(event)
         point = self.point_of_event(event, frame)
-        gid = garment_of_selection(event, {**self.weight.garments_at, **self.shape.garments_at})
-        state = self.state() if gid is None else self.select(gid)
+        garment = garment_of_selection(event, {**self.weight.garments_at, **self.shape.garments_at})
+        state = self.state() if garment is None else self.select(garment)
         return {**state, "point": point}
 
     def point_of_event(self, event: dict, frame: int | None = None) -> dict | None:
@@ -395,14 +395,14 @@ class AnnotationSession:
             "regions": [c for c, held in zip(m.classes, inside, strict=True) if held],
         }
 
-    def select(self, gid: str | None) -> dict:
+    def select(self, garment: str | None) -> dict:
         """Select a garment (None clears the selection) and highlight it on every map."""
         with self._lock:
-            if gid is not None and gid not in self.version.labels.weight:
-                self.message = {"kind": "error", "text": f"unknown garment {gid!r}"}
+            if garment is not None and garment not in self.version.labels.weight:
+                self.message = {"kind": "error", "text": f"unknown garment {garment!r}"}
                 return self._state()
-            self.selected = gid
-            self.message = {"kind": "info", "text": f"selected {gid}" if gid else "cleared"}
+            self.selected = garment
+            self.message = {"kind": "info", "text": f"selected {garment}" if garment else "cleared"}
             self._emit("selection")
             return self._state()
 
@@ -415,10 +415,12 @@ class AnnotationSession:
             self._emit("layout")
             return self._state()
 
-    def set_bin(self, gid: str, weight_bin: str, base: int | None = None) -> dict:
+    def set_bin(self, garment: str, weight_bin: str, base: int | None = None) -> dict:
         """Move one garment to another bin: a new label version, then the maps again."""
         return self._edit(
-            lambda labels: with_overrides(labels, {gid: weight_bin}), f"{gid}={weight_bin}", base
+            lambda labels: with_overrides(labels, {garment: weight_bin}),
+            f"{garment}={weight_bin}",
+            base,
         )
 
     def set_thresholds(self, thresholds, base: int | None = None) -> dict:

@@ -43,7 +43,7 @@ def label_functions(db: Database):
     """(classes_of(task), label_of(task)(garment_id)) for the database's current labels."""
 
     def label_of(task: str):
-        return lambda gid: db.labels.label(task, gid)
+        return lambda garment: db.labels.label(task, garment)
 
     return class_names, label_of
 
@@ -251,7 +251,7 @@ def training_table(
         ]
         if part.empty:
             continue
-        label = part.garment_id.map(lambda gid, task=meta.task: db.labels.label(task, gid))
+        label = part.garment_id.map(lambda garment, task=meta.task: db.labels.label(task, garment))
         points = {s: part.loc[part.split == s, ["x", "y"]].to_numpy() for s in ("train", "test")}
         accuracy = {
             split: memo(points[split], label[part.split == split].to_numpy()) for split in points

@@ -118,10 +118,10 @@ class MapSession:
 
     def highlight(self) -> dict[str, np.ndarray]:
         """Per fold map, the selected garment's points there."""
-        gid = self.selected["garment"] if self.selected else None
+        garment = self.selected["garment"] if self.selected else None
         out = {}
         for m in self.folds:
-            rows = m.train[m.train.garment_id == gid] if gid else m.train[:0]
+            rows = m.train[m.train.garment_id == garment] if garment else m.train[:0]
             out[entities.fold_map(m.fold, m.task)] = rows[["x", "y"]].to_numpy()
         return out
 

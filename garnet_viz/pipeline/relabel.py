@@ -124,7 +124,7 @@ def relabelled_results(
     part = embeddings[embeddings.task == task]
     if part.empty:
         raise MissingFile(f"no {task} checkpoint: train one with --task {task}")
-    return evaluate(part, class_names, lambda t: lambda gid: labels.label(t, gid), rules)
+    return evaluate(part, class_names, lambda t: lambda garment: labels.label(t, garment), rules)
 
 
 def compare(

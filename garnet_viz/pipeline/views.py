@@ -47,15 +47,15 @@ def info_markdown(
     rules: DecisionRules,
 ) -> str:
     """The sequence view's text panel: garment, grams, bins, truth, predictions, data kind."""
-    gid = db.index.sequences.loc[sequence].garment_id
-    grams = db.labels.grams.get(gid)
+    garment = db.index.sequences.loc[sequence].garment_id
+    grams = db.labels.grams.get(garment)
     lines = [
         f"## {sequence}",
         f"**Data: {data_kind(db.index.root)}** ({db.index.root})",
         "",
-        f"- garment: {gid}"
+        f"- garment: {garment}"
         + (f", {grams:g} g" if grams else "")
-        + f", weight bin {db.labels.weight.get(gid, 'none')}",
+        + f", weight bin {db.labels.weight.get(garment, 'none')}",
         f"- labels: {label_version(db)}",
         f"- rules: {rules.describe()}",
     ]
@@ -65,7 +65,7 @@ def info_markdown(
     when = "stopped at" if rules.stop_rule == "first" else "decided at"
     for task, decision in decisions.items():
         fold = maps[task]
-        truth = fold.classes[db.labels.label(task, gid)]
+        truth = fold.classes[db.labels.label(task, garment)]
         predicted = fold.classes[decision.prediction] if decision.prediction >= 0 else "unknown"
         stop = f"{when} frame {decision.stop_frame}" if decision.stop_frame else "no decision"
         lines.append(

@@ -232,12 +232,14 @@ def synthesise_database(
     )
     by_id, start = {g.id: g for g in garments}, time.perf_counter()
     with bar:
-        for done, (gid, video, frames) in enumerate(_captures_written(todo, workers), 1):
+        for done, (garment, video, frames) in enumerate(_captures_written(todo, workers), 1):
             bar.update(frames)
             if on_capture is not None:
                 elapsed, finished = time.perf_counter() - start, len(jobs) - len(todo) + done
                 on_capture(
-                    CaptureWritten(root, by_id[gid], video, frames, finished, len(jobs), elapsed)
+                    CaptureWritten(
+                        root, by_id[garment], video, frames, finished, len(jobs), elapsed
+                    )
                 )
     _record_digest(root)
     return root
