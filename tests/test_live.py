@@ -40,10 +40,10 @@ def test_replay_gives_the_offline_decisions(trained, runtime, rules):
     root, checkpoints = trained
     db = open_database(root)
     maps = view_maps(
-        db, load_embeddings(root, checkpoints, db), ["shape", "weight"], 1, "depth", rules
+        db, load_embeddings(root, checkpoints, db), ["shape", "weight"], 1, "depth", rules=rules
     )
     perceiver = build_perceiver(
-        root, checkpoints, ["shape", "weight"], 1, "depth", rules, runtime=runtime
+        root, checkpoints, ["shape", "weight"], 1, "depth", rules=rules, runtime=runtime
     )
     votes = {"shape": [], "weight": []}
     for path in frames_of_sequence(db.index.frame_paths(SEQUENCE), rate=0):
@@ -65,7 +65,7 @@ def test_a_second_live_start_reuses_the_onnx_export_and_a_new_checkpoint_does_no
 
     root, checkpoints = trained_copy
     db = open_database(root)
-    first = build_perceiver(root, checkpoints, ["shape"], 1, "depth", DecisionRules(), db=db)
+    first = build_perceiver(root, checkpoints, ["shape"], 1, "depth", rules=DecisionRules(), db=db)
     assert len(list((checkpoints / "onnx").glob("shape_fold1_*.onnx"))) == 1
     frame = db.index.frame_paths(SEQUENCE)[0]
     point = first.step(frame)["shape"].point
@@ -74,7 +74,7 @@ def test_a_second_live_start_reuses_the_onnx_export_and_a_new_checkpoint_does_no
         raise AssertionError("exported again")
 
     monkeypatch.setattr(inference, "export_onnx", no_export)
-    again = build_perceiver(root, checkpoints, ["shape"], 1, "depth", DecisionRules(), db=db)
+    again = build_perceiver(root, checkpoints, ["shape"], 1, "depth", rules=DecisionRules(), db=db)
     assert np.array_equal(again.step(frame)["shape"].point, point)
     monkeypatch.undo()
     # another network under the same name is exported anew, not served the old graph
@@ -84,7 +84,7 @@ def test_a_second_live_start_reuses_the_onnx_export_and_a_new_checkpoint_does_no
         for parameter in model.parameters():
             parameter.mul_(1.5)
     save_checkpoint(checkpoint, model, meta)
-    other = build_perceiver(root, checkpoints, ["shape"], 1, "depth", DecisionRules(), db=db)
+    other = build_perceiver(root, checkpoints, ["shape"], 1, "depth", rules=DecisionRules(), db=db)
     assert len(list((checkpoints / "onnx").glob("shape_fold1_*.onnx"))) == 2
     assert not np.allclose(other.step(frame)["shape"].point, point)
 
@@ -116,7 +116,7 @@ def test_watch_picks_up_finished_files_and_skips_bad_ones(trained, tmp_path):
         (watched / "frame_0006.png").write_bytes(b"not a png at all")
 
     writer = threading.Thread(target=camera)
-    perceiver = build_perceiver(root, checkpoints, ["shape"], 1, "depth", DecisionRules())
+    perceiver = build_perceiver(root, checkpoints, ["shape"], 1, "depth", rules=DecisionRules())
     reports = []
     started = time.perf_counter()
     writer.start()

@@ -78,7 +78,7 @@ def test_the_csv_holds_each_tasks_shares_and_its_decision_from_its_stop_frame(tr
     table = live_csv(root, checkpoints, tmp_path / "live.csv", "--sequence", SEQUENCE, "--rate", 0)
     db = open_database(root)
     maps = view_maps(db, load_embeddings(root, checkpoints, db), ["shape", "weight"], 1,
-                     "depth", DecisionRules())  # fmt: skip
+                     "depth", rules=DecisionRules())  # fmt: skip
     for task, fold in maps.items():
         rows = table[table.task == task]
         assert rows.frame.tolist() == list(range(1, FRAMES + 1))
@@ -96,7 +96,7 @@ def test_the_csv_holds_each_tasks_shares_and_its_decision_from_its_stop_frame(tr
 def test_a_bag_plays_at_its_stamps_pace(trained, tmp_path):
     root, checkpoints = trained
     bag = bag_of_sequence(root, tmp_path, storage="ros1", rate=20.0)
-    perceiver = build_perceiver(root, checkpoints, ["shape"], 1, "depth", DecisionRules())
+    perceiver = build_perceiver(root, checkpoints, ["shape"], 1, "depth", rules=DecisionRules())
     options = BagOptions(rate=20.0, frames=8, depth_format="ros-div3")
     arrived = []
 

@@ -69,7 +69,7 @@ def test_a_seed_loads_that_seeds_networks_and_the_view_names_it(two_seeds):
     other = load_embeddings(root, checkpoints, db, seed=OTHER)
     assert set(own.seed) == {42} and set(other.seed) == {OTHER}
     assert not np.allclose(own[["x", "y"]].to_numpy(), other[["x", "y"]].to_numpy())
-    maps = view_maps(db, other, ["shape"], 1, "depth", DecisionRules())
+    maps = view_maps(db, other, ["shape"], 1, "depth", rules=DecisionRules())
     sequence = maps["shape"].test_videos[0].sequence
     decisions = {}
     text = info_markdown(db, sequence, decisions, maps, DecisionRules())

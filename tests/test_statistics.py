@@ -87,7 +87,7 @@ def test_one_folds_interval_is_the_wilson_interval_of_its_test_videos(trained):
     result = run_evaluation(root, checkpoints).only_folds([1])
     dp = result.per_video[(result.per_video.task == "shape") & (result.per_video.method == "DP")]
     tables = evaluation_report(
-        result.per_video, result.embeddings, *label_functions(result.db), result.rules, ()
+        result.per_video, result.embeddings, *label_functions(result.db), result.rules, masses=()
     )
     table = tables["accuracy_shape"]
     assert "depth DP videos low" not in table.columns
@@ -202,7 +202,7 @@ def test_two_garments_of_one_accuracy_give_a_blank_interval_in_every_output(tmp_
         {"heavy_1": 7, "heavy_2": 7} | {f"light_{n}": k for n, k in enumerate([3, 5, 7, 9, 10], 1)}
     )
     classes = lambda task: ("light", "medium", "heavy")  # noqa: E731
-    tables = evaluation_report(per_video, per_video, classes, None, DecisionRules(), ())
+    tables = evaluation_report(per_video, per_video, classes, None, DecisionRules(), masses=())
     table = tables["accuracy_weight"]
     assert table.at["heavy", "garments"] == 2 and table.at["light", "garments"] == 5
     assert table.at["average", "garments"] == 7

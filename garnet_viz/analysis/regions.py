@@ -170,7 +170,7 @@ def _paper_grid(scaled: np.ndarray, grid: str, fold: int | None) -> tuple[np.nda
 
 
 def _paper_region(
-    name: str, points: np.ndarray, mass: float, seed: int, grid: str, fold: int | None
+    name: str, points: np.ndarray, mass: float, seed: int, grid: str, *, fold: int | None
 ) -> ClassRegion:
     scaled = points * PAPER_SCALE
     kde = _class_kde(name, scaled)
@@ -225,6 +225,7 @@ def confidence_regions(
     classes: tuple[str, ...],
     mode: str = "exact",
     mass: float = 0.95,
+    *,
     seed: int = 0,
     grid: str = "fitted",
     fold: int | None = None,
@@ -253,7 +254,7 @@ def confidence_regions(
         elif len(members) < 3:
             raise UsageError(f"class {name!r} has {len(members)} training point(s): need 3")
         elif mode == "paper":
-            regions.append(_paper_region(name, members, mass, seed + k, grid, fold))
+            regions.append(_paper_region(name, members, mass, seed + k, grid, fold=fold))
         else:
             regions.append(_exact_region(name, members, mass))
     return ConfidenceRegions(tuple(classes), regions, mode, mass)

@@ -303,6 +303,7 @@ def evaluation_report(
     classes_of: Callable,
     label_of: Callable,
     rules: DecisionRules,
+    *,
     masses: Sequence[float] = ABLATION_MASSES,
 ) -> dict[str, pd.DataFrame]:
     """Accuracy tables per task (ours beside the paper's), confusions, stops, ablation."""

@@ -110,13 +110,13 @@ def run(args: argparse.Namespace) -> int:
                 _report_saved(deliver_recordings(_recordings(result, args.sequence), sink))
             return 0
         with ViewerSession(sink, building.take_server()) as viewer:
-            _show_while_training(args, db, job, folds, viewer, building)
+            _show_while_training(args, db, job, folds, viewer, building=building)
     finally:
         building.close(stop_server=True)  # a server not handed to the views
     return 0
 
 
-def _show_while_training(args, db, job, folds, viewer, building) -> None:
+def _show_while_training(args, db, job, folds, viewer, *, building) -> None:
     """Train the first task's networks, show its views, then train the others and send
     the views again with them: the views open minutes sooner on a fresh clone."""
     import dataclasses

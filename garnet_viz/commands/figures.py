@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
         written = published_figures(open_map_database(args.root), args.out, rules, args.sequence)
     else:
         written = database_figures(
-            args.root, args.checkpoints, args.out, rules, args.sequence, args.modality
+            args.root, args.checkpoints, args.out, rules, args.sequence, modality=args.modality
         )
     for path in written:
         print(f"wrote {path}")

@@ -205,6 +205,7 @@ def _scan_modality(
     problems: list[Problem],
     extras: list[str],
     known: Headers,
+    *,
     seen: Headers,
 ):
     rows = []
@@ -346,7 +347,7 @@ def index_database(root: str | Path) -> DatabaseIndex:
     rows = []
     known, seen = read_header_cache(root), {}
     for modality in MODALITIES:
-        rows += _scan_modality(root, modality, problems, extras, known, seen)
+        rows += _scan_modality(root, modality, problems, extras, known, seen=seen)
     if seen != known:
         write_header_cache(root, seen)
     if not (root / "depth").is_dir() and not (root / "rgb").is_dir():

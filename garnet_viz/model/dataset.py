@@ -74,6 +74,7 @@ def load_split(
     modality: str,
     size: int,
     task: str,
+    *,
     labels: LabelSet,
     window: float = 0.0,
 ) -> SplitFrames:

@@ -43,6 +43,7 @@ def embed_frames(
     mean: float,
     std: float,
     device: str = "cpu",
+    *,
     batch: int = 256,
     precision: str = "fp32",
     traced=None,

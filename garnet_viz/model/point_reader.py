@@ -66,6 +66,7 @@ def fit_point_reader(
     classes: int,
     heads: int,
     seed: int,
+    *,
     batch: int = 16,
 ) -> tuple[PointReader, float]:
     """A reader fitted to the training frames' points (N, 2) and class labels (N, in

@@ -123,7 +123,7 @@ def _batches(labels: np.ndarray, config: TrainConfig, rng: np.random.Generator):
 
 
 def training_inputs(
-    frames: np.ndarray, mean: float, std: float, config: TrainConfig, rng, device="cpu"
+    frames: np.ndarray, mean: float, std: float, config: TrainConfig, rng, *, device="cpu"
 ) -> torch.Tensor:
     """A training batch: the config's uniform noise, then each frame mirrored left-right
     with probability ``config.hflip`` (a garment and its mirror image are equally likely
@@ -236,7 +236,7 @@ def _normalisation(config: TrainConfig, frames: np.ndarray) -> tuple[float, floa
 
 
 def _metadata(
-    request: TrainRequest, index: DatabaseIndex, labels: LabelSet, splits: dict, mean, std
+    request: TrainRequest, index: DatabaseIndex, labels: LabelSet, splits: dict, mean, *, std
 ) -> dict:
     config = request.config
     garments = index.sequences.garment_id
@@ -346,7 +346,9 @@ def _train_epoch(run: _Run, rng: np.random.Generator, desc: str) -> tuple[list, 
     bar = tqdm(batches, desc=desc, disable=not run.progress, leave=False)
     losses, accuracies = [], []
     for idx in bar:
-        x = training_inputs(data.frames[idx], run.mean, run.std, config, rng, run.request.device)
+        x = training_inputs(
+            data.frames[idx], run.mean, run.std, config, rng, device=run.request.device
+        )
         loss, accuracy = _step_loss(run.model, x, run.labels_t[idx], config)
         run.optimiser.zero_grad()
         loss.backward()
@@ -373,7 +375,9 @@ def _epoch(run: _Run, epoch: int) -> dict:
     )
     val_accuracy = triplet_accuracy(val_points, val.labels)
     if run.on_epoch is not None:
-        report = _report(run, epoch, losses, loss, val_accuracy, val_points, traced)
+        report = _report(
+            run, epoch, losses, loss, val_accuracy, val_points=val_points, traced=traced
+        )
         run.on_epoch(report)
     if run.progress:
         print(
@@ -388,7 +392,9 @@ def _epoch(run: _Run, epoch: int) -> dict:
     }
 
 
-def _report(run: _Run, epoch: int, losses, loss, val_accuracy, val_points, traced) -> EpochReport:
+def _report(
+    run: _Run, epoch: int, losses, loss, val_accuracy, *, val_points, traced
+) -> EpochReport:
     """The epoch's report, with the points of the fixed sample of training frames (in eval
     mode, no random numbers drawn: the next epoch trains as it would without it)."""
     data, request = run.train_data, run.request
@@ -443,8 +449,8 @@ def _prepare(
             request.modality,
             config.input_size,
             request.task,
-            labels,
-            config.garment_window,
+            labels=labels,
+            window=config.garment_window,
         )
         for s in ("train", "val")
     )
@@ -468,7 +474,7 @@ def _prepare(
         progress,
         on_epoch,
     )
-    return run, _metadata(request, index, labels, splits, mean, std)
+    return run, _metadata(request, index, labels, splits, mean, std=std)
 
 
 def train(
@@ -563,7 +569,7 @@ def _fit_point_reader(
             len(class_names(request.task)),
             config.point_heads,
             config.seed,
-            config.batch,
+            batch=config.batch,
         )
     accuracy = {
         f"{side}_triplet_accuracy": triplet_accuracy(_mapped(model, points[side]), classes[side])
@@ -575,7 +581,7 @@ def _fit_point_reader(
             f"{request.task} fold {request.fold.number}: {how} of {request.backbone_from.name}, "
             f"val triplet accuracy {accuracy['val_triplet_accuracy']:.3f}"
         )
-    meta = _metadata(request, index, labels, splits, source_meta.mean, source_meta.std)
+    meta = _metadata(request, index, labels, splits, source_meta.mean, std=source_meta.std)
     progress_meta = {
         "point_heads": config.point_heads,
         "share_map": config.share_map,

@@ -77,6 +77,7 @@ def task_maps(
     task: str,
     rules: DecisionRules,
     root: str = "",
+    *,
     previous: TaskMaps | None = None,
 ) -> TaskMaps:
     """Every trained fold's map of ``task`` under ``db``'s labels (depth modality); from

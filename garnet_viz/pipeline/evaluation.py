@@ -83,7 +83,7 @@ class Evaluation:
         leaves out the region-mass ablation (seven more evaluations)."""
         masses = ABLATION_MASSES if ablation else ()
         tables = evaluation_report(
-            self.per_video, self.embeddings, *label_functions(self.db), self.rules, masses
+            self.per_video, self.embeddings, *label_functions(self.db), self.rules, masses=masses
         )
         tables["training"] = training_table(self.db, self.checkpoints, self.embeddings)
         return tables
@@ -295,6 +295,7 @@ def view_maps(
     tasks: Sequence[str],
     fold: int,
     modality: str,
+    *,
     rules: DecisionRules,
 ) -> dict[str, FoldMap]:
     """Each task's map on one fold, refusing tasks or folds that were not trained."""

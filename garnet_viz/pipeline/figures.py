@@ -23,6 +23,7 @@ def database_figures(
     out: str | Path,
     rules: DecisionRules,
     sequence: str | None = None,
+    *,
     modality: str = "depth",
 ) -> list[Path]:
     """Per task: the folds side by side and each fold's map; and ``sequence``'s vote curves

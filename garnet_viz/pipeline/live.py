@@ -246,7 +246,9 @@ def live_session(
         raise UsageError("live streams frame by frame: use --connect, --spawn or --save FILE")
     db = open_database(root)
     fold, frames = source.frames(db, fold, report)
-    perceiver = build_perceiver(root, checkpoints, tasks, fold, "depth", rules, db, runtime)
+    perceiver = build_perceiver(
+        root, checkpoints, tasks, fold, "depth", rules=rules, db=db, runtime=runtime
+    )
     rec, table = None, LiveCsv(csv, perceiver) if csv is not None else None
     if sink is not None:
         rec = recording("live")
@@ -274,6 +276,7 @@ def build_perceiver(
     tasks: list[str],
     fold: int,
     modality: str,
+    *,
     rules,
     db=None,
     runtime: str = "onnx",
@@ -282,7 +285,7 @@ def build_perceiver(
     ``runtime``; ``db``, the database already opened, saves indexing it again."""
     db = db or open_database(root)
     embeddings = load_embeddings(root, checkpoints, db)
-    maps = view_maps(db, embeddings, tasks, fold, modality, rules)
+    maps = view_maps(db, embeddings, tasks, fold, modality, rules=rules)
     paths = {}
     for path, meta in usable_checkpoint_metas(db, checkpoints):
         if meta.task in tasks and meta.fold == fold and meta.modality == modality:
@@ -330,7 +333,7 @@ def live_agreement(
     found: dict[str, list] = {task: [] for task in task_names()}
     for fold in folds:
         perceiver = build_perceiver(
-            root, checkpoints, list(found), fold, "depth", rules, db, runtime
+            root, checkpoints, list(found), fold, "depth", rules=rules, db=db, runtime=runtime
         )
         first = next(iter(perceiver.tasks.values()))
         for sequence in first.map.test.sequence.unique():

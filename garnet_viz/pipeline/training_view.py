@@ -55,13 +55,13 @@ class EpochRecorder:
             report.classes,
             report.epoch,
             self.steps[key],
-            report.step_losses,
-            report.val_triplet_accuracy,
-            {
+            step_losses=report.step_losses,
+            val_accuracy=report.val_triplet_accuracy,
+            points={
                 "validation": (report.val_points, report.val_labels),
                 "training sample": (report.sample_points, report.sample_labels),
             },
-            _contours(report),
+            contours=_contours(report),
         )
         self.steps[key] += len(report.step_losses)
         self.rec.flush()

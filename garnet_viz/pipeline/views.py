@@ -101,7 +101,7 @@ def sequence_view(
     """One sequence frame by frame on the maps of ``fold`` (default: the fold testing it)."""
     fold = fold or fold_of_sequence(db, sequence)
     return sequence_view_on(
-        db, sequence, view_maps(db, embeddings, tasks, fold, modality, rules), rules
+        db, sequence, view_maps(db, embeddings, tasks, fold, modality, rules=rules), rules
     )
 
 
@@ -136,7 +136,12 @@ def sequence_view_on(
         seq = SequenceInput(sequence, depth, rgb_png, info)
         logged = list(maps) if only is None else list(only)
         log_sequence_view(
-            rec, seq, {t: maps[t] for t in logged}, {t: decisions[t] for t in logged}, rules, root
+            rec,
+            seq,
+            {t: maps[t] for t in logged},
+            {t: decisions[t] for t in logged},
+            rules,
+            root=root,
         )
 
     layout = sequence_layout(list(maps), has_rgb, root=root, title=title, frames=frames)
@@ -184,7 +189,9 @@ def folds_view(
     folds = sorted(int(k) for k in chosen.fold.unique())
     if not folds:
         raise MissingFile(f"no {modality} {task} checkpoint was found to show")
-    maps = [_fold_maps(db, embeddings, [task], k, modality, rules, made)[task] for k in folds]
+    maps = [
+        _fold_maps(db, embeddings, [task], k, modality, rules=rules, made=made)[task] for k in folds
+    ]
     networks = f"; {seed_text(chosen)}" if seed_text(chosen) else ""
     info = (
         f"**{task}** maps of folds {', '.join(map(str, folds))} on **{data_kind(db.index.root)}"
@@ -288,11 +295,11 @@ def video_index(per_video: pd.DataFrame, tasks: Sequence[str]) -> pd.DataFrame:
     return table.drop(columns=[f"{t} right" for t in tasks])
 
 
-def _fold_maps(db, embeddings, tasks, fold, modality, rules, made) -> dict[str, FoldMap]:
+def _fold_maps(db, embeddings, tasks, fold, modality, *, rules, made) -> dict[str, FoldMap]:
     """Each task's map of one fold: from ``made`` where it holds them, else made now."""
     if made is not None and all((t, fold, modality) in made for t in tasks):
         return {t: made[(t, fold, modality)] for t in tasks}
-    return view_maps(db, embeddings, tasks, fold, modality, rules)
+    return view_maps(db, embeddings, tasks, fold, modality, rules=rules)
 
 
 def markdown_table(table: pd.DataFrame) -> str:
@@ -351,7 +358,7 @@ def inspection_recordings(
         overview.append(dataclasses.replace(view, log=_nothing) if already_shown else view)
     recordings = [Recording(OVERVIEW, overview, OVERVIEW_APP_ID)]
     for fold in sorted(int(k) for k in embeddings.fold.unique()):
-        maps = _fold_maps(db, embeddings, tasks, fold, modality, rules, made)
+        maps = _fold_maps(db, embeddings, tasks, fold, modality, rules=rules, made=made)
         sequences = sorted(next(iter(maps.values())).test.sequence.unique())
         recordings += [
             Recording(s, [sequence_view_on(db, s, maps, rules, only)]) for s in sequences

@@ -121,6 +121,7 @@ def folds_layout(
     view_bounds: rrb.VisualBounds2D | Sequence[rrb.VisualBounds2D],
     root: str = "",
     name: str | None = None,
+    *,
     test_decisions: bool = True,
 ):
     """One column per fold: its map above its per-class accuracy curves; ``view_bounds``

@@ -62,6 +62,7 @@ def screenshot_recording(
     wait_s: float = 15.0,
     size: tuple[int, int] = PAGE_SIZE,
     ready: Callable[[Path], bool] | None = None,
+    *,
     timeout_s: float = 120.0,
 ) -> Path:
     """Serve ``rrd`` on 127.0.0.1, open it in headless Chromium, save a PNG of the page

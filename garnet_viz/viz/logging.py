@@ -148,6 +148,7 @@ def log_vote_curves(
     decision: VideoDecision,
     classes: Sequence[str],
     rules: DecisionRules,
+    *,
     root: str = "",
 ) -> None:
     """Per-class vote-share curves, the threshold line, the stop marker (at the last frame

@@ -47,6 +47,7 @@ def log_sequence_view(
     maps: dict[str, FoldMap],
     decisions: dict[str, VideoDecision],
     rules: DecisionRules,
+    *,
     root: str = "",
 ) -> None:
     """Frames, each task's map with the sequence's points and decisions, vote curves, info;
@@ -61,7 +62,7 @@ def log_sequence_view(
         truth = fold.test_label(seq.sequence)
         log_map(rec, entities.task_map(task, root), fold)
         log_decisions(rec, entities.sequence_points(task, root), points, decisions[task], truth)
-        log_vote_curves(rec, task, decisions[task], fold.classes, rules, root)
+        log_vote_curves(rec, task, decisions[task], fold.classes, rules, root=root)
     log_text(rec, entities.sequence_info(root), seq.info)
 
 

@@ -49,6 +49,7 @@ def log_epoch(
     classes: tuple[str, ...],
     epoch: int,
     first_step: int,
+    *,
     step_losses: Sequence[float],
     val_accuracy: float,
     points: dict[str, tuple[np.ndarray, np.ndarray]],
