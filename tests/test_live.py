@@ -178,3 +178,41 @@ def test_live_command_replays_and_logs(trained, tmp_path, capsys):
     assert len(table["/shape/latency_ms:Scalars:scalars"].dropna()) == 24
     dps = table["/shape/map/live/decision_point:Points2D:positions"].dropna()
     assert len(dps) == 24 and np.isfinite(np.asarray(dps.iloc[-1][0])).all()
+
+
+def test_a_served_live_run_streams_through_one_port_and_stops_on_sigterm(trained):
+    """``live --serve``: Rerun's server on 127.0.0.1 takes the frames as they are decided,
+    the page's one port forwards them to a client with the link's token, and SIGTERM (the
+    run started with SIGINT ignored, as a background job is) stops both, ports freed."""
+    import re
+    import signal
+    import socket
+    import sys
+
+    import httpx
+    from processes import lines_until, started, stop
+    from test_viewer_proxy import EMPTY_FRAME, GRPC_WEB, read_frames
+
+    from garnet_viz.viz.sinks import free_port
+    from garnet_viz.web.proxy import READ_MESSAGES
+    from garnet_viz.web.server import TOKEN_HEADER
+
+    root, checkpoints = trained
+    web_port, grpc_port = free_port(), free_port()
+    command = [sys.executable, "-m", "garnet_viz.cli", "live", str(root)]
+    command += ["--checkpoints", str(checkpoints), "--sequence", "jeans_1_video_01"]
+    command += ["--rate", "0", "--serve", "--web-port", str(web_port)]
+    with started([*command, "--grpc-port", str(grpc_port)], ignore_sigint=True) as served:
+        lines = lines_until(served, lambda line: "Ctrl-C to stop" in line, timeout_s=300)
+        assert any(line.startswith("latency, frame read to vote") for line in lines), lines
+        token = re.search(r"\?token=([\w-]+)", lines[-1]).group(1)
+        headers = {**GRPC_WEB, TOKEN_HEADER: token}
+        url = f"http://127.0.0.1:{web_port}{READ_MESSAGES}"
+        with httpx.stream("POST", url, content=EMPTY_FRAME, headers=headers, timeout=60) as got:
+            assert got.status_code == 200
+            assert sum(map(len, read_frames(got, size=10_000))) >= 10_000  # the run's data
+        assert stop(served, signal.SIGTERM) == 0
+    for port in (web_port, grpc_port):
+        with socket.socket() as probe:
+            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            probe.bind(("127.0.0.1", port))  # free again

@@ -78,7 +78,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.data.bag_options import BagOptions
-    from garnet_viz.pipeline.live import LiveSource, live_session
+    from garnet_viz.pipeline.live import LiveSource, live_session, serving_while_live
 
     source = LiveSource(
         args.sequence,
@@ -89,24 +89,26 @@ def run(args: argparse.Namespace) -> int:
         bag_options=bag_options_from_args(args) if args.bag else BagOptions(),
         speed=args.speed,
     )
-    perceiver, result = live_session(
-        args.root,
-        args.checkpoints,
-        source,
-        tasks=tasks_from_arg(args.task),
-        rules=rules_from_args(args),
-        fold=args.fold,
-        runtime=args.runtime,
-        sink=sink_from_args(args) if chose_output(args) else None,
-        keep_observing=args.keep_observing,
-        csv=args.csv,
-    )
-    for task, (prediction, stop) in result.decisions.items():
-        classes = perceiver.tasks[task].map.classes
-        name = classes[prediction] if prediction >= 0 else "unknown"
-        print(f"{task}: {name}" + (f" (decided at frame {stop})" if stop else " (no decision)"))
-    start = "message due" if args.bag else "frame read"
-    print(f"latency, {start} to vote: {result.latency_summary()}")
-    if args.csv is not None:
-        print(f"wrote {args.csv}")
+    sink = sink_from_args(args) if chose_output(args) else None
+    with serving_while_live(sink, print):  # --serve: serves on after the summary
+        perceiver, result = live_session(
+            args.root,
+            args.checkpoints,
+            source,
+            tasks=tasks_from_arg(args.task),
+            rules=rules_from_args(args),
+            fold=args.fold,
+            runtime=args.runtime,
+            sink=sink,
+            keep_observing=args.keep_observing,
+            csv=args.csv,
+        )
+        for task, (prediction, stop) in result.decisions.items():
+            classes = perceiver.tasks[task].map.classes
+            name = classes[prediction] if prediction >= 0 else "unknown"
+            print(f"{task}: {name}" + (f" (decided at frame {stop})" if stop else " (no decision)"))
+        start = "message due" if args.bag else "frame read"
+        print(f"latency, {start} to vote: {result.latency_summary()}")
+        if args.csv is not None:
+            print(f"wrote {args.csv}")
     return 0

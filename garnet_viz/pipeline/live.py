@@ -10,6 +10,7 @@ and logged per frame (and, with ``csv``, written as rows: ``live_csv``).
 
 from __future__ import annotations
 
+import contextlib
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -29,7 +30,6 @@ from garnet_viz.data.live_frames import (  # noqa: F401 (the frame sources, impo
     frames_of_sequence,
 )
 from garnet_viz.data.tasks import task_names
-from garnet_viz.errors import UsageError
 from garnet_viz.model.checkpoints import load_checkpoint
 from garnet_viz.model.inference import PointNetwork, cached_onnx, point_network
 from garnet_viz.pipeline.database import open_database
@@ -40,7 +40,14 @@ from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
 from garnet_viz.viz import entities
 from garnet_viz.viz.blueprints import live_layout
 from garnet_viz.viz.logging import TIMELINE, log_map, log_series_styles
-from garnet_viz.viz.sinks import Sink, close_sink
+from garnet_viz.viz.sinks import (
+    Sink,
+    close_sink,
+    serving_line,
+    start_server,
+    stop_server,
+    wait_for_ctrl_c,
+)
 from garnet_viz.viz.style import class_colours
 from garnet_viz.viz.view import View, open_views, recording
 
@@ -242,19 +249,26 @@ def live_session(
 ) -> tuple[LivePerceiver, LiveResult]:
     """Replay, watch or play, decide and log each frame through the live view at
     ``sink``, and write its rows to ``csv``."""
-    if sink is not None and sink.mode == "serve":
-        raise UsageError("live streams frame by frame: use --connect, --spawn or --save FILE")
     db = open_database(root)
     fold, frames = source.frames(db, fold, report)
     perceiver = build_perceiver(
         root, checkpoints, tasks, fold, "depth", rules=rules, db=db, runtime=runtime
     )
     rec, table = None, LiveCsv(csv, perceiver) if csv is not None else None
-    if sink is not None:
+    if sink is not None:  # with --serve, the served viewer is the caller's: serving_while_live
         rec = recording("live")
         open_views(rec, [live_view(perceiver)], sink)
-    try:  # stopped (Ctrl-C) or not, a saved stream and table keep the frames so far
-        result = run_live(
+    result = _run_and_keep(
+        perceiver, frames, rec, table, keep_observing=keep_observing, report=report
+    )
+    return perceiver, result
+
+
+def _run_and_keep(perceiver, frames, rec, table, *, keep_observing: bool, report) -> LiveResult:
+    """Decide every frame; stopped (Ctrl-C) or not, a saved stream and table keep the
+    frames decided so far."""
+    try:
+        return run_live(
             perceiver,
             frames,
             rec,
@@ -267,7 +281,25 @@ def live_session(
             close_sink(rec)
         if table is not None:
             table.write()
-    return perceiver, result
+
+
+@contextlib.contextmanager
+def serving_while_live(sink: Sink | None, report) -> Iterator[None]:
+    """With ``--serve``: the served web viewer, started before the first frame (Rerun's
+    server keeps every frame sent, so a page opened later shows the run from its start),
+    and kept serving after what the block does (the run and its summary) until Ctrl-C or
+    SIGTERM; a run that fails or is stopped stops it at once. Without: nothing."""
+    if sink is None or sink.mode != "serve":
+        yield
+        return
+    server = start_server(sink)
+    report(f"{serving_line(server)}: the frames as they are decided")
+    try:
+        yield
+    except BaseException:
+        stop_server(server)
+        raise
+    wait_for_ctrl_c(server, sink)
 
 
 def build_perceiver(
