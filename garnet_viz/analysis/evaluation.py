@@ -62,7 +62,7 @@ class FoldMap:
     @functools.cached_property
     def test_videos(self) -> list[TestVideo]:
         """Every test video in sequence order with its points in frame order, split out of
-        the table once (a pandas selection per video cost 0.5 s of a relabel's 1.1 s)."""
+        the table once (a pandas selection per video was most of a relabel's time)."""
         test = self.test.sort_values(["sequence", "frame"], kind="stable")
         names = test.sequence.to_numpy()
         points = test[["x", "y"]].to_numpy()

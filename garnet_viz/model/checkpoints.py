@@ -75,9 +75,9 @@ _META_MEMO: dict[tuple[str, int, int, int], dict[str, Any]] = {}
 def read_checkpoint_meta(path: str | Path) -> CheckpointMeta:
     """A checkpoint's metadata without reading its weights (nor importing torch, where
     ``model.meta_reader`` reads the file), for the start-up checks of which networks are
-    usable. Read once per file version in a process (a start asks six
-    times for each of 8 checkpoints: 1.5 s of torch's safe unpickler); a rewritten file
-    (another size or time) is read again. The caller gets its own copy."""
+    usable. Read once per file version in a process (a start asks several times for each
+    checkpoint); a rewritten file (another size or time) is read again. The caller gets
+    its own copy."""
     path = Path(path)
     if not path.is_file():
         raise MissingFile(f"no checkpoint at {path}")
@@ -143,7 +143,7 @@ def check_compatible(
 
 def file_digest(path: Path, memo: Path) -> str:
     """The SHA-256 of a file's bytes, remembered in ``memo`` (JSON) by its size and
-    modification time: hashing 8 checkpoints took 0.5 s of every start. A copied or
+    modification time, so that a start does not hash every checkpoint again. A copied or
     rewritten file changes its time, so its digest is taken again; never trusted
     blindly, a memo that cannot be read is rebuilt."""
     stat = path.stat()

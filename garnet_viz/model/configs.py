@@ -1,8 +1,8 @@
 """Training configurations by name: the authors' ``paper`` settings and a ``cpu`` one.
 
 ``paper`` follows the original (random offline triplets, 256x256, 30 epochs, batch 28).
-``cpu`` is sized for a 2-core CPU (a shape network took 4-11 minutes on 2-core AMD EPYC
-machines, docs/reference/benchmarks.md): 64x64 input taken from a square window around
+``cpu`` is sized for a 2-core CPU (minutes a network: docs/reference/benchmarks.md): 64x64
+input taken from a square window around
 the garment (two thirds of the frame's height), 6 epochs of 50 balanced batches of 16
 frames per class, batch-all in-batch triplet mining with the same loss (squared distances,
 margin 1), left-right mirroring of half the training frames and a random zoom of each by up

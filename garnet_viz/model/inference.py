@@ -3,16 +3,15 @@
 Two runtimes, each kept where it measured fastest here (``docs/research/performance.md``):
 
 - **TorchScript** (:func:`inference_model`) for batches: freeze folds BatchNorm into the
-  convolutions and ``optimize_for_inference`` picks oneDNN kernels. At 64x64, batch 256,
-  2 cores: 991 frames/s against 560 for eager PyTorch and about 750 for ONNX Runtime, points
-  equal to within 1e-6. The embedding of a database uses it.
-- **ONNX Runtime** (:class:`OnnxPoints`) for one frame at a time: the live path. At batch 1
-  it has far less per-call overhead than PyTorch (64x64, one core: about 3 ms against 8-9 ms
-  eager or TorchScript), with points equal to within 3e-6 on the evaluation set and the same
-  decisions on all its videos (``garnet_viz.pipeline.live.live_agreement``).
+  convolutions and ``optimize_for_inference`` picks oneDNN kernels, with points equal to
+  eager PyTorch's within 1e-6. The embedding of a database uses it.
+- **ONNX Runtime** (:class:`OnnxPoints`) for one frame at a time: the live path, where it
+  has far less per-call overhead than PyTorch, with points equal within 3e-6 on the
+  evaluation set and the same decisions on all its videos
+  (``garnet_viz.pipeline.live.live_agreement``).
 
-bfloat16 (autocast or a bfloat16 trace, on this CPU's AMX) was measured and not used: at
-batch 1 and 64x64 it gained nothing, and it moves points by about 1e-2.
+bfloat16 is not used here: at batch 1 and 64x64 it gains nothing, and it moves points by
+about 1e-2. The rates behind these choices are in the research record's performance page.
 """
 
 from __future__ import annotations
@@ -43,8 +42,8 @@ class PointNetwork(Protocol):
 def inference_model(model: GarNet, batch: int = 8) -> torch.jit.ScriptModule:
     """A frozen, inference-optimised trace of an eval-mode copy of the network.
 
-    The model passed in is left in the mode it was in. Tracing with a small example batch
-    costs 0.8 s against 2.3 s for 256 frames; the trace runs any batch size.
+    The model passed in is left in the mode it was in. It is traced with a small example
+    batch, which is faster than a large one; the trace runs any batch size.
     """
     was_training = model.training
     model.eval()
@@ -54,8 +53,8 @@ def inference_model(model: GarNet, batch: int = 8) -> torch.jit.ScriptModule:
         # torch 2.13 marks TorchScript deprecated; for batches it is the fastest path
         # measured here (torch.compile and ONNX Runtime were slower).
         warnings.filterwarnings("ignore", category=DeprecationWarning, module="torch.jit")
-        # no check_trace: it traces a second time to compare (0.7 s of 1.0 per network
-        # here), and a ResNet has no data-dependent control flow for it to catch; the
+        # no check_trace: it traces a second time to compare (most of a trace's time), and
+        # a ResNet has no data-dependent control flow for it to catch; the
         # trace's points are compared with the eager ones in the tests
         traced = torch.jit.freeze(torch.jit.trace(model, example, check_trace=False))
         traced = torch.jit.optimize_for_inference(traced)
@@ -126,8 +125,8 @@ def export_onnx(model: GarNet) -> bytes:
 
 def cached_onnx(model: GarNet, checkpoint: Path, cache_dir: Path) -> bytes:
     """The ONNX graph of ``model``, loaded from ``checkpoint``: exported once per checkpoint
-    file and torch version and kept in ``cache_dir``, since the export takes 6-13 s per
-    network on 2 cores and every ``live`` start needs it. A folder that cannot be written
+    file and torch version and kept in ``cache_dir``, since an export takes seconds per
+    network and every ``live`` start needs it. A folder that cannot be written
     only means exporting each time."""
     cache_dir = Path(cache_dir)
     digest = hashlib.sha256(bytes.fromhex(file_digest(Path(checkpoint), cache_dir / FILE_DIGESTS)))

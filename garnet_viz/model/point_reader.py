@@ -22,7 +22,8 @@ from garnet_viz.model.triplets import batch_all_loss
 
 HIDDEN = 32
 # the softmax's points lie within sqrt(2) of one another, so the networks' margin of 1
-# would leave every triplet violated; 0.2 is the margin the probe measured (2026-12-17, 1676fed)
+# would leave every triplet violated; 0.2 is the margin the probe measured best (the
+# research record's training page)
 MARGIN = 0.2
 STEPS = 150
 LEARNING_RATE = 3e-3

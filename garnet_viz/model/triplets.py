@@ -68,10 +68,9 @@ def triplet_accuracy(points: np.ndarray, labels: np.ndarray, chunk: int = 256) -
     Exact, over every triplet, each weighted as this project's earlier 20,000-triplet
     sample drew it (anchor a uniform frame; positive a uniform frame of its label, dropped
     when it is the anchor; negative a uniform frame, dropped when of the anchor's label),
-    so the figure is that sample's expected value: the sample wandered by about +-0.005,
-    too much for a target of 0.75 that folds missed by 0.001-0.002 (docs/research/training.md,
-    2026-12-16). No library counts these; each anchor's negatives are sorted once and its
-    positives looked up in them.
+    so the figure is that sample's expected value, without the sample's own wander (the
+    research record's training page has how far it went). No library counts these; each
+    anchor's negatives are sorted once and its positives looked up in them.
     """
     points = np.asarray(points, np.float64).reshape(len(points), -1)
     labels = np.asarray(labels)

@@ -190,8 +190,8 @@ KERNEL_MEMO = "kernel_levels.json"  # torch's kernel level, by what decides it
 class TripletAccuracyMemo:
     """Exact triplet accuracies kept beside the embeddings cache, keyed by the digest of the
     points and labels they were counted on: the same cached points give the same figure, so
-    a second start does not count millions of triplets again (16 calls took 23.6 s of a
-    four-fold start, measured 2026-12-18). A memo that cannot be read is rebuilt."""
+    a second start does not count millions of triplets again (tens of seconds of a four-fold
+    start: the research record's performance page). A memo that cannot be read is rebuilt."""
 
     def __init__(self, path: Path | None) -> None:
         self.path = path

@@ -52,9 +52,9 @@ PARALLEL_POINTS = 20_000
 # The report decides every video against its class's region refitted without it, and each
 # refit evaluates every point of the class (at the paper mode's 1,000 resampled places
 # and grid, and binned for the exact mode): a fold's work is, per class, its videos times
-# its points. This many (video, point) pairs a fold is what an import decides, about 2
-# minutes a fold on one core of this project's machines, four such folds in about 4 minutes
-# on 2 cores (docs/reference/benchmarks.md); the authors' files hold 270,000 a fold.
+# its points. This many (video, point) pairs a fold is what an import decides, minutes a
+# fold on this project's 2-core machines (docs/reference/benchmarks.md); the authors'
+# files hold 270,000 a fold.
 MAX_REFIT_PAIRS = 30_000_000
 SEEN_GARMENTS = (
     "the authors' published points of each fold's training garments: every video is "

@@ -191,8 +191,8 @@ class Workbench:
 
         It opens at its last frame, not playing: going from video to video, a user sees
         each one's whole trail and decision at once, and scrubs or plays from there. A
-        playing sequence also kept a GPU-less browser busy drawing frames, so that the next
-        click waited for seconds (docs/research/performance.md, 2026-12-19).
+        playing sequence also keeps a GPU-less browser busy drawing frames, so that the next
+        click waits for seconds (docs/research/performance.md).
 
         The last few are kept: opened again under the same labels, one is returned as it
         was made. A label edit, undo or reload gives the session a new version and new

@@ -229,8 +229,8 @@ def capture(page, out: Path) -> bytes:
 
     Through the DevTools protocol, not ``page.screenshot``: on a slow 2-core machine the
     viewer redraws on SwiftShader for seconds per frame, and Playwright's screenshot,
-    which waits for fonts and a fresh frame, took 39-41 s of its 30 s timeout where this
-    took 2-3 s.
+    which waits for fonts and a fresh frame, can outlast its timeout where this takes a
+    few seconds.
     """
     session = page.context.new_cdp_session(page)
     png = base64.b64decode(session.send("Page.captureScreenshot", {"format": "png"})["data"])

@@ -105,7 +105,7 @@ def _send(
 def _sender(sink_of: Callable[[int], Sink], recordings: Sequence[Recording], replace_layout: bool):
     """Send recording ``i`` to ``sink_of(i)``; the viewer keeps one blueprint per
     application, so each process sends an application's blueprint with its first
-    recording only (about 5 ms saved on each of the others)."""
+    recording only."""
     sent: set[str] = set()  # per process: a forked worker starts with its own copy
 
     def send(i: int) -> Path | None:

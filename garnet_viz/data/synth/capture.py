@@ -26,10 +26,11 @@ import mujoco  # noqa: E402  (MUJOCO_GL must be set before the import)
 # 2: bending springs, at most one fold on the table, grasps near the garment's centre.
 # 3: front and back layers joined at the seams (sleeves and legs are tubes), grasped on
 #    the front.
-# 4: grasped among the 20% of front vertices nearest the centre (was 40%).
+# 4: grasped among the 20% of front vertices nearest the centre.
 # 5: among the 10% nearest.
-# 6: the camera 1.3 m from the table (was 1.0 m), so a garment lying on it is in the frame.
-# 7: lifted from 0.3 s to 1.5 s (was 0.5-2.0 s), so frames 16-35 all show it held at 1 m.
+# 6: the camera 1.3 m from the table, so a garment lying on it is in the frame.
+# 7: lifted from 0.3 s to 1.5 s, so frames 16-35 all show it held at 1 m.
+# (What each version changed from the one before: docs/research/simulator.md.)
 SIMULATOR_VERSION = 7
 FPS = 10
 TIMESTEP = 0.004
