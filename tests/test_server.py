@@ -342,6 +342,10 @@ def test_the_pages_settings_are_data_with_its_mode_viewer_address_and_recordings
     status, script = get(page, "/page.js", {TOKEN_HEADER: page.token})
     assert status == 200 and b'JSON.parse(document.getElementById("config")' in script
     assert page.token.encode() not in script
+    assert b'import "/page_start.js"' in script  # what both pages run first, served too:
+    assert get(page, "/page_start.js")[0] == 403
+    status, start = get(page, "/page_start.js", {TOKEN_HEADER: page.token})
+    assert status == 200 and b"crypto.randomUUID =" in start
 
 
 def test_a_setting_that_holds_a_script_end_stays_inside_the_settings_element():

@@ -1,25 +1,6 @@
 // The workbench's page (page.html): the panel beside Rerun's embedded web viewer, and the
 // calls the viewer bundle expects of a notebook widget. A module, loaded by page.html.
-// Off this machine over plain http the page is no secure context, and crypto.randomUUID,
-// which the viewer bundle calls, is missing: the same version-4 UUID from getRandomValues.
-if (!crypto.randomUUID) {
-  crypto.randomUUID = () => {
-    const b = crypto.getRandomValues(new Uint8Array(16));
-    b[6] = (b[6] & 0x0f) | 0x40;
-    b[8] = (b[8] & 0x3f) | 0x80;
-    const h = [...b].map((x) => x.toString(16).padStart(2, "0")).join("");
-    return `${h.slice(0, 8)}-${h.slice(8, 12)}-${h.slice(12, 16)}-${h.slice(16, 20)}-${h.slice(20)}`;
-  };
-}
-// The printed link's token (?token=...) has become the session's cookie, which every
-// request of this page carries: the address drops it (history, bookmarks, screen shares).
-{
-  const query = new URLSearchParams(location.search);
-  if (query.has("token")) {
-    query.delete("token");
-    history.replaceState(null, "", `${location.pathname}${query.size ? `?${query}` : ""}${location.hash}`);
-  }
-}
+import "/page_start.js";  // the secure-context shim; the token dropped from the address
 // The page's settings, which its server writes into the page as JSON (data, never code):
 // mode: "workbench", "annotate" (the Annotate tab alone) or "maps" (imported maps, read-only);
 // viewer: the address the viewer streams from, this page's own server (which forwards to

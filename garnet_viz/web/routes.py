@@ -33,6 +33,7 @@ from garnet_viz.web.proxy import READ_MESSAGES, ViewerProxy
 
 GET_ACTIONS = ("state", "videos", "nearest")  # the calls a GET may make (they change nothing)
 FRAME_NUMBER = re.compile(r"[0-9]{1,9}")
+START_SCRIPT = Path(__file__).with_name("page_start.js")  # what every page runs first
 NO_STORE = {"Cache-Control": "no-store", "X-Content-Type-Options": "nosniff"}
 REFUSED = {**NO_STORE, "Connection": "close"}  # a refused client's connection is not kept
 PAGE_HEADERS = {
@@ -76,6 +77,10 @@ class Endpoints:
 
     async def script(self, request: Request) -> Response:
         return FileResponse(self.server.script, media_type="text/javascript", headers=NO_STORE)
+
+    async def start_script(self, request: Request) -> Response:
+        """What every page of the package runs first (``page_start.js``)."""
+        return FileResponse(START_SCRIPT, media_type="text/javascript", headers=NO_STORE)
 
     async def asset(self, request: Request) -> Response:
         name = request.url.path.removeprefix("/")
@@ -121,6 +126,7 @@ def application(server: PageServer, access: Access, proxy: ViewerProxy):  # noqa
         Route("/", answer.page),
         Route("/index.html", answer.page),
         Route("/widget.js", answer.asset),
+        Route("/page_start.js", answer.start_script),
         Route("/re_viewer_bg.wasm", answer.asset),
         Route("/api/{action}", answer.api, methods=["GET", "POST"]),
         Route(READ_MESSAGES, proxy),
