@@ -59,8 +59,6 @@ class PageServer(Protocol):
 
     def recording(self, name: str) -> bytes: ...
 
-    def frame_bytes(self, file: Path) -> bytes | None: ...
-
 
 class Endpoints:
     """The answers to each path, for one server."""
@@ -145,15 +143,15 @@ def application(server: PageServer, access: Access, proxy: ViewerProxy):  # noqa
 
 def _frame(server: PageServer, rest: str) -> Response:
     """``MODALITY/SEQUENCE/FRAME.png``: the PNG file the database's index holds for that
-    frame, byte for byte; the request names a frame, never a path, and a frame the index
-    lacks is 404."""
+    frame, byte for byte (``NearestFrames.frame_bytes``); the request names a frame, never
+    a path, and a frame the index lacks, or whose file is no longer a regular file inside
+    the database root, is 404."""
     modality, _, rest = rest.partition("/")
     sequence, _, name = rest.rpartition("/")
     number = name.removesuffix(".png")
-    file = None
+    data = None
     if name.endswith(".png") and FRAME_NUMBER.fullmatch(number):
-        file = server.frames.frame_file(modality, sequence, int(number))
-    data = None if file is None else server.frame_bytes(file)
+        data = server.frames.frame_bytes(modality, sequence, int(number))
     if data is None:
         raise RequestError(HTTPStatus.NOT_FOUND, f"no {modality} frame {name[:40]} of {sequence!r}")
     return Response(data, media_type="image/png", headers=NO_STORE)

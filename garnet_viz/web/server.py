@@ -26,7 +26,6 @@ from collections.abc import Iterator
 from pathlib import Path
 from urllib.parse import quote
 
-from garnet_viz.data.confined import read_confined
 from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
 from garnet_viz.pipeline.map_session import MapSession, connect_map_session
 from garnet_viz.pipeline.nearest import NearestFrames
@@ -160,15 +159,6 @@ class AnnotationServer:
             return None
         parts = (modality, sequence, f"{int(frame)}.png")
         return "/frame/" + "/".join(quote(p, safe="") for p in parts)
-
-    def frame_bytes(self, file: Path) -> bytes | None:
-        """The bytes of a frame's PNG that the database's index names, or None where the
-        file is no longer a regular file inside the database root (a frame replaced by a
-        link to a file elsewhere is not read: ``read_confined``)."""
-        try:
-            return read_confined(self.session.db.index.root, file)
-        except FileNotFoundError:
-            return None
 
     def recording(self, name: str) -> bytes:
         """An .rrd the viewer opens by URL: the folds, or one test sequence."""

@@ -54,9 +54,6 @@ class ViewerPage:
     def recording(self, name: str) -> bytes:
         raise UnknownName(name)  # the viewer's page serves no recording by address
 
-    def frame_bytes(self, file: Path) -> bytes | None:
-        return None  # nor any frame
-
 
 def front(bind: str, port: int, grpc_port: int, token: str | None) -> Serving:
     """The viewer's page on ``bind``:``port``, forwarding to Rerun's server on
