@@ -78,7 +78,7 @@ def bench_workbench_proxy(repeats: int = 15, timeout_s: float = 60.0) -> dict | 
     import rerun as rr
 
     from garnet_viz.viz.browser import chromium_path, launch
-    from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server
+    from garnet_viz.viz.sinks import free_port, grpc_url, start_grpc_server, stop_server
     from garnet_viz.web.guard import TOKEN_HEADER
     from garnet_viz.web.proxy import READ_MESSAGES
     from garnet_viz.web.viewer_front import front
@@ -112,8 +112,7 @@ def bench_workbench_proxy(repeats: int = 15, timeout_s: float = 60.0) -> dict | 
     finally:
         rec.disconnect()
         page_server.close()
-        viewer_server.terminate()
-        viewer_server.wait(10)
+        stop_server(viewer_server)
     direct, proxied = (float(np.median(times[k])) for k in ("direct", "proxied"))
     return figure(
         "workbench_proxy_ratio",

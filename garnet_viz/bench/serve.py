@@ -29,6 +29,7 @@ def bench_serve_idle(settle_s: float = 3.0, measure_s: float = 10.0) -> list[dic
         serve_file,
         served_url,
         start_server,
+        stop_server,
     )
 
     figures = []
@@ -44,8 +45,7 @@ def bench_serve_idle(settle_s: float = 3.0, measure_s: float = 10.0) -> list[dic
             sent = sum(process_cpu_percent(pid, measure_s) for pid in server.pids)
             rec.disconnect()
         finally:
-            server.terminate()
-            server.wait()
+            stop_server(server)
         path = Path(folder) / "small.rrd"
         rec = rr.RecordingStream("garnet_viz_bench")
         open_sink(rec, Sink("save", path), None)
@@ -56,8 +56,7 @@ def bench_serve_idle(settle_s: float = 3.0, measure_s: float = 10.0) -> list[dic
             time.sleep(settle_s)
             from_file = process_cpu_percent(server.pid, measure_s)
         finally:
-            server.terminate()
-            server.wait()
+            stop_server(server)
     for name, value in (
         ("serve_idle_cpu_percent", sent),
         ("serve_file_idle_cpu_percent", from_file),

@@ -201,7 +201,7 @@ def start_server(sink: Sink, timeout_s: float = 30.0) -> ServedViewer:
         env = {**os.environ, TOKEN_ENV: token}  # not in the command line, which ps shows
         page = _start_listening(command, reachable_host(sink.bind), sink.web_port, timeout_s, env)
     except BaseException:
-        grpc.terminate()
+        stop_server(grpc)
         raise
     link = f"http://{reachable_host(sink.bind)}:{sink.web_port}/?token={token}"
     return ServedViewer(grpc, page, link=link)

@@ -36,6 +36,7 @@ from garnet_viz.viz.sinks import (
     is_loopback,
     reachable_host,
     start_grpc_server,
+    stop_server,
 )
 from garnet_viz.web.api import act
 from garnet_viz.web.guard import TOKEN_HEADER, Access, session_token
@@ -201,5 +202,4 @@ def session_servers(
             page.close()
         if rec is not None:
             rec.disconnect()
-        viewer_server.terminate()
-        viewer_server.wait(10)
+        stop_server(viewer_server)
