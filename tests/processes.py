@@ -97,3 +97,16 @@ def stop(
         process.kill()
         process.wait(timeout=10)
         return None
+
+
+def port_free(port: int) -> bool:
+    """Whether a server could bind ``port`` on 127.0.0.1 now (as the package checks it
+    before starting one: ``viz.sinks.check_ports_free``)."""
+    from garnet_viz.errors import UsageError
+    from garnet_viz.viz.sinks import check_ports_free
+
+    try:
+        check_ports_free("127.0.0.1", {"port": port})
+    except UsageError:
+        return False
+    return True

@@ -3,13 +3,12 @@
 import json
 import re
 import signal
-import socket
 import sys
 import urllib.request
 
 import pandas as pd
 from page_config import page_config
-from processes import lines_until, started, stop
+from processes import lines_until, port_free, started, stop
 
 from garnet_viz.cli import main
 from garnet_viz.pipeline.models import load_embeddings
@@ -31,16 +30,6 @@ def test_embed_writes_the_point_of_every_frame_of_every_network(trained, tmp_pat
     assert (merged.x - merged.x_expected).abs().max() < 1e-4
 
 
-def _port_free(port: int) -> bool:
-    with socket.socket() as probe:
-        probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        try:
-            probe.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
-
-
 def test_the_annotate_command_serves_the_labels_until_terminated(trained):
     """Started as a background job is (SIGINT ignored), stopped as a service manager
     stops it (SIGTERM): it exits 0, and its page and viewer ports are free again."""
@@ -60,9 +49,9 @@ def test_the_annotate_command_serves_the_labels_until_terminated(trained):
         state = json.loads(urllib.request.urlopen(request, timeout=60).read())
         assert state["root"] == str(root) and state["task"] == "weight"
         assert {g["garment"] for g in state["garments"]} >= {"jeans_1", "towels_1"}
-        assert not _port_free(grpc_port)  # its viewer server is up
+        assert not port_free(grpc_port)  # its viewer server is up
         assert stop(served, signal.SIGTERM) == 0
-    assert _port_free(port) and _port_free(grpc_port)
+    assert port_free(port) and port_free(grpc_port)
 
 
 def test_a_served_view_stops_on_sigterm_and_frees_its_ports(trained):
@@ -73,6 +62,6 @@ def test_a_served_view_stops_on_sigterm_and_frees_its_ports(trained):
     command += ["--web-port", str(web_port), "--grpc-port", str(grpc_port)]
     with started(command, ignore_sigint=True) as served:
         lines_until(served, lambda line: "Ctrl-C to stop" in line, timeout_s=300)
-        assert not _port_free(web_port)
+        assert not port_free(web_port)
         assert stop(served, signal.SIGTERM) == 0
-    assert _port_free(web_port) and _port_free(grpc_port)
+    assert port_free(web_port) and port_free(grpc_port)

@@ -186,11 +186,10 @@ def test_a_served_live_run_streams_through_one_port_and_stops_on_sigterm(trained
     run started with SIGINT ignored, as a background job is) stops both, ports freed."""
     import re
     import signal
-    import socket
     import sys
 
     import httpx
-    from processes import lines_until, started, stop
+    from processes import lines_until, port_free, started, stop
     from test_viewer_proxy import EMPTY_FRAME, GRPC_WEB, read_frames
 
     from garnet_viz.viz.sinks import free_port
@@ -212,7 +211,4 @@ def test_a_served_live_run_streams_through_one_port_and_stops_on_sigterm(trained
             assert got.status_code == 200
             assert sum(map(len, read_frames(got, size=10_000))) >= 10_000  # the run's data
         assert stop(served, signal.SIGTERM) == 0
-    for port in (web_port, grpc_port):
-        with socket.socket() as probe:
-            probe.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-            probe.bind(("127.0.0.1", port))  # free again
+    assert port_free(web_port) and port_free(grpc_port)
