@@ -40,16 +40,9 @@ from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
 from garnet_viz.viz import entities
 from garnet_viz.viz.blueprints import live_layout
 from garnet_viz.viz.logging import TIMELINE, log_map, log_series_styles
-from garnet_viz.viz.sinks import (
-    Sink,
-    close_sink,
-    serving_line,
-    start_server,
-    stop_server,
-    wait_for_ctrl_c,
-)
+from garnet_viz.viz.sinks import Sink, close_sink, serving_line
 from garnet_viz.viz.style import class_colours
-from garnet_viz.viz.view import View, open_views, recording
+from garnet_viz.viz.view import View, ViewerSession, open_views, recording
 
 
 @dataclass
@@ -292,14 +285,9 @@ def serving_while_live(sink: Sink | None, report) -> Iterator[None]:
     if sink is None or sink.mode != "serve":
         yield
         return
-    server = start_server(sink)
-    report(f"{serving_line(server)}: the frames as they are decided")
-    try:
+    with ViewerSession(sink) as viewer:  # served on, or stopped where the block failed
+        report(f"{serving_line(viewer.server)}: the frames as they are decided")
         yield
-    except BaseException:
-        stop_server(server)
-        raise
-    wait_for_ctrl_c(server, sink)
 
 
 def build_perceiver(
