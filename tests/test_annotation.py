@@ -12,8 +12,10 @@ import pytest
 
 from garnet_viz.data.label_store import LabelStore, StaleLabels
 from garnet_viz.data.labels import LabelSet
-from garnet_viz.pipeline.annotation import AnnotationSession, garment_of_selection
+from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
+from garnet_viz.pipeline.map_points import garment_of_selection
+from garnet_viz.pipeline.page_state import page_json
 from garnet_viz.viz import entities
 from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
 
@@ -55,13 +57,13 @@ def test_clicks_that_name_no_garment_select_nothing():
 @pytest.fixture
 def session(trained_copy):
     root, checkpoints = trained_copy
-    return AnnotationSession(root, checkpoints)
+    return AnnotationSession.open(root, checkpoints)
 
 
 def test_a_selection_event_selects_the_garment_of_that_training_point(session):
     fold = session.weight.maps[0]
     path = entities.map_train(entities.fold_map(fold.fold, "weight"))
-    state = session.select_from_event(json.dumps(selection(path, 5)))
+    state = page_json(session.select_from_event(json.dumps(selection(path, 5))))
     expected = fold.train.garment_id.iloc[5]
     assert state["selected"]["garment"] == expected
     assert state["selected"]["bin"] == session.version.labels.weight[expected]
@@ -73,13 +75,13 @@ def test_moving_a_garment_writes_a_version_and_recomputes_the_maps(session):
     store = label_store(session.root)
     before = session.weight.maps[0].train.label.copy()
     lone = "fold 2: heavy is trained on jeans alone (1 garment), so towels_2 (heavy, tested)"
-    first = session.state()
+    first = page_json(session.state())
     assert any(w.startswith(lone) for w in first["coverage"])
     # in each of the 2 folds two test garments of different bins sit at one shape's mix
     # (fold 2: towels_2, heavy, and t-shirts_2, medium, both where all training is light),
     # so 2 of the 6 garment triplets come out right
     assert first["shape_alone"] == [0.333, 0.333]
-    state = session.set_bin("towels_1", "heavy")
+    state = page_json(session.set_bin("towels_1", "heavy"))
     assert not any(w.startswith(lone) for w in state["coverage"])  # now jeans and towels
     assert store.head() == 2 and store.current().labels.weight["towels_1"] == "heavy"
     assert store.current().parent == 1
@@ -102,7 +104,7 @@ def test_moving_a_garment_writes_a_version_and_recomputes_the_maps(session):
     if rows.any():  # towels_1 trains this fold: its points moved class
         assert (session.weight.maps[0].train.label[rows] == 2).all()
         assert (before[rows] != 2).all()
-    undone = session.undo()
+    undone = page_json(session.undo())
     assert store.head() == 3 and store.current().labels.weight["towels_1"] == "light"
     assert undone["version"]["parent"] == 2
 
@@ -110,7 +112,11 @@ def test_moving_a_garment_writes_a_version_and_recomputes_the_maps(session):
 def test_the_test_decision_points_are_off_the_maps_until_toggled_on(session):
     import rerun.blueprint as rrb
 
-    from garnet_viz.pipeline.annotation import session_blueprint
+    from garnet_viz.pipeline.annotation import session_scene
+    from garnet_viz.viz.annotation import scene_blueprint
+
+    def session_blueprint(s):
+        return scene_blueprint(session_scene(s))
 
     def hidden(blueprint) -> set[str]:
         """The entities the blueprint's 2-D views leave out."""
@@ -130,27 +136,30 @@ def test_the_test_decision_points_are_off_the_maps_until_toggled_on(session):
     }
     logged = []
     session.log = lambda s, what: logged.append((what, hidden(session_blueprint(s))))
-    assert session.state()["test_decisions"] is False
+    assert page_json(session.state())["test_decisions"] is False
     assert hidden(session_blueprint(session)) == decision_paths
-    state = session.show_test_decisions(True)
+    state = page_json(session.show_test_decisions(True))
     assert state["test_decisions"] is True and logged == [("layout", set())]
-    session.show_test_decisions(False)
+    page_json(session.show_test_decisions(False))
     assert logged[-1] == ("layout", decision_paths)
 
 
 def test_bad_input_shows_a_message_and_writes_nothing(session):
     store = label_store(session.root)
     for state in (
-        session.set_bin("nosuch_9", "heavy"),
-        session.set_bin("towels_1", "enormous"),
-        session.set_thresholds([300, 100]),
-        session.set_bin("towels_1", "light"),  # its bin already: no new version
+        page_json(session.set_bin("nosuch_9", "heavy")),
+        page_json(session.set_bin("towels_1", "enormous")),
+        page_json(session.set_thresholds([300, 100])),
+        page_json(session.set_bin("towels_1", "light")),  # its bin already: no new version
     ):
         assert state["message"]["kind"] in ("error", "info")
         assert store.numbers() == [1]
-    assert "unknown garment 'nosuch_9'" in session.set_bin("nosuch_9", "heavy")["message"]["text"]
-    assert "not increasing" in session.set_thresholds([300, 100])["message"]["text"]
-    assert session.undo()["message"]["kind"] == "error"  # version 1 has no parent
+    assert (
+        "unknown garment 'nosuch_9'"
+        in page_json(session.set_bin("nosuch_9", "heavy"))["message"]["text"]
+    )
+    assert "not increasing" in page_json(session.set_thresholds([300, 100]))["message"]["text"]
+    assert page_json(session.undo())["message"]["kind"] == "error"  # version 1 has no parent
 
 
 def test_an_edit_on_a_stale_version_is_refused_and_the_session_reloads(session):
@@ -158,18 +167,18 @@ def test_an_edit_on_a_stale_version_is_refused_and_the_session_reloads(session):
     # the command line moves the labels on while the page shows version 1
     current = store.current().labels
     store.commit(LabelSet({**current.weight, "jeans_2": "light"}, "edited"), "cli edit")
-    state = session.set_bin("towels_1", "heavy", base=1)
+    state = page_json(session.set_bin("towels_1", "heavy", base=1))
     assert state["message"]["kind"] == "error" and "now version 2" in state["message"]["text"]
     assert store.numbers() == [1, 2]
     assert state["version"]["number"] == 2  # reloaded
-    assert session.set_bin("towels_1", "heavy", base=2)["version"]["number"] == 3
+    assert page_json(session.set_bin("towels_1", "heavy", base=2))["version"]["number"] == 3
 
 
 def test_the_panel_follows_an_edit_made_outside_the_session(session):
     store = label_store(session.root)
     current = store.current().labels
     store.commit(LabelSet({**current.weight, "jeans_2": "light"}, "edited"), "cli edit")
-    state = session.state()
+    state = page_json(session.state())
     assert state["version"]["number"] == 2
     assert "changed outside this session" in state["message"]["text"]
 

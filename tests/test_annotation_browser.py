@@ -38,7 +38,7 @@ LIGHT, HEAVY = PALETTE[0], PALETTE[2]
 @pytest.fixture
 def running_session(laid_out_copy):
     root, checkpoints = laid_out_copy
-    session = AnnotationSession(root, checkpoints)
+    session = AnnotationSession.open(root, checkpoints)
     with session_servers(session) as page:
         page.start()
         yield session, page

@@ -23,7 +23,7 @@ SECRET = b"not a frame of the database: a secret of the machine"
 @contextlib.contextmanager
 def serving(root: Path, checkpoints: Path):
     """The Annotate tab's server of a database, on 127.0.0.1."""
-    server = AnnotationServer(AnnotationSession(root, checkpoints), GRPC)
+    server = AnnotationServer(AnnotationSession.open(root, checkpoints), GRPC)
     server.start()
     try:
         yield server

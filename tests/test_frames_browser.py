@@ -43,7 +43,7 @@ def test_a_click_on_a_training_point_shows_that_frames_depth_image(laid_out, tmp
     pytest.importorskip("playwright")
     from playwright.sync_api import sync_playwright
 
-    session = AnnotationSession(*laid_out)
+    session = AnnotationSession.open(*laid_out)
     fold_1 = session.weight.maps[0]
     with session_servers(session) as server, sync_playwright() as playwright:
         server.start()
@@ -81,7 +81,7 @@ def test_a_link_with_a_frame_opens_the_sequence_at_that_frame_with_its_nearest_f
     from playwright.sync_api import sync_playwright
 
     root, checkpoints = trained
-    session = AnnotationSession(root, checkpoints)
+    session = AnnotationSession.open(root, checkpoints)
     workbench = Workbench(session, checkpoints)
     sequence = workbench.videos()[0]["sequence"]
     with session_servers(session, workbench=workbench) as server, sync_playwright() as playwright:

@@ -8,7 +8,7 @@ from garnet_viz.pipeline.annotation import AnnotationSession
 
 
 def test_the_laid_out_maps_put_each_garment_on_a_grid_of_its_own(laid_out):
-    session = AnnotationSession(*laid_out)
+    session = AnnotationSession.open(*laid_out)
     for task in (session.shape, session.weight):
         for fold_map in task.maps:
             train = fold_map.train

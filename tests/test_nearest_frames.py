@@ -11,7 +11,7 @@ from garnet_viz.pipeline.nearest import NearestFrames
 @pytest.fixture(scope="module")
 def frames(trained):
     root, checkpoints = trained
-    return NearestFrames(AnnotationSession(root, checkpoints))
+    return NearestFrames(AnnotationSession.open(root, checkpoints))
 
 
 @pytest.mark.parametrize("task", ["shape", "weight"])

@@ -10,6 +10,7 @@ from rrd_table import read_rrd, values
 
 from garnet_viz.cli import main
 from garnet_viz.data.published_maps import read_published_map
+from garnet_viz.pipeline.page_state import page_json
 
 REPORT_COLUMNS = "fold,videos,points,skipped_rows,axis_ratio,lovo_dp_paper,lovo_dp_exact"
 
@@ -97,7 +98,7 @@ def test_the_annotation_page_opens_the_maps_read_only_and_names_a_clicked_video(
     from garnet_viz.web.server import TOKEN_HEADER, session_servers
 
     session = MapSession(maps)
-    state = session.state()
+    state = page_json(session.state())
     assert state["data"].startswith("REAL") and [r["fold"] for r in state["report"]] == [1, 2, 3, 4]
     fold = session.folds[1]
     row = fold.train.iloc[100]
@@ -111,10 +112,10 @@ def test_the_annotation_page_opens_the_maps_read_only_and_names_a_clicked_video(
             }
         ],
     }
-    selected = session.select_from_event(event)["selected"]
+    selected = page_json(session.select_from_event(event))["selected"]
     assert selected["sequence"] == row.sequence and selected["fold"] == 2
     assert selected["truth"] == SHAPES[int(row.label)]
-    assert session.set_bin("jeans_1", "heavy")["message"] == {
+    assert page_json(session.set_bin("jeans_1", "heavy"))["message"] == {
         "kind": "error",
         "text": NOTHING_TO_EDIT,
     }

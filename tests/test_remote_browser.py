@@ -40,7 +40,7 @@ HEAVY = PALETTE[2]
 @pytest.fixture
 def open_workbench(trained_copy):
     root, checkpoints = trained_copy
-    session = AnnotationSession(root, checkpoints)
+    session = AnnotationSession.open(root, checkpoints)
     workbench = Workbench(session, checkpoints)
     with session_servers(session, bind="0.0.0.0", workbench=workbench) as page:
         page.start()

@@ -20,6 +20,7 @@ from garnet_viz.cli import main
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
 from garnet_viz.pipeline.map_session import MapSession
+from garnet_viz.pipeline.page_state import page_schema
 from garnet_viz.pipeline.workbench import Workbench
 from garnet_viz.web.server import (
     PAGE,
@@ -42,7 +43,7 @@ def copied(trained, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def session(copied):
-    return AnnotationSession(*copied)
+    return AnnotationSession.open(*copied)
 
 
 @pytest.fixture(scope="module")
@@ -335,6 +336,7 @@ def test_the_pages_settings_are_data_with_its_mode_viewer_address_and_recordings
             "mode": "workbench",
             "viewer": f"rerun+http://{host(page, name)}/proxy",
             "recordings": page.recordings,
+            "schema": page_schema(),  # the answers' fields, which the page's reader checks
         }
     scripts = [attrs for attrs, _ in page_scripts(html)]
     assert scripts == [{"type": "application/json", "id": "config"}, MODULE]
@@ -429,7 +431,7 @@ def test_in_a_browser_the_printed_link_and_the_localhost_address_both_edit(train
 
     if chromium_path() is None:
         pytest.skip("Debian's chromium is not installed")
-    session = AnnotationSession(*trained_copy)
+    session = AnnotationSession.open(*trained_copy)
     open_server = AnnotationServer(session, GRPC, bind="0.0.0.0")
     local_server = AnnotationServer(session, GRPC)
     for server in (open_server, local_server):

@@ -28,7 +28,7 @@ from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer, Limits
 
 @pytest.fixture(scope="module")
 def session(trained):
-    return AnnotationSession(*trained)
+    return AnnotationSession.open(*trained)
 
 
 @pytest.fixture

@@ -17,12 +17,12 @@ from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
 @pytest.fixture(scope="module")
 def workbench(trained):
     root, checkpoints = trained
-    return Workbench(AnnotationSession(root, checkpoints), checkpoints)
+    return Workbench(AnnotationSession.open(root, checkpoints), checkpoints)
 
 
 def test_every_test_video_of_every_fold_is_listed_wrong_ones_first(workbench):
     rows = workbench.videos()
-    tests = workbench.session.per_video[workbench.session.per_video.method == "DP"]
+    tests = workbench.session.maps.edited.per_video.query('method == "DP"')
     assert len(rows) == tests.sequence.nunique() == 18  # 2 folds x 3 garments x 3 videos
     assert {r["fold"] for r in rows} == {1, 2}
     wrong = [r["wrong"] for r in rows]

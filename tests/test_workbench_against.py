@@ -36,7 +36,7 @@ def compared(relabelled):
     root, checkpoints = relabelled
     a, b = Run(checkpoints, "v1"), Run(checkpoints, "v2")
     pair = PairedRuns.open(root, a, b, DecisionRules())
-    return Workbench(AnnotationSession(root, checkpoints), checkpoints, pair=pair)
+    return Workbench(AnnotationSession.open(root, checkpoints), checkpoints, pair=pair)
 
 
 @pytest.fixture(scope="module")

@@ -27,7 +27,7 @@ pytestmark = [
 @pytest.fixture
 def running_workbench(trained_copy):
     root, checkpoints = trained_copy
-    session = AnnotationSession(root, checkpoints)
+    session = AnnotationSession.open(root, checkpoints)
     workbench = Workbench(session, checkpoints)
     with session_servers(session, workbench=workbench) as page:
         page.start()

@@ -11,6 +11,7 @@ from rrd_table import read_rrd
 
 from garnet_viz.pipeline import workbench as workbench_module
 from garnet_viz.pipeline.annotation import AnnotationSession
+from garnet_viz.pipeline.page_state import page_json
 from garnet_viz.pipeline.views import sequence_view_on
 from garnet_viz.pipeline.workbench import RECENT_RECORDINGS, RecentRecordings, Workbench
 from garnet_viz.viz.blueprints import STILL, blueprint
@@ -23,7 +24,7 @@ UUID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}
 @pytest.fixture(scope="module")
 def workbench(trained):
     root, checkpoints = trained
-    return Workbench(AnnotationSession(root, checkpoints), checkpoints)
+    return Workbench(AnnotationSession.open(root, checkpoints), checkpoints)
 
 
 @pytest.fixture
@@ -131,7 +132,7 @@ def test_a_relabel_makes_the_kept_recordings_again_under_the_new_labels(
     trained_copy, counted, tmp_path
 ):
     root, checkpoints = trained_copy
-    workbench = Workbench(AnnotationSession(root, checkpoints), checkpoints)
+    workbench = Workbench(AnnotationSession.open(root, checkpoints), checkpoints)
     session = workbench.session
     sequence = names(workbench)[0]
     garment = session.db.index.sequences.loc[sequence].garment_id
@@ -139,7 +140,7 @@ def test_a_relabel_makes_the_kept_recordings_again_under_the_new_labels(
     new = next(b for b in session.task.classes if b != old)
     first = workbench.sequence_rrd(sequence)
     assert f"weight bin {old}" in info_text(first, tmp_path)
-    assert session.set_bin(garment, new)["version"]["number"] == 2
+    assert page_json(session.set_bin(garment, new))["version"]["number"] == 2
     relabelled = workbench.sequence_rrd(sequence)
     assert counted == [sequence, sequence]
     assert f"weight bin {new}" in info_text(relabelled, tmp_path)
@@ -152,7 +153,7 @@ def test_a_relabel_makes_the_kept_recordings_again_under_the_new_labels(
 def test_toggling_the_test_decisions_twenty_times_leaves_no_thread_behind(trained):
     from garnet_viz.web.server import session_servers
 
-    session = AnnotationSession(*trained)
+    session = AnnotationSession.open(*trained)
     with session_servers(session):
         session.show_test_decisions(True)  # the first layout sent: streams settle
         before = threads()

@@ -90,7 +90,7 @@ def bench_annotate_click_to_map(repeats: int) -> dict | None:
             ignore=shutil.ignore_patterns("labels"),
             copy_function=copy_file_atomic,
         )
-        session = AnnotationSession(root, checkpoints[0].parent)
+        session = AnnotationSession.open(root, checkpoints[0].parent)
         garment = sorted(session.version.labels.weight)[0]
         first = session.version.labels.weight[garment]
         other = next(b for b in session.task.classes if b != first)
@@ -241,7 +241,7 @@ def bench_workbench_sequence(repeats: int) -> dict | None:
     checkpoints = default_database_checkpoints()
     if not checkpoints:
         return None
-    session = AnnotationSession(DEFAULT_ROOT, checkpoints[0].parent)
+    session = AnnotationSession.open(DEFAULT_ROOT, checkpoints[0].parent)
     workbench = Workbench(session, checkpoints[0].parent)
     videos = workbench.videos()
     names = [v["sequence"] for v in videos[:repeats]]

@@ -119,7 +119,7 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
     from garnet_viz.pipeline.workbench import Workbench
     from garnet_viz.web.server import session_servers
 
-    session = AnnotationSession(DEFAULT_ROOT, checkpoints[0].parent)
+    session = AnnotationSession.open(DEFAULT_ROOT, checkpoints[0].parent)
     workbench = Workbench(session, checkpoints[0].parent)
     names = [v["sequence"] for v in workbench.videos()][:visits]
     with session_servers(session, workbench=workbench) as server, sync_playwright() as pw:

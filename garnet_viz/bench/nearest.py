@@ -30,7 +30,7 @@ def bench_workbench_nearest(
         if not found:
             return None
         checkpoints = found[0].parent
-    session = AnnotationSession(root, checkpoints)
+    session = AnnotationSession.open(root, checkpoints)
     maps = session.shape.maps
     rng = np.random.default_rng(0)
     server = AnnotationServer(session, NO_VIEWER)

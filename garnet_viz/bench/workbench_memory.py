@@ -33,7 +33,7 @@ def measure_workbench_server(root: Path, checkpoints: Path, count: int) -> dict:
     from garnet_viz.pipeline.workbench import Workbench
     from garnet_viz.web.server import TOKEN_HEADER, session_servers
 
-    session = AnnotationSession(root, checkpoints)
+    session = AnnotationSession.open(root, checkpoints)
     workbench = Workbench(session, checkpoints)
     names = [v["sequence"] for v in workbench.videos()]
     with session_servers(session, workbench=workbench) as page:

@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
         session = MapSession(args.root, rules_from_args(args))
     else:
         print(f"loading {args.root}: index, labels, embeddings of {args.checkpoints} ...")
-        session = AnnotationSession(
+        session = AnnotationSession.open(
             args.root, args.checkpoints, rules_from_args(args), seed=args.seed
         )
     serve_session(session, args.bind, args.port, args.grpc_port, **options)

@@ -178,7 +178,7 @@ def _annotate(args: argparse.Namespace, result, workbench: bool = False) -> None
 
     if not workbench:
         print("[4/4] opening the annotation page (weight bins) ...")
-        session = AnnotationSession(
+        session = AnnotationSession.open(
             args.root,
             args.checkpoints,
             result.rules,
@@ -191,7 +191,7 @@ def _annotate(args: argparse.Namespace, result, workbench: bool = False) -> None
     from garnet_viz.pipeline.workbench import Workbench
 
     print("[4/4] opening the workbench (every test video, the folds, the annotation) ...")
-    session = AnnotationSession(
+    session = AnnotationSession.open(
         args.root, args.checkpoints, result.rules, db=result.db, seed=result.seed
     )
     workbench = Workbench(session, args.checkpoints)

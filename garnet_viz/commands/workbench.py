@@ -33,7 +33,9 @@ def run(args: argparse.Namespace) -> int:
     options = page_options(args)
     pair = paired_runs(args)
     print(f"loading {args.root}: index, labels, embeddings of {args.checkpoints} ...")
-    session = AnnotationSession(args.root, args.checkpoints, rules_from_args(args), seed=args.seed)
+    session = AnnotationSession.open(
+        args.root, args.checkpoints, rules_from_args(args), seed=args.seed
+    )
     workbench = Workbench(session, args.checkpoints, pair=pair)
     serve_session(session, args.bind, args.port, args.grpc_port, workbench, **options)
     return 0

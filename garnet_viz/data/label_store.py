@@ -151,31 +151,7 @@ class LabelStore:
         path = self._path(number)
         if not path.is_file():
             raise LabelError(f"no label version {number} in {self.folder} ({self._stored()})")
-        doc = _json(path, path.read_bytes(), "its contents")
-        if not isinstance(doc, dict):
-            raise LabelError(f"{path}: holds {_kind(doc)}, not a label version {_VERSION_FORM}")
-        missing = [k for k in VERSION_KEYS if k not in doc]
-        if missing:
-            raise LabelError(
-                f"{path}: no {', '.join(missing)}: not a label version {_VERSION_FORM}"
-            )
-        parent, time, note = doc["parent"], doc["time"], doc["note"]
-        if doc.get("version", number) != number:
-            raise LabelError(f"{path}: says it is version {_SHORT.repr(doc['version'])}")
-        if parent is not None and not (type(parent) is int and 1 <= parent < number):
-            raise LabelError(
-                f"{path}: parent {_SHORT.repr(parent)}: not an older version's number (or null)"
-            )
-        if not isinstance(time, str) or not isinstance(note, str):
-            raise LabelError(
-                f"{path}: its time and note are {_kind(time)} and {_kind(note)}, not text"
-            )
-        if not isinstance(doc["labels"], str):
-            raise LabelError(
-                f"{path}: its labels are {_kind(doc['labels'])}, not the labels' JSON text"
-            )
-        labels = _label_set(path, _json(path, doc["labels"].encode(), "its labels"))
-        return Version(number, parent, time, note, labels)
+        return version_of(path, number, _json(path, path.read_bytes(), "its contents"))
 
     def versions(self) -> list[Version]:
         """Every stored version, oldest first (LabelError naming the first unreadable)."""
@@ -258,6 +234,31 @@ class LabelStore:
             for g in sorted(set(left) | set(right))
             if left.get(g) != right.get(g)
         ]
+
+
+def version_of(path: Path, number: int, doc: object) -> Version:
+    """Version ``number`` from the JSON ``doc`` of its file ``path``; LabelError naming the
+    file and what is wrong where it is not a version as ``LabelStore.commit`` writes one."""
+    if not isinstance(doc, dict):
+        raise LabelError(f"{path}: holds {_kind(doc)}, not a label version {_VERSION_FORM}")
+    missing = [k for k in VERSION_KEYS if k not in doc]
+    if missing:
+        raise LabelError(f"{path}: no {', '.join(missing)}: not a label version {_VERSION_FORM}")
+    parent, time, note = doc["parent"], doc["time"], doc["note"]
+    if doc.get("version", number) != number:
+        raise LabelError(f"{path}: says it is version {_SHORT.repr(doc['version'])}")
+    if parent is not None and not (type(parent) is int and 1 <= parent < number):
+        raise LabelError(
+            f"{path}: parent {_SHORT.repr(parent)}: not an older version's number (or null)"
+        )
+    if not isinstance(time, str) or not isinstance(note, str):
+        raise LabelError(f"{path}: its time and note are {_kind(time)} and {_kind(note)}, not text")
+    if not isinstance(doc["labels"], str):
+        raise LabelError(
+            f"{path}: its labels are {_kind(doc['labels'])}, not the labels' JSON text"
+        )
+    labels = _label_set(path, _json(path, doc["labels"].encode(), "its labels"))
+    return Version(number, parent, time, note, labels)
 
 
 _VERSION_FORM = "(an object of version, parent, time, note and labels)"

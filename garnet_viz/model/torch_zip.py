@@ -527,7 +527,7 @@ class TorchZip:
         handle = path.open("rb")
         try:
             archive = _open_zip(path, handle)
-            file = cls(path, archive, cls._check_directory(path, archive, limits), limits)
+            file = cls(path, archive, _check_directory(path, archive, limits), limits)
             file.pickle = file.read_entry("data.pkl")
             scan_pickle(file.pickle)
         except Refused as err:
@@ -537,28 +537,6 @@ class TorchZip:
             handle.close()
             raise
         return file
-
-    @staticmethod
-    def _check_directory(path: Path, archive: zipfile.ZipFile, limits: Limits) -> str:
-        """The records' folder (``no_01/``), once the directory's sizes are within limits."""
-        infos = archive.infolist()
-        if len(infos) > MAX_ENTRIES:
-            raise Refused(f"{len(infos)} zip entries, more than {MAX_ENTRIES}")
-        pickles = [i for i in infos if i.filename.rsplit("/", 1)[-1] == "data.pkl"]
-        if len(pickles) != 1:
-            raise Refused(f"{len(pickles)} data.pkl records in the zip, not one: not a torch file")
-        if pickles[0].file_size > MAX_PICKLE_BYTES:
-            raise Refused(
-                f"its pickle {pickles[0].filename} inflates to {pickles[0].file_size} bytes "
-                f"(its zip directory says), more than {MAX_PICKLE_BYTES}"
-            )
-        inflated = sum(i.file_size for i in infos)
-        if inflated > limits.bytes:
-            raise Refused(
-                f"its zip entries inflate to {inflated} bytes (its zip directory says), more "
-                f"than the {limits.bytes} a model file of this kind holds"
-            )
-        return pickles[0].filename.removesuffix("data.pkl")
 
     def __enter__(self) -> TorchZip:
         return self
@@ -651,6 +629,28 @@ class TorchZip:
             values[done : done + len(chunk)] = chunk
             done += len(chunk)
         return values
+
+
+def _check_directory(path: Path, archive: zipfile.ZipFile, limits: Limits) -> str:
+    """The records' folder (``no_01/``), once the directory's sizes are within limits."""
+    infos = archive.infolist()
+    if len(infos) > MAX_ENTRIES:
+        raise Refused(f"{len(infos)} zip entries, more than {MAX_ENTRIES}")
+    pickles = [i for i in infos if i.filename.rsplit("/", 1)[-1] == "data.pkl"]
+    if len(pickles) != 1:
+        raise Refused(f"{len(pickles)} data.pkl records in the zip, not one: not a torch file")
+    if pickles[0].file_size > MAX_PICKLE_BYTES:
+        raise Refused(
+            f"its pickle {pickles[0].filename} inflates to {pickles[0].file_size} bytes "
+            f"(its zip directory says), more than {MAX_PICKLE_BYTES}"
+        )
+    inflated = sum(i.file_size for i in infos)
+    if inflated > limits.bytes:
+        raise Refused(
+            f"its zip entries inflate to {inflated} bytes (its zip directory says), more "
+            f"than the {limits.bytes} a model file of this kind holds"
+        )
+    return pickles[0].filename.removesuffix("data.pkl")
 
 
 def _open_zip(path: Path, handle: BinaryIO) -> zipfile.ZipFile:

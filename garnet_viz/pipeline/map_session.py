@@ -14,8 +14,9 @@ import numpy as np
 import pandas as pd
 
 from garnet_viz.analysis.rules import DecisionRules
-from garnet_viz.pipeline.annotation import garment_of_selection
+from garnet_viz.pipeline.map_points import garment_of_selection
 from garnet_viz.pipeline.maps import REPORT_FILE, left_out_decisions, open_map_database
+from garnet_viz.pipeline.page_state import MapsState, Message, VideoSelection
 from garnet_viz.viz import entities
 
 NOTHING_TO_EDIT = (
@@ -38,8 +39,8 @@ class MapSession:
             [decided[k][1].assign(fold=k) for k in sorted(decided)], ignore_index=True
         )
         self.videos_at = _videos_at(self.folds)
-        self.selected: dict | None = None
-        self.message = {"kind": "info", "text": "click a point on a map to name its video"}
+        self.selected: VideoSelection | None = None
+        self.message = Message("info", "click a point on a map to name its video")
         self.log = None  # set by the host: called with (session, what) after a change
         self._lock = threading.Lock()
 
@@ -47,26 +48,26 @@ class MapSession:
         """What the page serves, for the console."""
         return f"{self.maps.record['kind']}, read-only"
 
-    def state(self) -> dict:
-        """The panel's state as JSON-ready data."""
+    def state(self) -> MapsState:
+        """The panel's state."""
         with self._lock:
             return self._state()
 
-    def _state(self) -> dict:
+    def _state(self) -> MapsState:
         path = self.root / REPORT_FILE
         report = pd.read_csv(path) if path.is_file() else None
-        return {
-            "data": f"REAL: {self.maps.record['kind']}",
-            "root": str(self.root),
-            "note": self.maps.record["note"],
-            "rules": self.rules.describe(),
-            "folds": [m.fold for m in self.folds],
-            "report": None if report is None else report.to_dict("records"),
-            "selected": self.selected,
-            "message": self.message,
-        }
+        return MapsState(
+            data=f"REAL: {self.maps.record['kind']}",
+            root=str(self.root),
+            note=self.maps.record["note"],
+            rules=self.rules.describe(),
+            folds=tuple(m.fold for m in self.folds),
+            report=None if report is None else tuple(report.to_dict("records")),
+            selected=self.selected,
+            message=self.message,
+        )
 
-    def select_from_event(self, event: dict | str) -> dict:
+    def select_from_event(self, event: dict | str) -> MapsState:
         """A viewer event: a click on a point selects its video; others change nothing."""
         import json
 
@@ -77,7 +78,7 @@ class MapSession:
         fold, sequence = picked.split("/", 1)
         return self.select_video(sequence, int(fold))
 
-    def select_video(self, sequence: str, fold: int | None = None) -> dict:
+    def select_video(self, sequence: str, fold: int | None = None) -> MapsState:
         """Select one video of a fold (default: the first fold that has it): its garment,
         shape and left-out decision (a garment trains several folds' maps)."""
         with self._lock:
@@ -85,40 +86,40 @@ class MapSession:
             if fold is not None:
                 rows = rows[rows.fold == fold]
             if rows.empty:
-                self.message = {"kind": "error", "text": f"no video {sequence!r} in these maps"}
+                self.message = Message("error", f"no video {sequence!r} in these maps")
                 return self._state()
             row = rows.iloc[0]
-            self.selected = {
-                "sequence": sequence,
-                "garment": str(row.garment_id),
-                "fold": int(row.fold),
-                "truth": str(row.truth),
-                "prediction": str(row.prediction),
-                "stop_frame": None if pd.isna(row.stop_frame) else int(row.stop_frame),
-            }
-            self.message = {"kind": "info", "text": f"selected {sequence}"}
+            self.selected = VideoSelection(
+                sequence=sequence,
+                garment=str(row.garment_id),
+                fold=int(row.fold),
+                truth=str(row.truth),
+                prediction=str(row.prediction),
+                stop_frame=None if pd.isna(row.stop_frame) else int(row.stop_frame),
+            )
+            self.message = Message("info", f"selected {sequence}")
             self._emit("selection")
             return self._state()
 
-    def select(self, garment: str | None) -> dict:
+    def select(self, garment: str | None) -> MapsState:
         """Clear the selection (a page's garment list does not exist here)."""
         with self._lock:
             self.selected = None
-            self.message = {"kind": "info", "text": "cleared"}
+            self.message = Message("info", "cleared")
             self._emit("selection")
             return self._state()
 
-    def refuse(self, *_args, **_kwargs) -> dict:
+    def refuse(self, *_args, **_kwargs) -> MapsState:
         """Any edit: refused, saying why; nothing is written."""
         with self._lock:
-            self.message = {"kind": "error", "text": NOTHING_TO_EDIT}
+            self.message = Message("error", NOTHING_TO_EDIT)
             return self._state()
 
     set_bin = set_thresholds = undo = revert = show_test_decisions = refuse
 
     def highlight(self) -> dict[str, np.ndarray]:
         """Per fold map, the selected garment's points there."""
-        garment = self.selected["garment"] if self.selected else None
+        garment = self.selected.garment if self.selected else None
         out = {}
         for m in self.folds:
             rows = m.train[m.train.garment_id == garment] if garment else m.train[:0]

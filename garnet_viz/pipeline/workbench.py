@@ -119,7 +119,9 @@ class Workbench:
     def results(self) -> pd.DataFrame:
         """Per-video results of both tasks: the fixed shape decisions and the session's
         weight decisions under its current labels."""
-        return pd.concat([self.shape_results, self.session.per_video], ignore_index=True)
+        return pd.concat(
+            [self.shape_results, self.session.maps.edited.per_video], ignore_index=True
+        )
 
     def accuracy(self) -> dict:
         """Each task's decision-point accuracy per fold and over the folds, each with its

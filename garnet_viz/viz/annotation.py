@@ -1,17 +1,22 @@
 """The annotation session's recording: the editable task's folds, the read-only task's
-folds, and the selected garment's points highlighted on every map."""
+folds, and the selected garment's points highlighted on every map; kept open and logged
+into again after each change of the session (``log_annotation``)."""
 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
-from garnet_viz.analysis.evaluation import FoldMap
+from garnet_viz.analysis.evaluation import FoldDecisions, FoldMap
 from garnet_viz.viz import entities
 from garnet_viz.viz.blueprints import STILL, blueprint, bounds, folds_layout
+from garnet_viz.viz.recordings import log_fold_grid
+from garnet_viz.viz.streams import release_closed_streams, send_blueprint
+from garnet_viz.viz.view import recording
 
 ANNOTATE_APP_ID = "garnet_viz_annotate"
 HIGHLIGHT_COLOUR = (255, 255, 255)
@@ -64,3 +69,59 @@ def log_highlight(rec: rr.RecordingStream, points: Mapping[str, np.ndarray]) -> 
             ),
             static=True,
         )
+
+
+@dataclass(frozen=True)
+class AnnotationScene:
+    """What the annotation recording shows at one moment: the edited task's maps and
+    decisions, the read-only task's (under ``read_only_root``), the about text, the
+    selected garment's points per map path, and whether test decision points are drawn."""
+
+    edited: Sequence[FoldMap]
+    edited_decided: Sequence[FoldDecisions]
+    read_only: Sequence[FoldMap]
+    read_only_decided: Sequence[FoldDecisions]
+    read_only_root: str
+    info: str
+    highlights: Mapping[str, np.ndarray]
+    test_decisions: bool
+
+
+def scene_blueprint(scene: AnnotationScene) -> rrb.Blueprint:
+    """The scene's layout: both tasks' folds, its test decision points as toggled."""
+    return annotation_blueprint(
+        scene.edited, scene.read_only, scene.read_only_root, scene.test_decisions
+    )
+
+
+READ_ONLY_INFO = "Shape maps, read-only: their labels are the garments' categories."
+
+
+def log_annotation(rec: rr.RecordingStream, scene: AnnotationScene, what: str) -> None:
+    """Log what changed: ``all`` at the start, ``labels`` after an edit (the edited maps,
+    decisions and curves again), ``selection`` (the highlight), ``layout`` (the test
+    decision points toggled: the layout again); then flush, so the viewer has it when
+    this returns."""
+    if what == "layout":
+        send_blueprint(rec, scene_blueprint(scene))
+        release_closed_streams()
+        rec.flush()
+        return
+    if what in ("all", "labels"):
+        log_fold_grid(rec, scene.edited, scene.edited_decided, scene.info)
+    if what == "all" and scene.read_only:
+        root = scene.read_only_root
+        log_fold_grid(rec, scene.read_only, scene.read_only_decided, READ_ONLY_INFO, root)
+    log_highlight(rec, scene.highlights)
+    rec.flush()
+
+
+def connect_annotation(
+    url: str, scene: AnnotationScene, name: str = "annotate"
+) -> rr.RecordingStream:
+    """A recording of ``scene`` sent to the viewer server at ``url`` and kept open, for
+    ``log_annotation`` to log each later change into."""
+    rec = recording(name, ANNOTATE_APP_ID)
+    rec.connect_grpc(url, default_blueprint=scene_blueprint(scene))
+    log_annotation(rec, scene, "all")
+    return rec

@@ -9,6 +9,7 @@ status of its answer.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import re
@@ -19,6 +20,7 @@ from typing import Any, Protocol
 
 from garnet_viz.errors import UsageError
 from garnet_viz.pipeline.map_session import MapSession
+from garnet_viz.pipeline.page_state import Clicked, NearFrame, SequencePoints, TaskPoints
 from garnet_viz.viz.style import class_colour
 from garnet_viz.web.errors import RequestError, bad
 
@@ -32,7 +34,7 @@ class Page(Protocol):
     workbench: Any  # the Workbench, or None on the Annotate page alone
     frames: Any  # the session's NearestFrames, or None on a database of maps
 
-    def videos(self) -> dict: ...
+    def videos(self) -> Any: ...
 
     def frame_url(self, modality: str, sequence: str, frame: int) -> str | None: ...
 
@@ -191,7 +193,7 @@ class Action:
     one place a call's arguments are declared), what it does with them, and whether this
     server offers it."""
 
-    call: Callable[..., dict | list]  # (page, **fields read) -> the answer
+    call: Callable[..., Any]  # (page, **fields read) -> the answer (page_state's)
     fields: Mapping[str, Reader] = field(default_factory=dict)
     offered: Callable[[Page], bool] = lambda page: True
 
@@ -213,14 +215,19 @@ def _cursor(page: Page, frame: int | None) -> dict:
     return {} if page.frames is None else {"frame": frame}
 
 
-def _with_point_images(page: Page, state: dict) -> dict:
-    """The clicked point's panel with its depth and grey frames' addresses."""
-    point = state.get("point")
-    if point is not None:
-        for key, modality in (("image", "depth"), ("grey", "rgb")):
-            point[key] = page.frame_url(modality, point["sequence"], point["frame"])
-        point["colours"] = class_colours(page.frames.fold_map(point["task"], point["fold"]))
-    return state
+def _with_point_images(page: Page, answer: Any) -> Any:
+    """The clicked point's panel with its depth and grey frames' addresses and the map's
+    class colours (a database of maps answers a click with its state alone)."""
+    point = answer.point if isinstance(answer, Clicked) else None
+    if point is None:
+        return answer
+    point = dataclasses.replace(
+        point,
+        image=page.frame_url("depth", point.sequence, point.frame),
+        grey=page.frame_url("rgb", point.sequence, point.frame),
+        colours=class_colours(page.frames.fold_map(point.task, point.fold)),
+    )
+    return dataclasses.replace(answer, point=point)
 
 
 def class_colours(m) -> dict[str, str]:
@@ -228,38 +235,47 @@ def class_colours(m) -> dict[str, str]:
     return {c: "#" + bytes(class_colour(k)).hex() for k, c in enumerate(m.classes)}
 
 
-def nearest_frames(page: Page, *, task: str, fold: int, x: float, y: float, k: int) -> list[dict]:
+def nearest_frames(
+    page: Page, *, task: str, fold: int, x: float, y: float, k: int
+) -> list[NearFrame]:
     """``k`` (default 8) training frames nearest (x, y) on the map of ``task`` on
     ``fold``, nearest first, each with its depth PNG's address (and its grey one's)."""
     try:
         found = page.frames.nearest(task, fold, x, y, k)
     except UsageError as err:
         raise bad(str(err)) from None
-    for f in found:
-        del f["file"]  # a path of this machine: the page gets its address instead
-        f["image"] = page.frame_url("depth", f["sequence"], f["frame"])
-        f["grey"] = page.frame_url("rgb", f["sequence"], f["frame"])
-    return found
+    return [  # no path of this machine: the page gets the frames' addresses instead
+        NearFrame(
+            sequence=f["sequence"],
+            frame=f["frame"],
+            garment=f["garment"],
+            class_name=f["class"],
+            x=f["x"],
+            y=f["y"],
+            distance=f["distance"],
+            image=page.frame_url("depth", f["sequence"], f["frame"]),
+            grey=page.frame_url("rgb", f["sequence"], f["frame"]),
+        )
+        for f in found
+    ]
 
 
-def sequence_points(page: Page, *, sequence: str) -> dict:
+def sequence_points(page: Page, *, sequence: str) -> SequencePoints:
     """A test sequence's own point per frame on each task's map of the fold testing it
     (time t is the t-th), for the nearest frames at the time cursor."""
     session = page.session
     maps = [m for m in session.shape.maps + session.weight.maps if m.tests(sequence)]
     if not maps:
         raise bad(f"sequence {sequence!r} is a test video of no fold with networks")
-    return {
-        "sequence": sequence,
-        "tasks": {
-            m.task: {
-                "fold": m.fold,
-                "points": m.test_points(sequence).tolist(),
-                "colours": class_colours(m),
-            }
+    return SequencePoints(
+        sequence,
+        {
+            m.task: TaskPoints(
+                m.fold, tuple(map(tuple, m.test_points(sequence).tolist())), class_colours(m)
+            )
             for m in maps
         },
-    }
+    )
 
 
 BASE = {"base": optional_whole}  # the label version the page's edit was made on
@@ -312,7 +328,7 @@ ACTIONS: dict[str, Action] = {
 }
 
 
-def act(page: Page, name: str, data: Any) -> dict | list:
+def act(page: Page, name: str, data: Any) -> Any:
     """Run the call ``name`` with the request's JSON ``data`` (an object; a query's fields
     as text): an unknown call is 404, and a field of the wrong type 400, before the
     session sees it. Fields a call does not declare are ignored."""

@@ -10,6 +10,7 @@ const CONFIG = JSON.parse(document.getElementById("config").textContent);
 const GRPC_URL = CONFIG.viewer;
 const RECORDINGS = CONFIG.recordings;
 const MODE = CONFIG.mode;
+const SCHEMA = CONFIG.schema;  // each answer's fields and their kinds (pipeline/page_state.py)
 let state = null;
 let videos = [];
 let shown = [];
@@ -28,6 +29,29 @@ const withInterval = (v) => {
   return rest.length ? `${esc(value)}<br><span class="ci">(${esc(rest.join(" ("))}</span>` : esc(v ?? "");
 };
 
+// The one reader of the server's answers: ``value`` checked against the schema of ``kind``
+// (an answer's name, "list:NAME", or a plain kind; "?" where null is allowed), so that an
+// answer of another shape stops here, naming the field, instead of drawing half a panel.
+function read(kind, value, where = kind) {
+  if (kind.endsWith("?")) return value === null || value === undefined ? null : read(kind.slice(0, -1), value, where);
+  const fail = () => { throw new Error(`the server's answer: ${where} is ${JSON.stringify(value)?.slice(0, 40)}, not ${kind}`); };
+  if (kind.startsWith("list")) {
+    if (!Array.isArray(value)) fail();
+    const item = kind.split(":")[1];
+    if (item) value.forEach((v, i) => read(item, v, `${where}[${i}]`));
+    return value;
+  }
+  const plain = {str: "string", number: "number", bool: "boolean"}[kind];
+  if (plain) { if (typeof value !== plain) fail(); return value; }
+  if (kind === "any") return value;
+  if (typeof value !== "object" || value === null || Array.isArray(value)) fail();
+  for (const [name, inner] of Object.entries(SCHEMA[kind] ?? {})) read(inner, value[name], `${where}.${name}`);
+  return value;
+}
+const STATE = MODE === "maps" ? "MapsState" : "AnnotationState";
+const ANSWERS = {event: MODE === "maps" ? "MapsState" : "Clicked", videos: "Videos", nearest: "list:NearFrame", sequence_points: "SequencePoints"};
+const answerKind = (action) => ANSWERS[action] ?? STATE;
+
 async function api(action, body) {
   const post = body !== undefined;
   const response = await fetch(`/api/${action}`, {
@@ -40,7 +64,7 @@ async function api(action, body) {
     showMessage({kind: "error", text: data.error || response.statusText});
     return;
   }
-  state = data;
+  state = read(answerKind(action), data);
   render();
   if ("point" in data) showPoint(data.point);
 }
@@ -246,7 +270,7 @@ function renderVideoAccuracy(acc) {
 
 async function loadVideos() {
   const response = await fetch("/api/videos");
-  const data = await response.json();
+  const data = read("Videos", await response.json());
   videos = data.videos;
   comparison = data.comparison ?? null;
   renderVideoAccuracy(data.accuracy);
@@ -310,7 +334,7 @@ async function loadSequencePoints(name) {
   sequencePoints = null;
   const response = await fetch(`/api/sequence_points`, {method: "POST", headers: {"Content-Type": "application/json"}, body: JSON.stringify({sequence: name})});
   if (!response.ok || document.body.dataset.openSequence !== name) return;
-  sequencePoints = await response.json();
+  sequencePoints = read("SequencePoints", await response.json());
   for (const t of Object.values(sequencePoints.tasks)) Object.assign(colours, t.colours);
   setNearestTasks(Object.keys(sequencePoints.tasks));
   if (cursor[name] !== undefined) nearestAtCursor();
@@ -375,7 +399,8 @@ async function sendNearest() {
   try {
     const response = await fetch(`/api/nearest?${asked.query}`);
     const data = await response.json();
-    if (!nearestWanted) renderNearest(asked, response.ok ? data : null, response.ok ? "" : data.error);
+    const frames = response.ok ? read("list:NearFrame", data) : null;
+    if (!nearestWanted) renderNearest(asked, frames, response.ok ? "" : data.error);
   } finally {
     nearestBusy = false;
     if (nearestWanted) sendNearest();

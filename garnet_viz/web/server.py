@@ -29,6 +29,7 @@ from urllib.parse import quote
 from garnet_viz.pipeline.annotation import AnnotationSession, connect_session
 from garnet_viz.pipeline.map_session import MapSession, connect_map_session
 from garnet_viz.pipeline.nearest import NearestFrames
+from garnet_viz.pipeline.page_state import Videos, page_json, page_schema
 from garnet_viz.pipeline.workbench import FOLDS_RECORDING, Workbench
 from garnet_viz.viz.sinks import (
     free_port,
@@ -129,15 +130,21 @@ class AnnotationServer:
         viewer's stream, and the key of its recordings' addresses."""
         mode = "maps" if isinstance(self.session, MapSession) else "annotate"
         mode = "workbench" if self.workbench else mode
-        config = {"mode": mode, "viewer": viewer, "recordings": self.recordings}
+        config = {
+            "mode": mode,
+            "viewer": viewer,
+            "recordings": self.recordings,
+            "schema": page_schema(),
+        }
         return page_with_config(PAGE.read_text(), config)
 
     def act(self, action: str, body) -> dict | list:  # noqa: ANN001 (any JSON value)
         """One API call: the session method it names, with the page's arguments checked
-        (``web.api``); ``RequestError`` says why a call was refused."""
-        return act(self, action, body)
+        (``web.api``), its answer as JSON-ready data (``page_state.page_json``, the one
+        place answers are serialised); ``RequestError`` says why a call was refused."""
+        return page_json(act(self, action, body))
 
-    def videos(self) -> dict:
+    def videos(self) -> Videos:
         """The Videos tab: every test video, the folds and the classes to filter by, each
         task's accuracy per fold with its interval, and the two runs' paired summary where
         two are compared (else null)."""
@@ -145,13 +152,13 @@ class AnnotationServer:
         classes = [
             c for m in self.session.shape.maps[:1] + self.session.weight.maps[:1] for c in m.classes
         ]
-        return {
-            "videos": rows,
-            "folds": sorted({r["fold"] for r in rows}),
-            "classes": classes,
-            "comparison": self.workbench.comparison(),
-            "accuracy": self.workbench.accuracy(),
-        }
+        return Videos(
+            videos=tuple(rows),
+            folds=tuple(sorted({r["fold"] for r in rows})),
+            classes=tuple(classes),
+            comparison=self.workbench.comparison(),
+            accuracy=self.workbench.accuracy(),
+        )
 
     def frame_url(self, modality: str, sequence: str, frame: int) -> str | None:
         """The address of one frame's PNG on this server (``/frame/MODALITY/SEQUENCE/
