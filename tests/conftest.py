@@ -15,11 +15,13 @@ def trained(tmp_path_factory):
     """(root, checkpoints) of the tiny database with both tasks trained on folds 1 and 2,
     their embedding cache written (every copy starts warm, as after a first ``python
     app.py``); read-only: a test that writes labels or results takes ``trained_copy``."""
+    from trained_fixture import opened
+
     from garnet_viz.pipeline.models import load_embeddings
 
     base = tmp_path_factory.mktemp("trained")
     root = make_trained(base / "db", base / "ck")
-    load_embeddings(root, base / "ck")
+    load_embeddings(*opened(root, base / "ck"))
     return root, base / "ck"
 
 

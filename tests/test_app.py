@@ -149,6 +149,7 @@ def test_app_shows_the_shape_views_while_the_weight_network_trains(
 
 def test_views_sent_again_name_the_pending_task_and_log_only_the_new_one(trained, tmp_path):
     from rrd_table import read_rrd
+    from trained_fixture import opened
 
     from garnet_viz.analysis.rules import DecisionRules
     from garnet_viz.pipeline.evaluation import run_evaluation
@@ -157,12 +158,13 @@ def test_views_sent_again_name_the_pending_task_and_log_only_the_new_one(trained
     from garnet_viz.viz.view import deliver_recordings
 
     root, checkpoints = trained
-    result = run_evaluation(root, checkpoints, DecisionRules(), tasks=["shape"])
+    db, networks = opened(root, checkpoints)
+    result = run_evaluation(db, networks, DecisionRules(), tasks=["shape"])
     assert set(result.embeddings.task) == {"shape"}
     first = inspection_recordings(
         result.db, result.embeddings, result.per_video, rules=result.rules, pending=["weight"]
     )
-    full = run_evaluation(root, checkpoints, DecisionRules())
+    full = run_evaluation(*opened(root, checkpoints), DecisionRules())
     again = inspection_recordings(
         full.db, full.embeddings, full.per_video, rules=full.rules, only=["weight"]
     )

@@ -9,6 +9,7 @@ import urllib.request
 import pandas as pd
 from page_config import page_config
 from processes import lines_until, port_free, started, stop
+from trained_fixture import opened
 
 from garnet_viz.cli import main
 from garnet_viz.pipeline.models import load_embeddings
@@ -22,7 +23,7 @@ def test_embed_writes_the_point_of_every_frame_of_every_network(trained, tmp_pat
     assert main(["embed", str(root), "--checkpoints", str(checkpoints), "--out", str(out)]) == 0
     assert f"wrote {out}" in capsys.readouterr().out
     written = pd.read_csv(out)
-    expected = load_embeddings(root, checkpoints)
+    expected = load_embeddings(*opened(root, checkpoints))
     assert len(written) == len(expected) and {"train", "test"} <= set(written.split)
     keys = ["task", "fold", "modality", "sequence", "frame"]
     merged = written.merge(expected, on=keys, suffixes=("", "_expected"))

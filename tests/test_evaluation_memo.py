@@ -2,6 +2,7 @@
 
 import pandas as pd
 import pytest
+from trained_fixture import opened
 
 import garnet_viz.pipeline.evaluation as evaluation
 
@@ -10,14 +11,16 @@ def test_a_second_evaluation_counts_no_triplet_again_and_gives_the_same_table(
     trained_copy, monkeypatch
 ):
     root, checkpoints = trained_copy
-    first = evaluation.run_evaluation(root, checkpoints).tables(ablation=False)["training"]
+    first = evaluation.run_evaluation(*opened(root, checkpoints)).tables(ablation=False)["training"]
     assert (checkpoints / "embeddings" / evaluation.TRIPLET_MEMO).is_file()
 
     def counted(*_):
         raise AssertionError("a triplet accuracy was counted again")
 
     monkeypatch.setattr(evaluation, "triplet_accuracy", counted)
-    second = evaluation.run_evaluation(root, checkpoints).tables(ablation=False)["training"]
+    second = evaluation.run_evaluation(*opened(root, checkpoints)).tables(ablation=False)[
+        "training"
+    ]
     pd.testing.assert_frame_equal(first, second)
 
 

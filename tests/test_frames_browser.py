@@ -8,9 +8,9 @@ panel's elements), never a fixed sleep."""
 import cv2
 import numpy as np
 import pytest
+from trained_fixture import workbench_of
 
 from garnet_viz.pipeline.annotation import AnnotationSession
-from garnet_viz.pipeline.workbench import Workbench
 from garnet_viz.viz.browser import (
     PAGE_SIZE,
     capture_when,
@@ -82,7 +82,7 @@ def test_a_link_with_a_frame_opens_the_sequence_at_that_frame_with_its_nearest_f
 
     root, checkpoints = trained
     session = AnnotationSession(root, checkpoints)
-    workbench = Workbench(session, checkpoints)
+    workbench = workbench_of(session, checkpoints)
     sequence = workbench.videos()[0]["sequence"]
     with session_servers(session, workbench=workbench) as server, sync_playwright() as playwright:
         server.start()

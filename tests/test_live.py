@@ -22,7 +22,7 @@ from garnet_viz.pipeline.live import (
     live_agreement,
     run_live,
 )
-from garnet_viz.pipeline.models import load_embeddings
+from garnet_viz.pipeline.models import load_embeddings, open_networks
 
 SEQUENCE = "towels_1_video_02"  # tested in fold 1
 
@@ -39,11 +39,12 @@ SEQUENCE = "towels_1_video_02"  # tested in fold 1
 def test_replay_gives_the_offline_decisions(trained, runtime, rules):
     root, checkpoints = trained
     db = open_database(root)
+    networks = open_networks(db, checkpoints)
     maps = view_maps(
-        db, load_embeddings(root, checkpoints, db), ["shape", "weight"], 1, "depth", rules=rules
+        db, load_embeddings(db, networks), ["shape", "weight"], 1, "depth", rules=rules
     )
     perceiver = build_perceiver(
-        root, checkpoints, ["shape", "weight"], 1, "depth", rules=rules, runtime=runtime
+        db, networks, ["shape", "weight"], 1, "depth", rules=rules, runtime=runtime
     )
     votes = {"shape": [], "weight": []}
     for path in frames_of_sequence(db.index.frame_paths(SEQUENCE), rate=0):
@@ -65,7 +66,9 @@ def test_a_second_live_start_reuses_the_onnx_export_and_a_new_checkpoint_does_no
 
     root, checkpoints = trained_copy
     db = open_database(root)
-    first = build_perceiver(root, checkpoints, ["shape"], 1, "depth", rules=DecisionRules(), db=db)
+    first = build_perceiver(
+        db, open_networks(db, checkpoints), ["shape"], 1, "depth", rules=DecisionRules()
+    )
     assert len(list((checkpoints / "onnx").glob("shape_fold1_*.onnx"))) == 1
     frame = db.index.frame_paths(SEQUENCE)[0]
     point = first.step(frame)["shape"].point
@@ -74,7 +77,9 @@ def test_a_second_live_start_reuses_the_onnx_export_and_a_new_checkpoint_does_no
         raise AssertionError("exported again")
 
     monkeypatch.setattr(inference, "export_onnx", no_export)
-    again = build_perceiver(root, checkpoints, ["shape"], 1, "depth", rules=DecisionRules(), db=db)
+    again = build_perceiver(
+        db, open_networks(db, checkpoints), ["shape"], 1, "depth", rules=DecisionRules()
+    )
     assert np.array_equal(again.step(frame)["shape"].point, point)
     monkeypatch.undo()
     # another network under the same name is exported anew, not served the old graph
@@ -84,14 +89,19 @@ def test_a_second_live_start_reuses_the_onnx_export_and_a_new_checkpoint_does_no
         for parameter in model.parameters():
             parameter.mul_(1.5)
     save_checkpoint(checkpoint, model, meta)
-    other = build_perceiver(root, checkpoints, ["shape"], 1, "depth", rules=DecisionRules(), db=db)
+    other = build_perceiver(
+        db, open_networks(db, checkpoints), ["shape"], 1, "depth", rules=DecisionRules()
+    )
     assert len(list((checkpoints / "onnx").glob("shape_fold1_*.onnx"))) == 2
     assert not np.allclose(other.step(frame)["shape"].point, point)
 
 
 def test_live_agreement_replays_every_test_video(trained):
     root, checkpoints = trained
-    agreement = live_agreement(root, checkpoints, DecisionRules(), "onnx", folds=(1,))
+    db = open_database(root)
+    agreement = live_agreement(
+        db, open_networks(db, checkpoints), DecisionRules(), "onnx", folds=(1,)
+    )
     assert set(agreement) == {"shape", "weight"}
     for found in agreement.values():
         assert found.videos == 3 * 3  # three test garments, three videos each
@@ -102,6 +112,7 @@ def test_live_agreement_replays_every_test_video(trained):
 def test_watch_picks_up_finished_files_and_skips_bad_ones(trained, tmp_path):
     root, checkpoints = trained
     db = open_database(root)
+    networks = open_networks(db, checkpoints)
     source = db.index.frame_paths(SEQUENCE)
     watched = tmp_path / "incoming"
     watched.mkdir()
@@ -116,7 +127,7 @@ def test_watch_picks_up_finished_files_and_skips_bad_ones(trained, tmp_path):
         (watched / "frame_0006.png").write_bytes(b"not a png at all")
 
     writer = threading.Thread(target=camera)
-    perceiver = build_perceiver(root, checkpoints, ["shape"], 1, "depth", rules=DecisionRules())
+    perceiver = build_perceiver(db, networks, ["shape"], 1, "depth", rules=DecisionRules())
     reports = []
     started = time.perf_counter()
     writer.start()

@@ -18,7 +18,7 @@ from garnet_viz.data.index import index_database
 from garnet_viz.pipeline.database import open_database
 from garnet_viz.pipeline.evaluation import view_maps
 from garnet_viz.pipeline.live import build_perceiver, run_live
-from garnet_viz.pipeline.models import load_embeddings
+from garnet_viz.pipeline.models import load_embeddings, open_networks
 
 SEQUENCE = "towels_1_video_02"  # tested in fold 1
 FRAMES = 24
@@ -77,8 +77,8 @@ def test_the_csv_holds_each_tasks_shares_and_its_decision_from_its_stop_frame(tr
     root, checkpoints = trained
     table = live_csv(root, checkpoints, tmp_path / "live.csv", "--sequence", SEQUENCE, "--rate", 0)
     db = open_database(root)
-    maps = view_maps(db, load_embeddings(root, checkpoints, db), ["shape", "weight"], 1,
-                     "depth", rules=DecisionRules())  # fmt: skip
+    maps = view_maps(db, load_embeddings(db, open_networks(db, checkpoints)), ["shape", "weight"],
+                     1, "depth", rules=DecisionRules())  # fmt: skip
     for task, fold in maps.items():
         rows = table[table.task == task]
         assert rows.frame.tolist() == list(range(1, FRAMES + 1))
@@ -96,7 +96,10 @@ def test_the_csv_holds_each_tasks_shares_and_its_decision_from_its_stop_frame(tr
 def test_a_bag_plays_at_its_stamps_pace(trained, tmp_path):
     root, checkpoints = trained
     bag = bag_of_sequence(root, tmp_path, storage="ros1", rate=20.0)
-    perceiver = build_perceiver(root, checkpoints, ["shape"], 1, "depth", rules=DecisionRules())
+    db = open_database(root)
+    perceiver = build_perceiver(
+        db, open_networks(db, checkpoints), ["shape"], 1, "depth", rules=DecisionRules()
+    )
     options = BagOptions(rate=20.0, frames=8, depth_format="ros-div3")
     arrived = []
 

@@ -10,9 +10,9 @@ from urllib.parse import urlencode
 import numpy as np
 import pytest
 from test_server import GRPC, get, host, post, raw
+from trained_fixture import workbench_of
 
 from garnet_viz.pipeline.annotation import AnnotationSession
-from garnet_viz.pipeline.workbench import Workbench
 from garnet_viz.viz import entities
 from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
 
@@ -24,7 +24,7 @@ def session(trained):
 
 @pytest.fixture(scope="module")
 def page(session, trained):
-    server = AnnotationServer(session, GRPC, workbench=Workbench(session, trained[1]))
+    server = AnnotationServer(session, GRPC, workbench=workbench_of(session, trained[1]))
     server.start()
     yield server
     server.close()

@@ -7,10 +7,12 @@ import torch
 
 
 def test_bf16_embedding_keeps_the_decisions_on_the_tiny_database(trained_copy):
+    from trained_fixture import opened
+
     from garnet_viz.pipeline.evaluation import precision_agreement
 
     root, checkpoints = trained_copy
-    table = precision_agreement(root, checkpoints)
+    table = precision_agreement(*opened(root, checkpoints))
     # each video counted once, as agreeing or named among those that differ
     assert (table.same_decisions + table.differing.map(len) == table.videos).all()
     # stated tolerance, sharp: every point within 2% of the map's extent (a broken bf16

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 from fake_database import make_fake_database
+from trained_fixture import opened
 
 from garnet_viz.cli import main
 from garnet_viz.data import index as index_module
@@ -34,7 +35,7 @@ def tiny_database(root: Path) -> Path:
 
 def test_the_evaluation_meta_names_the_machine_versions_frames_and_networks(trained):
     root, checkpoints = trained
-    meta = json.loads(json.dumps(run_evaluation(root, checkpoints).meta()))  # as written
+    meta = json.loads(json.dumps(run_evaluation(*opened(root, checkpoints)).meta()))  # as written
 
     machine = meta["machine"]
     assert isinstance(machine["cpu"], str) and machine["cpu"]

@@ -10,10 +10,10 @@ from urllib.parse import urlsplit
 
 import pytest
 from test_server import listening
+from trained_fixture import workbench_of
 
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
-from garnet_viz.pipeline.workbench import Workbench
 from garnet_viz.viz.browser import (
     MAPS_BOX,
     PAGE_SIZE,
@@ -41,7 +41,7 @@ HEAVY = PALETTE[2]
 def open_workbench(trained_copy):
     root, checkpoints = trained_copy
     session = AnnotationSession(root, checkpoints)
-    workbench = Workbench(session, checkpoints)
+    workbench = workbench_of(session, checkpoints)
     with session_servers(session, bind="0.0.0.0", workbench=workbench) as page:
         page.start()
         yield workbench, page

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import torch
-from trained_fixture import copy_trained
+from trained_fixture import copy_trained, opened
 
 from garnet_viz.analysis.evaluation import fold_map
 from garnet_viz.analysis.rules import DecisionRules
@@ -16,7 +16,7 @@ from garnet_viz.data.labels import class_names
 from garnet_viz.model.checkpoints import checkpoint_name, read_checkpoint, read_checkpoint_meta
 from garnet_viz.pipeline.database import open_database
 from garnet_viz.pipeline.evaluation import label_functions, run_evaluation, view_maps
-from garnet_viz.pipeline.models import TrainJob, load_embeddings, train_many
+from garnet_viz.pipeline.models import TrainJob, load_embeddings, open_networks, train_many
 from garnet_viz.pipeline.spread import resample_accuracies
 from garnet_viz.pipeline.views import info_markdown
 
@@ -32,7 +32,7 @@ def two_seeds(trained, tmp_path_factory):
     job = TrainJob(
         ["shape", "weight"], [1, 2], epochs=2, out=checkpoints, overrides=TINY, seeds=[OTHER]
     )
-    train_many(root, job, progress=False)
+    train_many(open_database(root), job, progress=False)
     return root, checkpoints
 
 
@@ -65,8 +65,8 @@ def test_seeds_and_set_seed_together_are_refused(trained):
 def test_a_seed_loads_that_seeds_networks_and_the_view_names_it(two_seeds):
     root, checkpoints = two_seeds
     db = open_database(root)
-    own = load_embeddings(root, checkpoints, db)
-    other = load_embeddings(root, checkpoints, db, seed=OTHER)
+    own = load_embeddings(db, open_networks(db, checkpoints))
+    other = load_embeddings(db, open_networks(db, checkpoints, OTHER))
     assert set(own.seed) == {42} and set(other.seed) == {OTHER}
     assert not np.allclose(own[["x", "y"]].to_numpy(), other[["x", "y"]].to_numpy())
     maps = view_maps(db, other, ["shape"], 1, "depth", rules=DecisionRules())
@@ -79,7 +79,7 @@ def test_a_seed_loads_that_seeds_networks_and_the_view_names_it(two_seeds):
 def test_a_seed_the_folder_lacks_is_refused_naming_its_seeds(two_seeds):
     root, checkpoints = two_seeds
     with pytest.raises(FileNotFoundError, match=f"no networks of seed 5 .*seeds: {OTHER}, 42"):
-        load_embeddings(root, checkpoints, seed=5)
+        opened(root, checkpoints, seed=5)
 
 
 def test_evaluate_reports_each_seed_and_their_mean_and_sd(two_seeds, tmp_path, capsys):
@@ -208,8 +208,8 @@ def test_the_seed_summary_is_the_mean_and_sample_sd_of_each_groups_seeds():
 
 def test_another_resample_seed_draws_other_region_levels(trained):
     root, checkpoints = trained
-    db = open_database(root)
-    part = load_embeddings(root, checkpoints, db)
+    db, networks = opened(root, checkpoints)
+    part = load_embeddings(db, networks)
     part = part[(part.task == "shape") & (part.fold == 1)]
     _, label_of = label_functions(db)
     levels = [
@@ -238,11 +238,10 @@ def test_resample_seeds_give_one_row_per_seed_and_fold(trained, tmp_path):
 
 def test_a_resample_seeds_accuracy_is_that_seeds_own_evaluation(trained):
     root, checkpoints = trained
-    evaluation = run_evaluation(root, checkpoints, DecisionRules("paper"), tasks=["shape"])
+    db, networks = opened(root, checkpoints)
+    evaluation = run_evaluation(db, networks, DecisionRules("paper"), tasks=["shape"])
     table = resample_accuracies(evaluation, 2)
-    again = run_evaluation(
-        root, checkpoints, DecisionRules("paper", resample_seed=1), tasks=["shape"]
-    )
+    again = run_evaluation(db, networks, DecisionRules("paper", resample_seed=1), tasks=["shape"])
     dp = again.per_video[(again.per_video.method == "DP") & (again.per_video.fold == 1)]
     expected = dp.groupby("truth").correct.mean().mean() * 100
     row = table[(table.resample_seed == 1) & (table.fold == 1)]

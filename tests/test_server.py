@@ -14,13 +14,12 @@ from pathlib import Path
 import pytest
 from authors_files import write_published_map
 from page_config import page_config, page_scripts
-from trained_fixture import copy_trained
+from trained_fixture import copy_trained, workbench_of
 
 from garnet_viz.cli import main
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
 from garnet_viz.pipeline.map_session import MapSession
-from garnet_viz.pipeline.workbench import Workbench
 from garnet_viz.web.server import (
     PAGE,
     TOKEN_HEADER,
@@ -48,7 +47,7 @@ def session(copied):
 @pytest.fixture(scope="module")
 def page(session, copied):
     """The workbench's server on loopback."""
-    server = AnnotationServer(session, GRPC, workbench=Workbench(session, copied[1]))
+    server = AnnotationServer(session, GRPC, workbench=workbench_of(session, copied[1]))
     server.start()
     yield server
     server.close()

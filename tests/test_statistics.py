@@ -81,10 +81,12 @@ def test_the_wilson_columns_equal_scipys_for_the_counts_in_per_video_csv(trained
 
 
 def test_one_folds_interval_is_the_wilson_interval_of_its_test_videos(trained):
+    from trained_fixture import opened
+
     from garnet_viz.pipeline.evaluation import label_functions, run_evaluation
 
     root, checkpoints = trained
-    result = run_evaluation(root, checkpoints).only_folds([1])
+    result = run_evaluation(*opened(root, checkpoints)).only_folds([1])
     dp = result.per_video[(result.per_video.task == "shape") & (result.per_video.method == "DP")]
     tables = evaluation_report(
         result.per_video, result.embeddings, *label_functions(result.db), result.rules, masses=()

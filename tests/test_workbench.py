@@ -8,16 +8,16 @@ import urllib.request
 import pytest
 from page_config import page_config
 from rrd_table import play_state, read_rrd, recording_names
+from trained_fixture import workbench_of
 
 from garnet_viz.pipeline.annotation import AnnotationSession
-from garnet_viz.pipeline.workbench import Workbench
 from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
 
 
 @pytest.fixture(scope="module")
 def workbench(trained):
     root, checkpoints = trained
-    return Workbench(AnnotationSession(root, checkpoints), checkpoints)
+    return workbench_of(AnnotationSession(root, checkpoints), checkpoints)
 
 
 def test_every_test_video_of_every_fold_is_listed_wrong_ones_first(workbench):

@@ -5,16 +5,16 @@ recording, and the same rows in a real browser."""
 import pandas as pd
 import pytest
 from rrd_table import read_rrd
-from trained_fixture import copy_trained
+from trained_fixture import copy_trained, workbench_of
 
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.cli import main
 from garnet_viz.data.label_store import with_overrides
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.compare import Run
+from garnet_viz.pipeline.database import open_database
 from garnet_viz.pipeline.paired_runs import PairedRuns
 from garnet_viz.pipeline.relabel import open_store
-from garnet_viz.pipeline.workbench import Workbench
 from garnet_viz.viz.browser import chromium_path, launch, local_page
 
 MOVES = {"towels_2": "light", "jeans_2": "heavy", "t-shirts_1": "medium"}
@@ -35,8 +35,8 @@ def compared(relabelled):
     """The workbench comparing label versions 1 (A) and 2 (B) of one checkpoint folder."""
     root, checkpoints = relabelled
     a, b = Run(checkpoints, "v1"), Run(checkpoints, "v2")
-    pair = PairedRuns.open(root, a, b, DecisionRules())
-    return Workbench(AnnotationSession(root, checkpoints), checkpoints, pair=pair)
+    pair = PairedRuns.open(open_database(root), a, b, DecisionRules())
+    return workbench_of(AnnotationSession(root, checkpoints), checkpoints, pair=pair)
 
 
 @pytest.fixture(scope="module")

@@ -3,10 +3,10 @@ that sequence in the viewer, a link opens a given one, and a relabel in the Anno
 still stores a new version."""
 
 import pytest
+from trained_fixture import workbench_of
 
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
-from garnet_viz.pipeline.workbench import Workbench
 from garnet_viz.viz.browser import (
     PAGE_SIZE,
     capture_when,
@@ -28,7 +28,7 @@ pytestmark = [
 def running_workbench(trained_copy):
     root, checkpoints = trained_copy
     session = AnnotationSession(root, checkpoints)
-    workbench = Workbench(session, checkpoints)
+    workbench = workbench_of(session, checkpoints)
     with session_servers(session, workbench=workbench) as page:
         page.start()
         yield workbench, page

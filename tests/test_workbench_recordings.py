@@ -8,11 +8,12 @@ from pathlib import Path
 import pytest
 import rerun as rr
 from rrd_table import read_rrd
+from trained_fixture import workbench_of
 
 from garnet_viz.pipeline import workbench as workbench_module
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.views import sequence_view_on
-from garnet_viz.pipeline.workbench import RECENT_RECORDINGS, RecentRecordings, Workbench
+from garnet_viz.pipeline.workbench import RECENT_RECORDINGS, RecentRecordings
 from garnet_viz.viz.blueprints import STILL, blueprint
 from garnet_viz.viz.view import recording
 
@@ -23,7 +24,7 @@ UUID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}
 @pytest.fixture(scope="module")
 def workbench(trained):
     root, checkpoints = trained
-    return Workbench(AnnotationSession(root, checkpoints), checkpoints)
+    return workbench_of(AnnotationSession(root, checkpoints), checkpoints)
 
 
 @pytest.fixture
@@ -131,7 +132,7 @@ def test_a_relabel_makes_the_kept_recordings_again_under_the_new_labels(
     trained_copy, counted, tmp_path
 ):
     root, checkpoints = trained_copy
-    workbench = Workbench(AnnotationSession(root, checkpoints), checkpoints)
+    workbench = workbench_of(AnnotationSession(root, checkpoints), checkpoints)
     session = workbench.session
     sequence = names(workbench)[0]
     garment = session.db.index.sequences.loc[sequence].garment_id

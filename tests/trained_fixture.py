@@ -15,13 +15,28 @@ from garnet_viz.data.atomic import write_bytes_atomic
 from garnet_viz.model.checkpoints import checkpoint_name
 from garnet_viz.model.configs import TrainConfig, get_config
 from garnet_viz.model.training import TrainRequest, train
-from garnet_viz.pipeline.database import open_database
+from garnet_viz.pipeline.database import Database, open_database
+from garnet_viz.pipeline.models import Networks, open_networks
 
 
 def tiny_config() -> TrainConfig:
     """The cpu config shrunk to 32x32 inputs and two steps of two epochs."""
     config = get_config("cpu", epochs=2)
     return TrainConfig(**{**config.as_dict(), "steps_per_epoch": 2, "batch": 4, "input_size": 32})
+
+
+def opened(root: Path, checkpoints: Path, seed: int | None = None) -> tuple[Database, Networks]:
+    """The database at ``root`` and its networks in ``checkpoints`` (of ``seed``; by
+    default the config's own), opened as a command opens them, once."""
+    db = open_database(root)
+    return db, open_networks(db, checkpoints, seed)
+
+
+def workbench_of(session, checkpoints: Path, **options):  # noqa: ANN001, ANN003, ANN201
+    """The workbench over an annotation session and its networks in ``checkpoints``."""
+    from garnet_viz.pipeline.workbench import Workbench
+
+    return Workbench(session, open_networks(session.db, checkpoints, session.seed), **options)
 
 
 def copy_trained(trained: tuple[Path, Path], folder: Path) -> tuple[Path, Path]:

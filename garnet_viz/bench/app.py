@@ -236,13 +236,15 @@ def bench_workbench_sequence(repeats: int) -> dict | None:
     made from the cached points (its frames read, both maps, its decisions, logged as .rrd
     bytes), one video after another; None without the default database's networks."""
     from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.pipeline.models import open_networks
     from garnet_viz.pipeline.workbench import Workbench
 
     checkpoints = default_database_checkpoints()
     if not checkpoints:
         return None
     session = AnnotationSession(DEFAULT_ROOT, checkpoints[0].parent)
-    workbench = Workbench(session, checkpoints[0].parent)
+    networks = open_networks(session.db, checkpoints[0].parent, session.seed)
+    workbench = Workbench(session, networks)
     videos = workbench.videos()
     names = [v["sequence"] for v in videos[:repeats]]
     samples = [seconds(lambda n=n: workbench.sequence_rrd(n), 1)[0] for n in names]

@@ -116,11 +116,12 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
     except ImportError:
         return None
     from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.pipeline.models import open_networks
     from garnet_viz.pipeline.workbench import Workbench
     from garnet_viz.web.server import session_servers
 
     session = AnnotationSession(DEFAULT_ROOT, checkpoints[0].parent)
-    workbench = Workbench(session, checkpoints[0].parent)
+    workbench = Workbench(session, open_networks(session.db, checkpoints[0].parent, session.seed))
     names = [v["sequence"] for v in workbench.videos()][:visits]
     with session_servers(session, workbench=workbench) as server, sync_playwright() as pw:
         server.start()

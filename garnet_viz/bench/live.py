@@ -83,9 +83,13 @@ def _live_model(size: int) -> tuple[GarNet, bytes]:
 def live_agreement_check() -> dict | None:
     """The live path on ONNX Runtime against the offline float32 decisions, every test
     video of the default database's four folds; None where it has no checkpoints yet."""
+    from garnet_viz.pipeline.database import open_database
     from garnet_viz.pipeline.live import live_agreement
+    from garnet_viz.pipeline.models import open_networks
 
     if not default_database_checkpoints():
         return None
-    found = live_agreement(DEFAULT_ROOT, Path("checkpoints"), DecisionRules(), "onnx")
+    db = open_database(DEFAULT_ROOT)
+    networks = open_networks(db, Path("checkpoints"))
+    found = live_agreement(db, networks, DecisionRules(), "onnx")
     return {task: vars(a) for task, a in found.items()}

@@ -63,11 +63,14 @@ def bench_embedding_precision(size: int, frames: int, repeats: int) -> list[dict
 def precision_agreement_check() -> dict | None:
     """bf16 against fp32 decisions on every test video of the default database's folds;
     None where it has no checkpoints yet."""
+    from garnet_viz.pipeline.database import open_database
     from garnet_viz.pipeline.evaluation import precision_agreement
+    from garnet_viz.pipeline.models import open_networks
 
     if not default_database_checkpoints():
         return None
-    table = precision_agreement(DEFAULT_ROOT, Path("checkpoints"))
+    db = open_database(DEFAULT_ROOT)
+    table = precision_agreement(db, open_networks(db, Path("checkpoints")))
     return {task: row.to_dict() for task, row in table.iterrows()}
 
 

@@ -30,11 +30,12 @@ def measure_workbench_server(root: Path, checkpoints: Path, count: int) -> dict:
     test video once before any again; the memory and threads before and after, and how
     many recordings were made (the rest were kept ones)."""
     from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.pipeline.models import open_networks
     from garnet_viz.pipeline.workbench import Workbench
     from garnet_viz.web.server import TOKEN_HEADER, session_servers
 
     session = AnnotationSession(root, checkpoints)
-    workbench = Workbench(session, checkpoints)
+    workbench = Workbench(session, open_networks(session.db, checkpoints, session.seed))
     names = [v["sequence"] for v in workbench.videos()]
     with session_servers(session, workbench=workbench) as page:
         page.start()

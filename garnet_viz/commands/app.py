@@ -78,7 +78,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.data.tasks import task_names
     from garnet_viz.pipeline.database import data_kind, ensure_default_database, open_database
-    from garnet_viz.pipeline.models import TrainJob, ensure_models, kept_recipe_notices
+    from garnet_viz.pipeline.models import (
+        TrainJob,
+        ensure_models,
+        kept_recipe_notices,
+        open_networks,
+    )
     from garnet_viz.pipeline.training_view import Building
     from garnet_viz.viz.view import ViewerSession, deliver_recordings
 
@@ -103,9 +108,13 @@ def run(args: argparse.Namespace) -> int:
         if args.annotate or args.no_view or sink.mode == "save" or workbench:  # one delivery
             ensure_models(db, job, on_epoch=building.epoch)
             building.close(stop_server=True)  # the workbench serves a viewer of its own
-            result = _evaluate(args, db, folds)
-            if args.annotate or workbench:
-                _annotate(args, result, workbench)
+            networks = open_networks(db, args.checkpoints, args.seed)  # after any training
+            evaluation = _evaluate(args, db, networks, folds)
+            result = evaluation.only_folds(folds)
+            if workbench:
+                _open_workbench(args, evaluation, networks)  # every fold with networks
+            elif args.annotate:
+                _annotate(args, result)
             elif not args.no_view:
                 _report_saved(deliver_recordings(_recordings(result, args.sequence), sink))
             return 0
@@ -118,39 +127,41 @@ def run(args: argparse.Namespace) -> int:
 
 def _show_while_training(args, db, job, folds, viewer, *, building) -> None:
     """Train the first task's networks, show its views, then train the others and send
-    the views again with them: the views open minutes sooner on a fresh clone."""
+    the views again with them: the views open minutes sooner on a fresh clone. The
+    networks are read after each training, as what is on disk changed."""
     import dataclasses
 
-    from garnet_viz.pipeline.models import ensure_models, missing_requests
+    from garnet_viz.pipeline.models import ensure_models, missing_requests, open_networks
 
     first, *later = job.tasks
     ensure_models(db, dataclasses.replace(job, tasks=[first]), on_epoch=building.epoch)
     pending = [t for t in later if missing_requests(db, dataclasses.replace(job, tasks=[t]))]
     shown = [t for t in job.tasks if t not in pending]
-    result = _evaluate(args, db, folds, shown)
+    networks = open_networks(db, args.checkpoints, args.seed)
+    result = _evaluate(args, db, networks, folds, shown).only_folds(folds)
     viewer.send(_recordings(result, args.sequence, pending=pending))
     if not pending:
         return
     viewer.announce()
     print(f"      the {', '.join(pending)} views join them once its maps are made")
     ensure_models(db, dataclasses.replace(job, tasks=pending), on_epoch=building.epoch)
-    result = _evaluate(args, db, folds)
+    networks = open_networks(db, args.checkpoints, args.seed)  # the networks just trained
+    result = _evaluate(args, db, networks, folds).only_folds(folds)
     viewer.send(_recordings(result, args.sequence, only=pending))
     print(f"[4/4] the views now show {', '.join(job.tasks)}")
 
 
-def _evaluate(args: argparse.Namespace, db, folds, tasks=None):
-    """Evaluate the shown folds' networks (of ``tasks``, default all), print the accuracy
-    tables and write every table to ``args.results``."""
+def _evaluate(args: argparse.Namespace, db, networks, folds, tasks=None):
+    """Evaluate ``networks`` (of ``tasks``, default all), print the accuracy tables of the
+    shown ``folds`` and write their tables to ``args.results``; returns the evaluation of
+    every fold (the workbench shows them all)."""
     from garnet_viz.analysis.report import format_report, write_report
     from garnet_viz.pipeline.database import data_kind
     from garnet_viz.pipeline.evaluation import run_evaluation
 
     print("[3/4] evaluating (embeddings are cached beside the checkpoints) ...")
-    result = run_evaluation(
-        args.root, args.checkpoints, rules_from_args(args), db, tasks, seed=args.seed
-    )
-    result = result.only_folds(folds)
+    evaluation = run_evaluation(db, networks, rules_from_args(args), tasks=tasks)
+    result = evaluation.only_folds(folds)
     tables = result.tables(ablation=False)  # garnet-viz evaluate has it
     shown = {k: v for k, v in tables.items() if k.startswith("accuracy") or k == "training"}
     title = (
@@ -160,7 +171,7 @@ def _evaluate(args: argparse.Namespace, db, folds, tasks=None):
     print(format_report(shown, title))
     write_report(tables, result.per_video, result.meta(), args.results)
     print(f"      all tables in {args.results}/ (the region-mass ablation: garnet-viz evaluate)")
-    return result
+    return evaluation
 
 
 def _opens_workbench(args: argparse.Namespace, sink) -> bool:
@@ -170,31 +181,40 @@ def _opens_workbench(args: argparse.Namespace, sink) -> bool:
     return not chosen and sink.mode == "serve" and not (args.no_view or args.annotate)
 
 
-def _annotate(args: argparse.Namespace, result, workbench: bool = False) -> None:
-    """The annotation page on the evaluated database, or (``workbench``) the whole
-    workbench: every fold with networks, not only the folds evaluated."""
+def _annotate(args: argparse.Namespace, result) -> None:
+    """The annotation page on the evaluated database and the shown folds' points."""
     from garnet_viz.commands.annotate import page_options, serve_session
     from garnet_viz.pipeline.annotation import AnnotationSession
 
-    if not workbench:
-        print("[4/4] opening the annotation page (weight bins) ...")
-        session = AnnotationSession(
-            args.root,
-            args.checkpoints,
-            result.rules,
-            db=result.db,
-            embeddings=result.embeddings,
-            seed=result.seed,
-        )
-        serve_session(session, args.bind, args.port, args.grpc_port, **page_options(args))
-        return
+    print("[4/4] opening the annotation page (weight bins) ...")
+    session = AnnotationSession(
+        args.root,
+        args.checkpoints,
+        result.rules,
+        db=result.db,
+        embeddings=result.embeddings,
+        seed=result.seed,
+    )
+    serve_session(session, args.bind, args.port, args.grpc_port, **page_options(args))
+
+
+def _open_workbench(args: argparse.Namespace, evaluation, networks) -> None:
+    """The whole workbench on the evaluated database: every fold with networks, not only
+    the folds shown, from the points and networks the evaluation read."""
+    from garnet_viz.commands.annotate import page_options, serve_session
+    from garnet_viz.pipeline.annotation import AnnotationSession
     from garnet_viz.pipeline.workbench import Workbench
 
     print("[4/4] opening the workbench (every test video, the folds, the annotation) ...")
     session = AnnotationSession(
-        args.root, args.checkpoints, result.rules, db=result.db, seed=result.seed
+        args.root,
+        args.checkpoints,
+        evaluation.rules,
+        db=evaluation.db,
+        embeddings=evaluation.embeddings,
+        seed=evaluation.seed,
     )
-    workbench = Workbench(session, args.checkpoints)
+    workbench = Workbench(session, networks)
     serve_session(session, args.bind, args.port, args.grpc_port, workbench, **page_options(args))
 
 

@@ -88,10 +88,16 @@ def run(args: argparse.Namespace) -> int:
         format_comparison,
         write_pairs,
     )
+    from garnet_viz.pipeline.database import open_database
 
     a, b = runs_from_args(args)
     pairs = compare_runs(
-        args.root, a, b, rules_from_args(args), modality=args.modality, method=args.method
+        open_database(args.root),
+        a,
+        b,
+        rules_from_args(args),
+        modality=args.modality,
+        method=args.method,
     )
     print(f"{args.modality} {args.method}, {rules_from_args(args).describe()}")
     print(format_comparison(comparison_summary(pairs), a.describe(), b.describe()))

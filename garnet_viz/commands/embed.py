@@ -28,15 +28,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.data.atomic import write_text_atomic
-    from garnet_viz.pipeline.models import load_embeddings
+    from garnet_viz.pipeline.database import open_database
+    from garnet_viz.pipeline.models import load_embeddings, open_networks
 
-    table = load_embeddings(args.root, args.checkpoints, precision=args.precision)
+    db = open_database(args.root)
+    networks = open_networks(db, args.checkpoints)
+    table = load_embeddings(db, networks, precision=args.precision)
     print(table.groupby(["task", "fold", "modality", "split"]).size().to_string())
     if args.precision != "fp32":
         from garnet_viz.pipeline.evaluation import precision_agreement
 
         print("decisions against fp32 (exact 95% regions, decision points):")
-        print(precision_agreement(args.root, args.checkpoints).to_string())
+        print(precision_agreement(db, networks).to_string())
     if args.out:
         write_text_atomic(args.out, table.to_csv(index=False))
         print(f"wrote {args.out}")

@@ -38,18 +38,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.analysis.report import format_report, write_report
-    from garnet_viz.pipeline.database import data_kind
+    from garnet_viz.pipeline.database import data_kind, open_database
     from garnet_viz.pipeline.evaluation import run_evaluation
     from garnet_viz.pipeline.maps import is_map_database
+    from garnet_viz.pipeline.models import open_networks
     from garnet_viz.pipeline.spread import check_resample_seeds
 
     rules = rules_from_args(args)
     check_resample_seeds(rules, args.resample_seeds)
     if is_map_database(args.root):
         return _evaluate_published(args)
-    result = run_evaluation(args.root, args.checkpoints, rules, seed=args.seed)
+    db = open_database(args.root)
+    networks = open_networks(db, args.checkpoints, args.seed)
+    result = run_evaluation(db, networks, rules)
     tables = result.tables()
-    db = result.db
     header = (
         f"GarNet evaluation on {data_kind(db.index.root)} data ({db.index.root}), "
         f"{result.rules.describe()}, networks of seed {result.seed}, labels "
@@ -60,12 +62,12 @@ def run(args: argparse.Namespace) -> int:
     if provenance["simulator_mismatch"]:
         print(f"note: {provenance['simulator_mismatch']}")
     out = write_report(tables, result.per_video, provenance, args.out)
-    _write_spreads(result, args, out)
+    _write_spreads(result, networks, args, out)
     print(f"wrote {out}")
     return 0
 
 
-def _write_spreads(result, args: argparse.Namespace, out: Path) -> None:
+def _write_spreads(result, networks, args: argparse.Namespace, out: Path) -> None:
     """seeds.csv where the folder holds several training seeds, resample_seeds.csv where
     several resample seeds were asked for; each printed, and one a run before this left
     removed (it would stand beside results it was not computed with)."""
@@ -82,7 +84,7 @@ def _write_spreads(result, args: argparse.Namespace, out: Path) -> None:
 
     for name in (SEEDS_FILE, RESAMPLE_FILE):
         (out / name).unlink(missing_ok=True)
-    seeds = seed_accuracies(result, args.checkpoints)
+    seeds = seed_accuracies(result, networks)
     if seeds is not None:
         summary = seeds[seeds.seed.isin(SUMMARY_SEEDS)]
         table = summary.pivot_table(

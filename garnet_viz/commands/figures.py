@@ -24,15 +24,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from garnet_viz.pipeline.database import open_database
     from garnet_viz.pipeline.figures import database_figures, published_figures
     from garnet_viz.pipeline.maps import is_map_database, open_map_database
+    from garnet_viz.pipeline.models import open_networks
 
     rules = rules_from_args(args)
     if is_map_database(args.root):
         written = published_figures(open_map_database(args.root), args.out, rules, args.sequence)
     else:
+        db = open_database(args.root)
+        networks = open_networks(db, args.checkpoints)
         written = database_figures(
-            args.root, args.checkpoints, args.out, rules, args.sequence, modality=args.modality
+            db, networks, args.out, rules, args.sequence, modality=args.modality
         )
     for path in written:
         print(f"wrote {path}")

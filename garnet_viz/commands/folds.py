@@ -20,7 +20,7 @@ def run(args: argparse.Namespace) -> int:
     from garnet_viz.commands.args import tasks_from_arg
     from garnet_viz.pipeline.database import open_database
     from garnet_viz.pipeline.maps import is_map_database, open_map_database
-    from garnet_viz.pipeline.models import load_embeddings
+    from garnet_viz.pipeline.models import load_embeddings, open_networks
     from garnet_viz.pipeline.views import folds_view, published_folds_view
     from garnet_viz.viz.view import deliver
 
@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     if len(tasks) != 1:
         raise UsageError("folds shows one task at a time: --task shape or --task weight")
     db = open_database(args.root)
-    embeddings = load_embeddings(args.root, args.checkpoints, db, seed=args.seed)
+    embeddings = load_embeddings(db, open_networks(db, args.checkpoints, args.seed))
     view = folds_view(db, embeddings, tasks[0], rules=rules_from_args(args), modality=args.modality)
     deliver([view], sink_from_args(args), f"folds-{tasks[0]}")
     return 0

@@ -78,7 +78,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.data.bag_options import BagOptions
+    from garnet_viz.pipeline.database import open_database
     from garnet_viz.pipeline.live import LiveSource, live_session, serving_while_live
+    from garnet_viz.pipeline.models import open_networks
 
     source = LiveSource(
         args.sequence,
@@ -91,13 +93,15 @@ def run(args: argparse.Namespace) -> int:
     )
     sink = sink_from_args(args) if chose_output(args) else None
     with serving_while_live(sink, print):  # --serve: serves on after the summary
+        db = open_database(args.root)
+        fold, frames = source.frames(db, args.fold, print)  # a bad source: before the networks
         perceiver, result = live_session(
-            args.root,
-            args.checkpoints,
-            source,
+            db,
+            open_networks(db, args.checkpoints),
+            fold,
+            frames,
             tasks=tasks_from_arg(args.task),
             rules=rules_from_args(args),
-            fold=args.fold,
             runtime=args.runtime,
             sink=sink,
             keep_observing=args.keep_observing,

@@ -179,7 +179,7 @@ def _new_labels(store: LabelStore, current: Version, args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.database import label_store
-    from garnet_viz.pipeline.relabel import commit_edit, open_store, recompute
+    from garnet_viz.pipeline.relabel import commit_edit, open_store
 
     if args.list or args.show is not None or args.diff:  # reading: nothing is written
         store = label_store(args.root)
@@ -206,35 +206,44 @@ def run(args: argparse.Namespace) -> int:
     _print_coverage(new.labels.weight)
     if args.no_recompute:
         return 0
-    report = recompute(args.root, args.checkpoints, old, new, rules)
-    _print_report(report)
-    if chose_output(args):
-        _show(args, old, new, rules)
-    if args.retrain:
-        _retrain(args)
+    _recompute(args, old, new, rules)
     return 0
 
 
-def _show(args: argparse.Namespace, old: Version, new: Version, rules) -> None:
+def _recompute(args: argparse.Namespace, old: Version, new: Version, rules) -> None:
+    """What the edit from ``old`` to ``new`` changes on the cached points, printed, shown
+    (an output option) and trained again (``--retrain``): the database opened once, under
+    the new labels, and its networks read once."""
     from garnet_viz.pipeline.database import open_database
-    from garnet_viz.pipeline.models import load_embeddings
+    from garnet_viz.pipeline.models import load_embeddings, open_networks
+    from garnet_viz.pipeline.relabel import compare
+
+    db = open_database(args.root, new.labels)
+    networks = open_networks(db, args.checkpoints)
+    embeddings = load_embeddings(db, networks, check_labels=False)  # the cached points
+    _print_report(compare(embeddings, old.labels, new.labels, rules))
+    if chose_output(args):
+        _show(args, db, embeddings, old, rules)
+    if args.retrain:
+        _retrain(db, networks)
+
+
+def _show(args: argparse.Namespace, db, embeddings, old: Version, rules) -> None:
     from garnet_viz.pipeline.views import relabel_recordings
     from garnet_viz.viz.view import deliver_recordings
 
-    db = open_database(args.root, new.labels)
-    embeddings = load_embeddings(args.root, args.checkpoints, db, check_labels=False)
     recordings = relabel_recordings(db, embeddings, old.labels, rules=rules, sequence=args.sequence)
     deliver_recordings(recordings, sink_from_args(args))
 
 
-def _retrain(args: argparse.Namespace) -> None:
+def _retrain(db, networks) -> None:
     from garnet_viz.pipeline.relabel import retrain
 
     print(
         "making the weight checkpoints again for the new labels, each with its own recipe "
         "(a shared map: seconds per fold; a weight network of its own: minutes) ..."
     )
-    for path in retrain(args.root, args.checkpoints):
+    for path in retrain(db, networks):
         print(f"wrote {path}")
 
 
@@ -242,12 +251,12 @@ def _print_suggestions(args: argparse.Namespace, rules) -> None:
     from garnet_viz.analysis.label_quality import relabel_suggestions
     from garnet_viz.data.tasks import versioned_task
     from garnet_viz.pipeline.database import open_database
-    from garnet_viz.pipeline.models import load_embeddings
+    from garnet_viz.pipeline.models import load_embeddings, open_networks
     from garnet_viz.pipeline.relabel import current_or_own, relabelled_results
 
     current, labels = current_or_own(args.root)
     db = open_database(args.root, labels)
-    embeddings = load_embeddings(args.root, args.checkpoints, db, check_labels=False)
+    embeddings = load_embeddings(db, open_networks(db, args.checkpoints), check_labels=False)
     per_video = relabelled_results(embeddings, labels, rules)
     table = relabel_suggestions(per_video, labels.weight, versioned_task().classes)
     which = f"labels v{current.number}" if current else "the database's own labels (no version yet)"

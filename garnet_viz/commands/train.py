@@ -87,6 +87,7 @@ def setting_arg(text: str) -> tuple[str, str]:
 
 
 def run(args: argparse.Namespace) -> int:
+    from garnet_viz.pipeline.database import open_database
     from garnet_viz.pipeline.models import TrainJob, train_many
     from garnet_viz.pipeline.training_view import EpochRecorder
 
@@ -113,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
     )
     recorder = EpochRecorder(sink_from_args(args)) if chose_output(args) else None
     try:
-        paths = train_many(args.root, job, on_epoch=recorder)
+        paths = train_many(open_database(args.root), job, on_epoch=recorder)
     finally:
         if recorder is not None:
             recorder.close()

@@ -46,7 +46,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.database import open_database
-    from garnet_viz.pipeline.models import load_embeddings
+    from garnet_viz.pipeline.models import load_embeddings, open_networks
     from garnet_viz.pipeline.views import sequence_view
     from garnet_viz.viz.view import deliver
 
@@ -54,7 +54,7 @@ def run(args: argparse.Namespace) -> int:
     if args.all:
         return _all(args, rules, sink)
     db = open_database(args.root)
-    embeddings = load_embeddings(args.root, args.checkpoints, db, seed=args.seed)
+    embeddings = load_embeddings(db, open_networks(db, args.checkpoints, args.seed))
     view = sequence_view(
         db,
         embeddings,
@@ -69,11 +69,14 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _all(args: argparse.Namespace, rules, sink) -> int:
+    from garnet_viz.pipeline.database import open_database
     from garnet_viz.pipeline.evaluation import map_notes, run_evaluation
+    from garnet_viz.pipeline.models import open_networks
     from garnet_viz.pipeline.views import inspection_recordings
     from garnet_viz.viz.view import deliver_recordings
 
-    result = run_evaluation(args.root, args.checkpoints, rules, seed=args.seed)
+    db = open_database(args.root)
+    result = run_evaluation(db, open_networks(db, args.checkpoints, args.seed), rules)
     tasks = set(tasks_from_arg(args.task))
     embeddings = result.embeddings[
         result.embeddings.task.isin(tasks) & (result.embeddings.modality == args.modality)

@@ -28,19 +28,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.pipeline.database import open_database
+    from garnet_viz.pipeline.models import load_embeddings, open_networks
     from garnet_viz.pipeline.workbench import Workbench
 
     options = page_options(args)
-    pair = paired_runs(args)
+    db = open_database(args.root)  # once: the runs compared take copies under their labels
+    pair = paired_runs(args, db)
     print(f"loading {args.root}: index, labels, embeddings of {args.checkpoints} ...")
-    session = AnnotationSession(args.root, args.checkpoints, rules_from_args(args), seed=args.seed)
-    workbench = Workbench(session, args.checkpoints, pair=pair)
+    networks = open_networks(db, args.checkpoints, args.seed)
+    embeddings = load_embeddings(db, networks, check_labels=False)  # as the session reads them
+    session = AnnotationSession(
+        args.root,
+        args.checkpoints,
+        rules_from_args(args),
+        db=db,
+        embeddings=embeddings,
+        seed=networks.seed,
+    )
+    workbench = Workbench(session, networks, pair=pair)
     serve_session(session, args.bind, args.port, args.grpc_port, workbench, **options)
     return 0
 
 
-def paired_runs(args: argparse.Namespace):
-    """The two runs to show side by side, or None when no other run is named."""
+def paired_runs(args: argparse.Namespace, db):
+    """The two runs to show side by side on the open database, or None when no other run
+    is named."""
     from garnet_viz.pipeline.paired_runs import PairedRuns
 
     if args.against is None and args.against_labels is None and args.against_seed is None:
@@ -53,4 +66,4 @@ def paired_runs(args: argparse.Namespace):
         return None
     a, b = runs_from_args(args)
     print(f"comparing A: {a.describe()} with B: {b.describe()} ...")
-    return PairedRuns.open(args.root, a, b, rules_from_args(args))
+    return PairedRuns.open(db, a, b, rules_from_args(args))

@@ -52,7 +52,7 @@ from garnet_viz.data.tasks import get_task, versioned_task
 from garnet_viz.errors import GarnetVizError, MissingFile
 from garnet_viz.pipeline.compare import paired_videos
 from garnet_viz.pipeline.database import Database, data_kind, open_database
-from garnet_viz.pipeline.models import load_embeddings, seed_text
+from garnet_viz.pipeline.models import load_embeddings, open_networks, seed_text
 from garnet_viz.pipeline.relabel import commit_edit, open_store
 from garnet_viz.viz import entities
 from garnet_viz.viz.annotation import ANNOTATE_APP_ID, annotation_blueprint, log_highlight
@@ -230,7 +230,8 @@ class AnnotationSession:
         self.db = db or open_database(root, self.version.labels)
         self.db.labels = self.version.labels
         if embeddings is None:
-            embeddings = load_embeddings(root, checkpoints, self.db, check_labels=False, seed=seed)
+            networks = open_networks(self.db, checkpoints, seed)
+            embeddings = load_embeddings(self.db, networks, check_labels=False)
         self.embeddings = embeddings
         self.seed = int(embeddings.seed.iloc[0]) if "seed" in embeddings else seed
         self.shape = self._read_only_maps()

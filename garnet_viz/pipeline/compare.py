@@ -21,9 +21,9 @@ from garnet_viz.analysis.statistics import LEVEL, MIN_GARMENTS, paired_compariso
 from garnet_viz.data.atomic import write_text_atomic
 from garnet_viz.data.label_store import parse_version
 from garnet_viz.errors import UsageError
-from garnet_viz.pipeline.database import Database, label_store, open_database
+from garnet_viz.pipeline.database import Database, label_store
 from garnet_viz.pipeline.evaluation import label_functions
-from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
+from garnet_viz.pipeline.models import Networks, load_embeddings, open_networks
 
 PAIR_KEYS = ["task", "fold", "sequence"]
 PAIR_COLUMNS = [
@@ -56,30 +56,34 @@ class Run:
 
 
 class OpenedRun(NamedTuple):
-    """A run's database under its labels, its checkpoints' embeddings, and the map of
-    every (task, fold, modality) they embed."""
+    """A run's database under its labels, its checkpoints' embeddings, the map of every
+    (task, fold, modality) they embed, and its networks."""
 
     db: Database
     embeddings: pd.DataFrame
     maps: dict[tuple[str, int, str], FoldMap]
+    networks: Networks
 
 
-def open_run(root: str | Path, run: Run, rules: DecisionRules) -> OpenedRun:
-    """The run's database, embeddings and maps. A named label version accepts weight
-    networks trained on other labels, as a relabel does: the clusters, not the networks,
-    follow the labels."""
-    labels = label_store(root).read(parse_version(run.labels)).labels if run.labels else None
-    db = open_database(root, labels)
-    metas = usable_checkpoint_metas(db, run.checkpoints, run.seed)
-    embeddings = load_embeddings(
-        root, run.checkpoints, db, check_labels=labels is None, metas=metas
-    )
-    return OpenedRun(db, embeddings, fold_maps(embeddings, *label_functions(db), rules))
+def open_run(db: Database, run: Run, rules: DecisionRules) -> OpenedRun:
+    """The run's networks, embeddings and maps on the open database, under the run's
+    labels: its own copy of ``db`` with them (the index and folds shared), so that a
+    later change of ``db``'s labels (an annotation edit) leaves the run as it was
+    opened. A named label version accepts weight networks trained on other labels, as a
+    relabel does: the clusters, not the networks, follow the labels."""
+    named = bool(run.labels)
+    store = label_store(db.index.root)
+    labels = store.read(parse_version(run.labels)).labels if named else db.labels
+    db = dataclasses.replace(db, labels=labels)
+    networks = open_networks(db, run.checkpoints, run.seed)
+    embeddings = load_embeddings(db, networks, check_labels=not named)
+    maps = fold_maps(embeddings, *label_functions(db), rules)
+    return OpenedRun(db, embeddings, maps, networks)
 
 
-def decided_videos(root: str | Path, run: Run, rules: DecisionRules) -> pd.DataFrame:
+def decided_videos(db: Database, run: Run, rules: DecisionRules) -> pd.DataFrame:
     """Per-video results (as ``evaluate``'s per_video table) of one run."""
-    return evaluate_maps(open_run(root, run, rules).maps, rules)
+    return evaluate_maps(open_run(db, run, rules).maps, rules)
 
 
 def paired_videos(
@@ -183,7 +187,7 @@ def write_pairs(pairs: pd.DataFrame, out: str | Path) -> Path:
 
 
 def compare_runs(
-    root: str | Path,
+    db: Database,
     a: Run,
     b: Run,
     rules: DecisionRules = DecisionRules(),
@@ -191,11 +195,11 @@ def compare_runs(
     modality: str = "depth",
     method: str = "DP",
 ) -> pd.DataFrame:
-    """The paired rows of two runs on the database at ``root`` (ValueError when they
-    decide no test video in common)."""
+    """The paired rows of two runs on the open database (ValueError when they decide no
+    test video in common)."""
     pairs = paired_videos(
-        decided_videos(root, a, rules),
-        decided_videos(root, b, rules),
+        decided_videos(db, a, rules),
+        decided_videos(db, b, rules),
         modality=modality,
         method=method,
     )

@@ -10,7 +10,7 @@ from pathlib import Path
 from garnet_viz.data.folds import Fold, database_folds
 from garnet_viz.data.index import DatabaseIndex, index_database
 from garnet_viz.data.label_store import LabelStore
-from garnet_viz.data.labels import LabelSet, default_label_set
+from garnet_viz.data.labels import GARMENTS_FILE, LabelSet, default_label_set
 from garnet_viz.data.layout import DEFAULT_ROOT
 from garnet_viz.data.synth.database import (
     SynthConfig,
@@ -52,6 +52,15 @@ def current_labels(root: str | Path, garment_ids: Sequence[str]) -> LabelSet:
     if store.head() is not None:
         return store.current().labels
     return default_label_set(root, garment_ids)
+
+
+def own_labels(root: str | Path) -> LabelSet:
+    """The database's own labels, what an empty label store starts from: its
+    ``garments.csv``, or where it has none the authors' rule on its garments (the one
+    case that indexes it)."""
+    if (Path(root) / GARMENTS_FILE).is_file():
+        return default_label_set(root, ())
+    return default_label_set(root, list(index_database(root).garments.index))
 
 
 def open_database(root: str | Path, labels: LabelSet | None = None) -> Database:

@@ -35,8 +35,8 @@ from garnet_viz.model.checkpoints import FILE_DIGESTS, file_digest
 from garnet_viz.model.configs import PRECISIONS
 from garnet_viz.model.provenance import library_versions, machine
 from garnet_viz.model.triplets import triplet_accuracy
-from garnet_viz.pipeline.database import Database, open_database
-from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
+from garnet_viz.pipeline.database import Database
+from garnet_viz.pipeline.models import Networks, load_embeddings
 
 
 def label_functions(db: Database):
@@ -127,28 +127,23 @@ def checkpoint_records(checkpoints: Sequence[tuple[Path, CheckpointMeta]]) -> li
 
 
 def run_evaluation(
-    root,
-    checkpoints: str | Path,
+    db: Database,
+    networks: Networks,
     rules: DecisionRules = DecisionRules(),
-    db: Database | None = None,
-    tasks: Sequence[str] | None = None,
     *,
-    seed: int | None = None,
+    tasks: Sequence[str] | None = None,
 ) -> Evaluation:
-    """Per-video results of every usable checkpoint (of ``tasks``, default all) of one
-    training seed (``seed``; by default the config's own); a region clipped by the authors'
-    fixed grid is reported on stderr and kept in the results' meta."""
-    db = db or open_database(root)
-    metas = usable_checkpoint_metas(db, checkpoints, seed)
-    if tasks is not None:
-        metas = [(p, m) for p, m in metas if m.task in tasks]
-    embeddings = load_embeddings(root, checkpoints, db, metas=metas)
+    """Per-video results of the open database's ``networks`` (one training seed's; of
+    ``tasks``, default all); a region clipped by the authors' fixed grid is reported on
+    stderr and kept in the results' meta."""
+    chosen = networks.of_tasks(tasks)
+    embeddings = load_embeddings(db, chosen)
     maps = fold_maps(embeddings, *label_functions(db), rules)
     warnings = clipping_warnings(maps)
     for line in warnings:
         print(f"warning: {line}", file=sys.stderr)
     per_video = evaluate_maps(maps, rules)
-    return Evaluation(db, embeddings, per_video, rules, warnings, maps, metas)
+    return Evaluation(db, embeddings, per_video, rules, warnings, maps, list(chosen.checkpoints))
 
 
 def map_source(meta: CheckpointMeta) -> str:
@@ -317,16 +312,12 @@ def view_maps(
 
 
 def precision_agreement(
-    root,
-    checkpoints: str | Path,
-    rules: DecisionRules = DecisionRules(),
-    db: Database | None = None,
+    db: Database, networks: Networks, rules: DecisionRules = DecisionRules()
 ) -> pd.DataFrame:
     """Per task: test videos, how many get the same (prediction, stop frame) from decision
     points when every frame is embedded in bfloat16 as in float32 (regions included), and
     the largest point difference: the check behind offering bf16."""
-    db = db or open_database(root)
-    tables = {p: load_embeddings(root, checkpoints, db, precision=p) for p in PRECISIONS}
+    tables = {p: load_embeddings(db, networks, precision=p) for p in PRECISIONS}
     results = {
         p: evaluate_maps(fold_maps(t, *label_functions(db), rules), rules)
         for p, t in tables.items()

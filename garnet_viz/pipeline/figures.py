@@ -10,16 +10,16 @@ from garnet_viz.analysis.leave_one_video_out import decide_left_out
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.synth.database import is_simulated
 from garnet_viz.errors import UnknownName
-from garnet_viz.pipeline.database import fold_of_sequence, open_database
+from garnet_viz.pipeline.database import Database, fold_of_sequence
 from garnet_viz.pipeline.evaluation import label_functions
 from garnet_viz.pipeline.maps import MapDatabase
-from garnet_viz.pipeline.models import load_embeddings
+from garnet_viz.pipeline.models import Networks, load_embeddings
 from garnet_viz.viz.figures import folds_figure, map_figure, save_figure, votes_figure
 
 
 def database_figures(
-    root: str | Path,
-    checkpoints: str | Path,
+    db: Database,
+    networks: Networks,
     out: str | Path,
     rules: DecisionRules,
     sequence: str | None = None,
@@ -27,10 +27,10 @@ def database_figures(
     modality: str = "depth",
 ) -> list[Path]:
     """Per task: the folds side by side and each fold's map; and ``sequence``'s vote curves
-    (default: the first test sequence of the first fold) for every task."""
-    out, root = Path(out), Path(root)
-    db = open_database(root)
-    embeddings = load_embeddings(root, checkpoints, db)
+    (default: the first test sequence of the first fold) for every task; of the open
+    database's ``networks``."""
+    out, root = Path(out), db.index.root
+    embeddings = load_embeddings(db, networks)
     maps = fold_maps(embeddings[embeddings.modality == modality], *label_functions(db), rules)
     written = []
     for task in sorted({key[0] for key in maps}):

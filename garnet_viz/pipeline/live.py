@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import rerun as rr
 
 from garnet_viz.analysis.decisions import UNKNOWN, OnlineDecider, decide_video
@@ -32,11 +33,11 @@ from garnet_viz.data.live_frames import (  # noqa: F401 (the frame sources, impo
 from garnet_viz.data.tasks import task_names
 from garnet_viz.model.checkpoints import load_checkpoint
 from garnet_viz.model.inference import PointNetwork, cached_onnx, point_network
-from garnet_viz.pipeline.database import open_database
+from garnet_viz.pipeline.database import Database
 from garnet_viz.pipeline.evaluation import view_maps
 from garnet_viz.pipeline.live_csv import LiveCsv
 from garnet_viz.pipeline.live_sources import LiveSource  # noqa: F401 (the commands' import)
-from garnet_viz.pipeline.models import load_embeddings, usable_checkpoint_metas
+from garnet_viz.pipeline.models import Networks, load_embeddings
 from garnet_viz.viz import entities
 from garnet_viz.viz.blueprints import live_layout
 from garnet_viz.viz.logging import TIMELINE, log_map, log_series_styles
@@ -227,26 +228,23 @@ def run_live(
 
 
 def live_session(
-    root,
-    checkpoints: Path,
-    source: LiveSource,
+    db: Database,
+    networks: Networks,
+    fold: int,
+    frames: Iterator,
     *,
     tasks: list[str],
     rules: DecisionRules,
-    fold: int | None = None,
     runtime: str = "onnx",
     sink: Sink | None = None,
     keep_observing: bool = False,
     report=print,
     csv: Path | None = None,
 ) -> tuple[LivePerceiver, LiveResult]:
-    """Replay, watch or play, decide and log each frame through the live view at
-    ``sink``, and write its rows to ``csv``."""
-    db = open_database(root)
-    fold, frames = source.frames(db, fold, report)
-    perceiver = build_perceiver(
-        root, checkpoints, tasks, fold, "depth", rules=rules, db=db, runtime=runtime
-    )
+    """Decide ``frames`` (a ``LiveSource``'s: a replay, a watched folder or a bag) on the
+    maps of ``fold`` of the open database's ``networks``, log each frame through the live
+    view at ``sink``, and write its rows to ``csv``."""
+    perceiver = build_perceiver(db, networks, tasks, fold, "depth", rules=rules, runtime=runtime)
     rec, table = None, LiveCsv(csv, perceiver) if csv is not None else None
     if sink is not None:  # with --serve, the served viewer is the caller's: serving_while_live
         rec = recording("live")
@@ -291,23 +289,23 @@ def serving_while_live(sink: Sink | None, report) -> Iterator[None]:
 
 
 def build_perceiver(
-    root,
-    checkpoints: Path,
+    db: Database,
+    networks: Networks,
     tasks: list[str],
     fold: int,
     modality: str,
     *,
     rules,
-    db=None,
     runtime: str = "onnx",
+    embeddings: pd.DataFrame | None = None,
 ) -> LivePerceiver:
-    """Each task's map of ``fold`` (from the cached embeddings) and its network on
-    ``runtime``; ``db``, the database already opened, saves indexing it again."""
-    db = db or open_database(root)
-    embeddings = load_embeddings(root, checkpoints, db)
+    """Each task's map of ``fold`` (from the cached points of ``networks``; ``embeddings``,
+    those points already read) and its network on ``runtime``."""
+    if embeddings is None:
+        embeddings = load_embeddings(db, networks)
     maps = view_maps(db, embeddings, tasks, fold, modality, rules=rules)
     paths = {}
-    for path, meta in usable_checkpoint_metas(db, checkpoints):
+    for path, meta in networks.checkpoints:
         if meta.task in tasks and meta.fold == fold and meta.modality == modality:
             paths[meta.task] = path
     return LivePerceiver({t: task_state(maps[t], paths[t], rules, runtime) for t in tasks})
@@ -344,16 +342,23 @@ class Agreement:
 
 
 def live_agreement(
-    root, checkpoints: Path, rules, runtime: str = "onnx", folds=(1, 2, 3, 4)
+    db: Database, networks: Networks, rules, runtime: str = "onnx", folds=(1, 2, 3, 4)
 ) -> dict[str, Agreement]:
     """Replay every test video of ``folds`` through the live path on ``runtime`` and
     compare each (prediction, stop frame) and point with the offline evaluation of the
     cached float32 embeddings: the check that a faster runtime changes no decision."""
-    db = open_database(root)
     found: dict[str, list] = {task: [] for task in task_names()}
+    embeddings = load_embeddings(db, networks)
     for fold in folds:
         perceiver = build_perceiver(
-            root, checkpoints, list(found), fold, "depth", rules=rules, db=db, runtime=runtime
+            db,
+            networks,
+            list(found),
+            fold,
+            "depth",
+            rules=rules,
+            runtime=runtime,
+            embeddings=embeddings,
         )
         first = next(iter(perceiver.tasks.values()))
         for sequence in first.map.test.sequence.unique():

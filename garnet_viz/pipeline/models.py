@@ -19,7 +19,7 @@ from garnet_viz.model.checkpoints import incompatibility, read_checkpoint_meta
 from garnet_viz.model.configs import TrainConfig, get_config, own_seed, with_overrides
 from garnet_viz.model.embeddings import embed_database
 from garnet_viz.model.training import TrainRequest, train
-from garnet_viz.pipeline.database import Database, open_database
+from garnet_viz.pipeline.database import Database
 
 
 @dataclass(frozen=True)
@@ -110,10 +110,9 @@ def _finished(path: Path, db: Database) -> bool:
     return path.is_file() and usable(read_checkpoint_meta(path), db)
 
 
-def train_many(root, job: TrainJob, *, progress: bool = True, on_epoch=None) -> list[Path]:
-    """Train every network of the job; returns the checkpoint paths. ``on_epoch`` is given
-    each epoch's report (``garnet_viz.model.training.EpochReport``)."""
-    db = open_database(root)
+def train_many(db: Database, job: TrainJob, *, progress: bool = True, on_epoch=None) -> list[Path]:
+    """Train every network of the job on the open database; returns the checkpoint paths.
+    ``on_epoch`` is given each epoch's report (``garnet_viz.model.training.EpochReport``)."""
     requests = job.requests(db)
     found = [_stamp(r.path) for r in requests]  # what was there when this job started
     return [_train_once(db, r, progress, on_epoch, s) for r, s in zip(requests, found, strict=True)]
@@ -237,14 +236,51 @@ def checkpoint_paths(folder: str | Path) -> list[Path]:
     return paths
 
 
-def trained_seeds(db: Database, folder: str | Path) -> list[int]:
-    """The training seeds of the checkpoints in ``folder`` trained on this database."""
-    return sorted({m.seed for _, m in _usable_metas(db, folder)})
+@dataclass(frozen=True)
+class Networks:
+    """The usable networks of one checkpoint folder on one database, of one training
+    seed: (path, metadata) of each, every file read once (``open_networks``). A command
+    opens them once, after any training, and passes them to what evaluates, embeds or
+    shows them; where new networks are trained, it opens them again."""
+
+    folder: Path
+    seed: int | None  # the seed whose networks these are (None: the folder has none)
+    checkpoints: tuple[tuple[Path, CheckpointMeta], ...]
+    seeds: tuple[int, ...] = ()  # every seed the folder has networks of on this database
+
+    @property
+    def paths(self) -> list[Path]:
+        return [p for p, _ in self.checkpoints]
+
+    def of_tasks(self, tasks: Sequence[str] | None) -> Networks:
+        """These networks, of ``tasks`` only (None: all of them)."""
+        if tasks is None:
+            return self
+        kept = tuple((p, m) for p, m in self.checkpoints if m.task in tasks)
+        return dataclasses.replace(self, checkpoints=kept)
 
 
-def _usable_metas(db: Database, folder: str | Path) -> list[tuple[Path, CheckpointMeta]]:
+def open_networks(db: Database, folder: str | Path, seed: int | None = None) -> Networks:
+    """The networks of ``folder`` trained on this database with one seed (``chosen_seed``:
+    by default the config's own), others left alone (labels are checked where the points
+    are used); each file read once. One seed at a time, so that no map mixes the points of
+    two seeds' networks; two networks of one task, fold and modality are refused."""
+    folder = Path(folder)
     found = [(p, read_checkpoint_meta(p)) for p in checkpoint_paths(folder)]
-    return [(p, m) for p, m in found if usable(m, db, check_labels=False)]
+    found = [(p, m) for p, m in found if usable(m, db, check_labels=False)]
+    picked = chosen_seed(found, seed, folder)
+    chosen = [(p, m) for p, m in found if m.seed == picked]
+    seen: dict[tuple, Path] = {}
+    for path, meta in chosen:
+        key = (meta.task, meta.fold, meta.modality)
+        if key in seen:  # their points would be mixed on one map
+            raise UsageError(
+                f"two networks for {key[0]} fold {key[1]} ({key[2]}) in {folder}: "
+                f"{seen[key].name} and {path.name}; keep one per folder (another --out)"
+            )
+        seen[key] = path
+    seeds = tuple(sorted({m.seed for _, m in found}))
+    return Networks(folder, picked, tuple(chosen), seeds)
 
 
 def chosen_seed(metas: list[tuple[Path, CheckpointMeta]], seed: int | None, folder) -> int | None:
@@ -264,28 +300,6 @@ def chosen_seed(metas: list[tuple[Path, CheckpointMeta]], seed: int | None, fold
     return (own or seeds)[0]
 
 
-def usable_checkpoint_metas(
-    db: Database, folder: str | Path, seed: int | None = None
-) -> list[tuple[Path, CheckpointMeta]]:
-    """(path, metadata) of the checkpoints in ``folder`` trained on this database with
-    one seed (``chosen_seed``: by default the config's own), others left alone (labels
-    are checked where the points are used); each file read once. One seed at a time, so
-    that no map mixes the points of two seeds' networks."""
-    found = _usable_metas(db, folder)
-    picked = chosen_seed(found, seed, folder)
-    found = [(p, m) for p, m in found if m.seed == picked]
-    seen: dict[tuple, Path] = {}
-    for path, meta in found:
-        key = (meta.task, meta.fold, meta.modality)
-        if key in seen:  # their points would be mixed on one map
-            raise UsageError(
-                f"two networks for {key[0]} fold {key[1]} ({key[2]}) in {folder}: "
-                f"{seen[key].name} and {path.name}; keep one per folder (another --out)"
-            )
-        seen[key] = path
-    return found
-
-
 def seed_text(points: pd.DataFrame) -> str:
     """Which training seed's networks made ``points`` (an embeddings table, or a map's
     training rows), for the views' info text: ``networks of seed 42``; "" for points
@@ -297,28 +311,20 @@ def seed_text(points: pd.DataFrame) -> str:
 
 
 def load_embeddings(
-    root,
-    checkpoints: str | Path,
-    db: Database | None = None,
+    db: Database,
+    networks: Networks,
     *,
     check_labels: bool = True,
     precision: str = "fp32",
-    metas: list[tuple[Path, CheckpointMeta]] | None = None,
-    seed: int | None = None,
 ) -> pd.DataFrame:
-    """Points of every frame for every usable checkpoint of one seed (``seed``, by default
-    the config's own: ``chosen_seed``), cached beside the checkpoints, each network's
-    apart; the table's ``seed`` column names it.
+    """Points of every frame for each of ``networks`` (one seed's), cached beside the
+    checkpoints, each network's apart; the table's ``seed`` column names it.
 
     ``check_labels=False`` accepts weight networks trained on other labels (relabelling);
-    ``precision="bf16"`` embeds under bfloat16 autocast (cached apart); ``metas``, the
-    ``usable_checkpoint_metas`` already read, saves reading every checkpoint again.
+    ``precision="bf16"`` embeds under bfloat16 autocast (cached apart).
     """
-    db = db or open_database(root)
-    metas = usable_checkpoint_metas(db, checkpoints, seed) if metas is None else metas
-    paths = [p for p, _ in metas]
-    if not paths:
-        raise MissingFile(f"no checkpoint in {checkpoints} was trained on {db.index.root}")
+    if not networks.checkpoints:
+        raise MissingFile(f"no checkpoint in {networks.folder} was trained on {db.index.root}")
     fingerprint = db.labels.fingerprint if check_labels else None
-    cache = Path(checkpoints) / "embeddings"
-    return embed_database(db.index, paths, fingerprint, cache, precision)
+    cache = networks.folder / "embeddings"
+    return embed_database(db.index, networks.paths, fingerprint, cache, precision)

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 from garnet_viz.analysis.evaluation import FoldMap, evaluate_maps
 from garnet_viz.analysis.rules import DecisionRules
@@ -23,7 +22,8 @@ from garnet_viz.pipeline.compare import (
     open_run,
     paired_videos,
 )
-from garnet_viz.pipeline.evaluation import map_notes, usable_checkpoint_metas
+from garnet_viz.pipeline.database import Database
+from garnet_viz.pipeline.evaluation import map_notes
 from garnet_viz.pipeline.views import folds_view, paired_sequence_view
 from garnet_viz.viz.view import View
 
@@ -76,11 +76,12 @@ class PairedRuns:
         self.summary = comparison_summary(self.pairs)
 
     @classmethod
-    def open(cls, root: str | Path, a: Run, b: Run, rules: DecisionRules) -> PairedRuns:
-        """Both runs' databases, embeddings and maps, as ``garnet-viz compare`` opens them."""
+    def open(cls, db: Database, a: Run, b: Run, rules: DecisionRules) -> PairedRuns:
+        """Both runs' networks, embeddings and maps on the open database, each under its
+        labels, as ``garnet-viz compare`` opens them."""
         return cls(
-            ShownRun("A", a, open_run(root, a, rules)),
-            ShownRun("B", b, open_run(root, b, rules)),
+            ShownRun("A", a, open_run(db, a, rules)),
+            ShownRun("B", b, open_run(db, b, rules)),
             rules,
         )
 
@@ -124,7 +125,7 @@ class PairedRuns:
         views = []
         for run in (self.a, self.b):
             opened = run.opened
-            notes = map_notes(usable_checkpoint_metas(opened.db, run.run.checkpoints))
+            notes = map_notes(opened.networks.checkpoints)
             tasks = sorted({task for task, _, modality in opened.maps if modality == MODALITY})
             views += [
                 folds_view(

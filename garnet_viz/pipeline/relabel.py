@@ -32,13 +32,8 @@ from garnet_viz.errors import MissingFile, UsageError
 from garnet_viz.model.checkpoint_meta import CheckpointMeta
 from garnet_viz.model.configs import TrainConfig, get_config
 from garnet_viz.model.configs import with_overrides as with_settings
-from garnet_viz.pipeline.database import Database, label_store, open_database
-from garnet_viz.pipeline.models import (
-    TrainJob,
-    load_embeddings,
-    train_many,
-    usable_checkpoint_metas,
-)
+from garnet_viz.pipeline.database import Database, label_store, own_labels
+from garnet_viz.pipeline.models import Networks, TrainJob, train_many
 
 
 @dataclass(frozen=True)
@@ -66,7 +61,7 @@ def open_store(root: str | Path) -> LabelStore:
     file) before anything is written."""
     store = label_store(root)
     if store.head() is None:
-        labels = open_database(root).labels
+        labels = own_labels(root)
         # expected empty: where another writer stored its first version meanwhile, it stays
         with contextlib.suppress(StaleLabels):
             store.commit(labels, f"initial labels ({labels.source})", expected_head=None)
@@ -78,7 +73,7 @@ def current_or_own(root: str | Path) -> tuple[Version | None, LabelSet]:
     the store is empty: what a command that only reads works on (it writes nothing)."""
     store = label_store(root)
     if store.head() is None:
-        return None, open_database(root).labels
+        return None, own_labels(root)
     current = store.current()
     return current, current.labels
 
@@ -156,15 +151,6 @@ def compare(
     return RelabelReport(moved, accuracy, changed[columns].reset_index(drop=True), before, after)
 
 
-def recompute(
-    root: str | Path, checkpoints: str | Path, old: Version, new: Version, rules: DecisionRules
-) -> RelabelReport:
-    """The report of moving from version ``old`` to ``new`` on the cached embeddings."""
-    db = open_database(root, new.labels)
-    embeddings = load_embeddings(root, checkpoints, db, check_labels=False)
-    return compare(embeddings, old.labels, new.labels, rules)
-
-
 def _as_text(value) -> str:
     """A setting's value as ``--set`` takes it (``with_settings`` parses it back)."""
     if value is None:
@@ -228,13 +214,13 @@ class Retraining:
     imported: list[Path]  # imported networks: trained on no labels of this database
 
 
-def retraining(db: Database, folder: str | Path) -> Retraining:
-    """Each network of the versioned task in ``folder`` (on this database) whose labels
-    are not ``db``'s, with the job that trains it again with its own recipe; checked
+def retraining(db: Database, networks: Networks) -> Retraining:
+    """Each of the versioned task's ``networks`` (of the open database) whose labels are
+    not ``db``'s, with the job that trains it again with its own recipe; checked
     before anything trains (a job that would write another file is refused)."""
     task = versioned_task().name
     jobs, imported = [], []
-    for path, meta in usable_checkpoint_metas(db, folder):
+    for path, meta in networks.checkpoints:
         if meta.task != task:
             continue
         if meta.label_fingerprint is None:
@@ -250,16 +236,16 @@ def retraining(db: Database, folder: str | Path) -> Retraining:
     return Retraining(jobs, imported)
 
 
-def retrain(root: str | Path, folder: str | Path, report=print) -> list[Path]:
-    """Train the versioned task's networks of ``folder`` again for the current labels,
+def retrain(db: Database, networks: Networks, report=print) -> list[Path]:
+    """Train the versioned task's ``networks`` again for the open database's labels,
     each with the recipe it was trained with (a shared map saved again in seconds, a
     weight network of its own trained for minutes); returns the checkpoints written."""
-    plan = retraining(open_database(root), folder)
+    plan = retraining(db, networks)
     for path in plan.imported:
         report(f"kept {path}: imported, trained on no labels of this database")
     written = []
     for path, job in plan.jobs:
         settings = "".join(f", {k}={v}" for k, v in job.overrides.items())
         report(f"making {path.name} again with its recipe ({job.config} config{settings}) ...")
-        written += train_many(root, job)
+        written += train_many(db, job)
     return written

@@ -5,7 +5,6 @@ networks, each fold's regions drawn again)."""
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 
 import pandas as pd
 
@@ -19,21 +18,21 @@ from garnet_viz.analysis.spread import (
 from garnet_viz.data.labels import class_names
 from garnet_viz.errors import UsageError
 from garnet_viz.pipeline.evaluation import Evaluation, label_functions
-from garnet_viz.pipeline.models import load_embeddings, trained_seeds, usable_checkpoint_metas
+from garnet_viz.pipeline.models import Networks, load_embeddings, open_networks
 
 SEEDS_FILE = "seeds.csv"
 RESAMPLE_FILE = "resample_seeds.csv"
 
 
-def seed_accuracies(evaluation: Evaluation, checkpoints: str | Path) -> pd.DataFrame | None:
+def seed_accuracies(evaluation: Evaluation, networks: Networks) -> pd.DataFrame | None:
     """Per task, modality, fold (and ``all`` folds) and method, the accuracy of each
-    training seed in ``checkpoints`` and their mean and sd (``seed`` ``mean``, ``sd``), on
-    the folds every seed has networks for, and over the folds the mean's garment
-    bootstrap interval (``mean low``, ``mean high``: ``seed_mean_interval``); None where
-    the folder holds one seed. The
-    seed ``evaluation`` used is not evaluated again."""
+    training seed in the folder of ``networks`` (the ones ``evaluation`` used) and their
+    mean and sd (``seed`` ``mean``, ``sd``), on the folds every seed has networks for, and
+    over the folds the mean's garment bootstrap interval (``mean low``, ``mean high``:
+    ``seed_mean_interval``); None where the folder holds one seed. The seed
+    ``evaluation`` used is not evaluated again."""
     db = evaluation.db
-    seeds = trained_seeds(db, checkpoints)
+    seeds = networks.seeds
     if len(seeds) < 2:
         return None
     tasks = {m.task for _, m in evaluation.checkpoints}
@@ -42,11 +41,10 @@ def seed_accuracies(evaluation: Evaluation, checkpoints: str | Path) -> pd.DataF
         if seed == evaluation.seed:
             results[seed] = evaluation.per_video
             continue
-        metas = usable_checkpoint_metas(db, checkpoints, seed)
-        metas = [(p, m) for p, m in metas if m.task in tasks]
-        if not metas:
+        others = open_networks(db, networks.folder, seed).of_tasks(tasks)
+        if not others.checkpoints:
             continue
-        embeddings = load_embeddings(db.index.root, checkpoints, db, metas=metas)
+        embeddings = load_embeddings(db, others)
         maps = fold_maps(embeddings, *label_functions(db), evaluation.rules)
         results[seed] = evaluate_maps(maps, evaluation.rules)
     shared = _shared_folds(results.values())

@@ -27,7 +27,8 @@ from garnet_viz.analysis.statistics import LEVEL
 from garnet_viz.data.tasks import get_task, task_names
 from garnet_viz.errors import UnknownName
 from garnet_viz.pipeline.annotation import AnnotationSession
-from garnet_viz.pipeline.evaluation import map_notes, usable_checkpoint_metas
+from garnet_viz.pipeline.evaluation import map_notes
+from garnet_viz.pipeline.models import Networks
 from garnet_viz.pipeline.paired_runs import PairedRuns, flips
 from garnet_viz.pipeline.views import folds_view, sequence_view_on, video_index
 from garnet_viz.viz.blueprints import STILL, blueprint
@@ -97,16 +98,17 @@ class RecentRecordings:
 
 
 class Workbench:
-    """What the workbench page lists and opens, over one annotation session; with
-    ``pair``, two runs compared: both runs' decisions in the list, both runs' maps in each
-    sequence's recording and in the folds'."""
+    """What the workbench page lists and opens, over one annotation session and its
+    ``networks`` (each view says what its task's map is); with ``pair``, two runs
+    compared: both runs' decisions in the list, both runs' maps in each sequence's
+    recording and in the folds'."""
 
     def __init__(
-        self, session: AnnotationSession, checkpoints, *, pair: PairedRuns | None = None
+        self, session: AnnotationSession, networks: Networks, *, pair: PairedRuns | None = None
     ) -> None:
         self.session = session
         self.pair = pair
-        self.notes = map_notes(usable_checkpoint_metas(session.db, checkpoints, session.seed))
+        self.notes = map_notes(networks.checkpoints)
         self.recent = RecentRecordings()
         self._lock = threading.Lock()
 
