@@ -16,7 +16,9 @@ import pandas as pd
 
 from garnet_viz.analysis.decisions import decide_video
 from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.pipeline.database import open_database
 from garnet_viz.pipeline.evaluation import run_evaluation
+from garnet_viz.pipeline.models import open_networks
 
 FIRST_FRAMES = (1, 4, 6, 11, 16)  # 6: the lift's first frame in the simulator
 
@@ -50,7 +52,8 @@ def main() -> None:
     parser.add_argument("root", type=Path)
     parser.add_argument("--checkpoints", type=Path, default=Path("checkpoints"))
     args = parser.parse_args()
-    result = run_evaluation(args.root, args.checkpoints, DecisionRules())
+    db = open_database(args.root)
+    result = run_evaluation(db, open_networks(db, args.checkpoints), DecisionRules())
     rows = [
         accuracy_from(result, task, first)
         for task in sorted(set(result.embeddings.task))

@@ -53,11 +53,12 @@ def screenshot_workbench(root: Path, checkpoints: Path, out: Path) -> Path:
     from playwright.sync_api import sync_playwright
 
     from garnet_viz.pipeline.annotation import AnnotationSession
+    from garnet_viz.pipeline.models import open_networks
     from garnet_viz.pipeline.workbench import Workbench
     from garnet_viz.web.server import session_servers
 
     session = AnnotationSession(root, checkpoints)
-    workbench = Workbench(session, checkpoints)
+    workbench = Workbench(session, open_networks(session.db, checkpoints, session.seed))
     with session_servers(session, workbench=workbench) as server, sync_playwright() as pw:
         server.start()
         browser = launch(pw)

@@ -210,3 +210,56 @@ def test_app_without_a_display_opens_the_workbench_on_every_fold_with_networks(
     assert [m.fold for m in opened["session"].weight.maps] == [1, 2]  # not only fold 1
     folds = {row["fold"] for row in opened["workbench"].videos()}
     assert folds == {1, 2}
+
+
+class CountedReads(dict):
+    """The checkpoint-metadata memo, counting the files read into it (by path)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.reads: dict[str, int] = {}
+
+    def __setitem__(self, key, value) -> None:
+        self.reads[key[0]] = self.reads.get(key[0], 0) + 1
+        super().__setitem__(key, value)
+
+
+def test_one_app_run_indexes_the_database_once_and_reads_each_network_once(
+    trained_copy, tmp_path, monkeypatch
+):
+    """Below the command, nothing opens the database or the checkpoint folder again: the
+    workbench and its session take what the evaluation read."""
+    import garnet_viz.commands.annotate as annotate
+    import garnet_viz.model.checkpoints as checkpoint_files
+    import garnet_viz.pipeline.database as database
+    import garnet_viz.pipeline.models as models
+    from garnet_viz.viz import sinks
+
+    root, checkpoints = trained_copy
+    calls = {"index": 0, "listing": 0, "points": 0}
+
+    def counted(name, function):
+        def wrapper(*args, **kwargs):
+            calls[name] += 1
+            return function(*args, **kwargs)
+
+        return wrapper
+
+    memo = CountedReads()
+    monkeypatch.setattr(checkpoint_files, "_META_MEMO", memo)
+    monkeypatch.setattr(database, "index_database", counted("index", database.index_database))
+    monkeypatch.setattr(models, "checkpoint_paths", counted("listing", models.checkpoint_paths))
+    monkeypatch.setattr(models, "embed_database", counted("points", models.embed_database))
+    opened = {}
+
+    def serve(session, bind, port, grpc_port=0, workbench=None, **options):  # the page: not here
+        opened.update(workbench=workbench)
+
+    monkeypatch.setattr(annotate, "serve_session", serve)
+    monkeypatch.setattr(sinks, "has_display", lambda: False)
+    args = ["--root", str(root), "--checkpoints", str(checkpoints), "--port", "9997"]
+    assert main([*args, "--results", str(tmp_path / "results")]) == 0
+    assert opened["workbench"] is not None  # the whole path ran: evaluation, session, workbench
+    assert calls == {"index": 1, "listing": 1, "points": 1}
+    networks = sorted(str(p.resolve()) for p in checkpoints.glob("*.pt"))
+    assert sorted(memo.reads) == networks and set(memo.reads.values()) == {1}
