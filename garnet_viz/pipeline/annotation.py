@@ -33,7 +33,7 @@ from garnet_viz.pipeline.annotation_panel import Shown, panel_state
 from garnet_viz.pipeline.database import Database, data_kind, open_database
 from garnet_viz.pipeline.label_edits import Edit, LabelEdits, bin_edit, thresholds_edit
 from garnet_viz.pipeline.map_points import garment_of_selection, point_of_event, point_panel
-from garnet_viz.pipeline.models import load_embeddings, seed_text
+from garnet_viz.pipeline.models import load_embeddings, open_networks, seed_text
 from garnet_viz.pipeline.page_state import AnnotationState, Clicked, Message, PointPanel
 from garnet_viz.pipeline.relabel import open_store
 from garnet_viz.viz import entities
@@ -74,7 +74,8 @@ class AnnotationSession:
         edits = LabelEdits(open_store(root))
         db = db or open_database(root, edits.labels)
         if embeddings is None:
-            embeddings = load_embeddings(root, checkpoints, db, check_labels=False, seed=seed)
+            networks = open_networks(db, checkpoints, seed)
+            embeddings = load_embeddings(db, networks, check_labels=False)
         return cls(db, embeddings, edits, rules)
 
     @property
