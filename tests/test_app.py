@@ -227,16 +227,19 @@ class CountedReads(dict):
 def test_one_app_run_indexes_the_database_once_and_reads_each_network_once(
     trained_copy, tmp_path, monkeypatch
 ):
-    """Below the command, nothing opens the database or the checkpoint folder again: the
-    workbench and its session take what the evaluation read."""
+    """Below the command, nothing opens the database or the checkpoint folder again, and
+    no map is made twice: the workbench and its session take what the evaluation read
+    and made."""
+    import garnet_viz.analysis.evaluation as evaluation
     import garnet_viz.commands.annotate as annotate
     import garnet_viz.model.checkpoints as checkpoint_files
+    import garnet_viz.pipeline.annotation_maps as annotation_maps
     import garnet_viz.pipeline.database as database
     import garnet_viz.pipeline.models as models
     from garnet_viz.viz import sinks
 
     root, checkpoints = trained_copy
-    calls = {"index": 0, "listing": 0, "points": 0}
+    calls = {"index": 0, "listing": 0, "points": 0, "maps": 0}
 
     def counted(name, function):
         def wrapper(*args, **kwargs):
@@ -250,6 +253,9 @@ def test_one_app_run_indexes_the_database_once_and_reads_each_network_once(
     monkeypatch.setattr(database, "index_database", counted("index", database.index_database))
     monkeypatch.setattr(models, "checkpoint_paths", counted("listing", models.checkpoint_paths))
     monkeypatch.setattr(models, "embed_database", counted("points", models.embed_database))
+    made = counted("maps", evaluation.fold_map)  # the evaluation's, and the session's own
+    monkeypatch.setattr(evaluation, "fold_map", made)
+    monkeypatch.setattr(annotation_maps, "fold_map", made)
     opened = {}
 
     def serve(session, bind, port, grpc_port=0, workbench=None, **options):  # the page: not here
@@ -260,6 +266,8 @@ def test_one_app_run_indexes_the_database_once_and_reads_each_network_once(
     args = ["--root", str(root), "--checkpoints", str(checkpoints), "--port", "9997"]
     assert main([*args, "--results", str(tmp_path / "results")]) == 0
     assert opened["workbench"] is not None  # the whole path ran: evaluation, session, workbench
-    assert calls == {"index": 1, "listing": 1, "points": 1}
+    session = opened["workbench"].session
+    shown = len(session.weight.maps) + len(session.shape.maps)  # each map made once
+    assert calls == {"index": 1, "listing": 1, "points": 1, "maps": shown} and shown == 4
     networks = sorted(str(p.resolve()) for p in checkpoints.glob("*.pt"))
     assert sorted(memo.reads) == networks and set(memo.reads.values()) == {1}

@@ -12,7 +12,7 @@ import pytest
 from test_server import GRPC, get, host, post, raw
 from trained_fixture import workbench_of
 
-from garnet_viz.pipeline.annotation import AnnotationSession
+from garnet_viz.pipeline.annotation import AnnotationSession, clicked_point
 from garnet_viz.pipeline.page_state import page_json
 from garnet_viz.viz import entities
 from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
@@ -149,7 +149,7 @@ def test_a_sequences_decision_point_at_time_t_is_its_frame_t(session):
     m = session.shape.maps[0]
     sequence = m.test_videos[1].sequence
     path = f"{entities.sequence_points('shape')}/decision_point"
-    point = page_json(session.point_of_event(selection(sequence, path, 0), frame=12))
+    point = page_json(clicked_point(session, selection(sequence, path, 0), frame=12))
     frames = np.sort(m.test.frame[m.test.sequence == sequence].to_numpy())
     assert (point["sequence"], point["frame"], point["kind"]) == (
         sequence,
@@ -163,7 +163,7 @@ def test_a_sequences_decision_point_at_time_t_is_its_frame_t(session):
 def test_a_folds_test_decision_point_is_its_video_at_the_cursor(session):
     m, decided = session.shape.maps[1], session.shape.decided[1]
     path = entities.fold_test_decisions(m.fold, "shape", entities.READ_ONLY_MAPS)
-    point = page_json(session.point_of_event(selection("annotate", path, 2), frame=5))
+    point = page_json(clicked_point(session, selection("annotate", path, 2), frame=5))
     assert point["sequence"] == m.test_videos[2].sequence
     assert (point["x"], point["y"]) == tuple(decided.decision_points[4, 2])
 
@@ -172,7 +172,7 @@ def test_a_sequences_point_on_the_weight_map_is_its_frame_too(session):
     m = session.weight.maps[0]
     sequence = m.test_videos[0].sequence
     path = f"{entities.sequence_points('weight')}/points"
-    point = page_json(session.point_of_event(selection(sequence, path, 0), frame=3))
+    point = page_json(clicked_point(session, selection(sequence, path, 0), frame=3))
     frames = np.sort(m.test.frame[m.test.sequence == sequence].to_numpy())
     assert (point["task"], point["sequence"], point["frame"], point["kind"]) == (
         "weight",

@@ -194,6 +194,7 @@ def _annotate(args: argparse.Namespace, result) -> None:
         db=result.db,
         embeddings=result.embeddings,
         seed=result.seed,
+        made=result.maps,  # the evaluation's, under the same labels: not made again
     )
     serve_session(session, args.bind, args.port, args.grpc_port, **page_options(args))
 
@@ -213,6 +214,7 @@ def _open_workbench(args: argparse.Namespace, evaluation, networks) -> None:
         db=evaluation.db,
         embeddings=evaluation.embeddings,
         seed=evaluation.seed,
+        made=evaluation.maps,  # under the same labels: not made again
     )
     workbench = Workbench(session, networks)
     serve_session(session, args.bind, args.port, args.grpc_port, workbench, **page_options(args))

@@ -16,11 +16,12 @@ import dataclasses
 import json
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 
 import pandas as pd
 
+from garnet_viz.analysis.evaluation import FoldMap
 from garnet_viz.analysis.rules import DecisionRules
 from garnet_viz.data.tasks import versioned_task
 from garnet_viz.pipeline.annotation_maps import (
@@ -46,14 +47,14 @@ class AnnotationSession:
     """One database's annotation state; thread-safe (a page's requests may overlap)."""
 
     def __init__(
-        self, db: Database, embeddings: pd.DataFrame, edits: LabelEdits, rules: DecisionRules
+        self, db: Database, embeddings: pd.DataFrame, edits: LabelEdits, maps: SessionMaps
     ) -> None:
-        """The maps of ``edits``' labels from one seed's embeddings (``open`` reads them)."""
-        self.db, self.embeddings, self.edits, self.rules = db, embeddings, edits, rules
-        self.task = versioned_task()
+        """A session on ``maps``, made from one seed's ``embeddings`` under ``edits``'
+        current labels (``open`` reads and makes all of them)."""
+        self.db, self.embeddings, self.edits, self.maps = db, embeddings, edits, maps
+        self.rules, self.task = maps.rules, versioned_task()
         self.seed = int(embeddings.seed.iloc[0]) if "seed" in embeddings else None
         db.labels = edits.labels
-        self.maps = SessionMaps.make(embeddings, edits.labels, self.task.name, rules)
         self.shown = Shown(None, HINT, "", None, False)
         self.log: Callable[[AnnotationSession, str], None] | None = None  # set by the host
         self._lock = threading.Lock()
@@ -68,15 +69,20 @@ class AnnotationSession:
         db: Database | None = None,
         embeddings: pd.DataFrame | None = None,
         seed: int | None = None,
+        made: Mapping[tuple[str, int, str], FoldMap] | None = None,
     ) -> AnnotationSession:
         """``root``'s label store and the embeddings of its usable checkpoints of one seed
-        (``seed``: the config's own by default); ``db``, ``embeddings`` where read already."""
+        (``seed``: the config's own by default); ``db``, ``embeddings`` and the maps
+        ``made`` of an evaluation where read already (used where under the same labels)."""
         edits = LabelEdits(open_store(root))
+        same = db is not None and db.labels.fingerprint == edits.labels.fingerprint
         db = db or open_database(root, edits.labels)
         if embeddings is None:
             networks = open_networks(db, checkpoints, seed)
             embeddings = load_embeddings(db, networks, check_labels=False)
-        return cls(db, embeddings, edits, rules)
+        task, made = versioned_task().name, made if same else None
+        maps = SessionMaps.make(embeddings, edits.labels, task, rules, made=made)
+        return cls(db, embeddings, edits, maps)
 
     @property
     def root(self) -> Path:
@@ -109,16 +115,10 @@ class AnnotationSession:
         """A viewer event (or its JSON text): a click on a point selects its garment and
         names its frame (``frame``: the time cursor then); others change nothing."""
         event = json.loads(event) if isinstance(event, str) else event
-        point = self.point_of_event(event, frame)
+        point = clicked_point(self, event, frame)
         garments_at = {**self.weight.garments_at, **self.shape.garments_at}
         garment = garment_of_selection(event, garments_at)
         return Clicked(self.state() if garment is None else self.select(garment), point)
-
-    def point_of_event(self, event: dict, frame: int | None = None) -> PointPanel | None:
-        """The panel of the frame the event's first map point stands for, or None."""
-        found = point_of_event(click_grids(self), event, frame)
-        bins = self.edits.labels.weight
-        return None if found is None else point_panel(found, bins.get(found.garment))
 
     def select(self, garment: str | None) -> AnnotationState:
         """Select a garment (None clears the selection) and highlight it on every map."""
@@ -174,7 +174,7 @@ class AnnotationSession:
 
     def _recompute(self) -> None:
         self.db.labels = self.edits.labels
-        self.maps = self.maps.relabelled(self.edits.labels, self.rules)
+        self.maps = self.maps.relabelled(self.edits.labels)
 
     def _show(self, **changes) -> None:  # noqa: ANN003 (fields of Shown)
         self.shown = dataclasses.replace(self.shown, **changes)
@@ -190,6 +190,16 @@ class AnnotationSession:
 
     def _state(self) -> AnnotationState:
         return panel_state(self.db, self.task, self.edits, self.maps.edited, self.shown)
+
+
+def clicked_point(
+    session: AnnotationSession, event: dict, frame: int | None = None
+) -> PointPanel | None:
+    """The panel of the frame a viewer event's first map point stands for, or None
+    (``frame``: the time cursor at the click, for points shown per frame)."""
+    found = point_of_event(click_grids(session), event, frame)
+    bins = session.edits.labels.weight
+    return None if found is None else point_panel(found, bins.get(found.garment))
 
 
 def click_grids(session: AnnotationSession) -> list[tuple[TaskMaps, str]]:

@@ -8,7 +8,7 @@ An edit moves no point: the maps under new labels reuse the old maps' rows
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -57,16 +57,21 @@ def task_maps(
     task: str,
     rules: DecisionRules,
     root: str = "",
+    *,
+    made: Mapping[tuple[str, int, str], FoldMap] | None = None,
 ) -> TaskMaps:
     """Every trained fold's map of ``task`` under ``labels`` (depth modality), its entity
-    paths under ``root`` (the read-only task's maps have their own)."""
+    paths under ``root`` (the read-only task's maps have their own); a fold's map taken
+    from ``made`` where given (an evaluation's maps, made under the same labels and rules)."""
     part = embeddings[(embeddings.task == task) & (embeddings.modality == "depth")]
     if part.empty:
         raise MissingFile(f"no depth {task} checkpoint: train one with --task {task}")
     classes = get_task(task).classes
     label_of = lambda garment: labels.label(task, garment)  # noqa: E731
+    made = made or {}
     maps = [
-        fold_map(group, classes, label_of, rules) for _, group in part.groupby("fold", sort=True)
+        made.get((task, int(fold), "depth")) or fold_map(group, classes, label_of, rules)
+        for fold, group in part.groupby("fold", sort=True)
     ]
     garments_at = {}
     for m in maps:
@@ -123,37 +128,52 @@ def edited_maps(shown: TaskMaps, labels: LabelSet, rules: DecisionRules) -> Edit
 
 @dataclass(frozen=True)
 class SessionMaps:
-    """Both tasks' maps as a session shows them under one label version: the edited
-    task's with its results, and the first other task's, read-only (their labels never
-    change here). An edit replaces the whole value, so a reader holding one sees one
-    version's maps throughout."""
+    """Both tasks' maps as a session shows them under one label version and the rules
+    they were decided by: the edited task's with its results, and the first other
+    task's, read-only (their labels never change here). An edit replaces the whole
+    value, so a reader holding one sees one version's maps throughout."""
 
     edited: EditedMaps
     read_only: TaskMaps
+    rules: DecisionRules
 
     @classmethod
     def make(
-        cls, embeddings: pd.DataFrame, labels: LabelSet, task: str, rules: DecisionRules
+        cls,
+        embeddings: pd.DataFrame,
+        labels: LabelSet,
+        task: str,
+        rules: DecisionRules,
+        *,
+        made: Mapping[tuple[str, int, str], FoldMap] | None = None,
     ) -> SessionMaps:
-        """Every fold's maps of ``task`` (edited) and of another task in ``embeddings``."""
-        edited = edited_maps(task_maps(embeddings, labels, task, rules), labels, rules)
-        return cls(edited, read_only_maps(embeddings, labels, task, rules))
+        """Every fold's maps of ``task`` (edited) and of another task in ``embeddings``;
+        those in ``made`` (made under ``labels`` and ``rules``) taken as they are."""
+        shown = task_maps(embeddings, labels, task, rules, made=made)
+        edited = edited_maps(shown, labels, rules)
+        return cls(edited, read_only_maps(embeddings, labels, task, rules, made=made), rules)
 
-    def relabelled(self, labels: LabelSet, rules: DecisionRules) -> SessionMaps:
+    def relabelled(self, labels: LabelSet) -> SessionMaps:
         """The same maps with the edited task's under ``labels``."""
-        edited = edited_maps(relabelled(self.edited.shown, labels, rules), labels, rules)
-        return SessionMaps(edited, self.read_only)
+        shown = relabelled(self.edited.shown, labels, self.rules)
+        return SessionMaps(edited_maps(shown, labels, self.rules), self.read_only, self.rules)
 
 
 def read_only_maps(
-    embeddings: pd.DataFrame, labels: LabelSet, edited: str, rules: DecisionRules
+    embeddings: pd.DataFrame,
+    labels: LabelSet,
+    edited: str,
+    rules: DecisionRules,
+    *,
+    made: Mapping[tuple[str, int, str], FoldMap] | None = None,
 ) -> TaskMaps:
     """The first other task's maps (shape, beside weight), shown read-only; none where
     the embeddings hold no other task."""
     others = sorted(t for t in embeddings.task.unique() if t != edited)
     if not others:
         return NO_MAPS
-    return task_maps(embeddings, labels, others[0], rules, entities.READ_ONLY_MAPS)
+    root = entities.READ_ONLY_MAPS
+    return task_maps(embeddings, labels, others[0], rules, root, made=made)
 
 
 def highlight_points(
