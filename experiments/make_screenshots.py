@@ -87,7 +87,7 @@ def screenshot_annotation(root: Path, checkpoints: Path, out: Path, folder: Path
     copy = folder / "db"
     shutil.copytree(root, copy, ignore=shutil.ignore_patterns("labels"))
     session = AnnotationSession.open(copy, checkpoints)
-    garment = session.state()["suggestions"][0]["garment"]
+    garment = session.state().suggestions[0].garment
     with session_servers(session) as page_server, sync_playwright() as playwright:
         page_server.start()
         browser = launch(playwright)

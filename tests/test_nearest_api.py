@@ -145,19 +145,27 @@ def test_a_clicked_training_point_is_its_frame_with_class_bin_regions_and_images
     assert get(page, point["grey"], {TOKEN_HEADER: page.token}) == (200, grey.read_bytes())
 
 
-def test_a_sequences_decision_point_at_time_t_is_its_frame_t(session):
-    m = session.shape.maps[0]
-    sequence = m.test_videos[1].sequence
-    path = f"{entities.sequence_points('shape')}/decision_point"
-    point = page_json(clicked_point(session, selection(sequence, path, 0), frame=12))
+@pytest.mark.parametrize(
+    ("task", "entity", "kind", "time", "video"),
+    [("shape", "decision_point", "decision", 12, 1), ("weight", "points", "test", 3, 0)],
+)
+def test_a_sequences_own_point_at_time_t_is_its_frame_t_on_each_tasks_map(
+    session, task, entity, kind, time, video
+):
+    m = {"shape": session.shape, "weight": session.weight}[task].maps[0]
+    sequence = m.test_videos[video].sequence
+    path = f"{entities.sequence_points(task)}/{entity}"
+    point = page_json(clicked_point(session, selection(sequence, path, 0), frame=time))
     frames = np.sort(m.test.frame[m.test.sequence == sequence].to_numpy())
-    assert (point["sequence"], point["frame"], point["kind"]) == (
+    assert (point["task"], point["sequence"], point["frame"], point["kind"]) == (
+        task,
         sequence,
-        int(frames[11]),
-        "decision",
+        int(frames[time - 1]),
+        kind,
     )
-    mean = m.test_points(sequence)[:12].astype(float).mean(axis=0)
-    assert (point["x"], point["y"]) == pytest.approx(tuple(mean))
+    points = m.test_points(sequence).astype(float)
+    expected = points[:time].mean(axis=0) if kind == "decision" else points[time - 1]
+    assert (point["x"], point["y"]) == pytest.approx(tuple(expected))
 
 
 def test_a_folds_test_decision_point_is_its_video_at_the_cursor(session):
@@ -166,18 +174,3 @@ def test_a_folds_test_decision_point_is_its_video_at_the_cursor(session):
     point = page_json(clicked_point(session, selection("annotate", path, 2), frame=5))
     assert point["sequence"] == m.test_videos[2].sequence
     assert (point["x"], point["y"]) == tuple(decided.decision_points[4, 2])
-
-
-def test_a_sequences_point_on_the_weight_map_is_its_frame_too(session):
-    m = session.weight.maps[0]
-    sequence = m.test_videos[0].sequence
-    path = f"{entities.sequence_points('weight')}/points"
-    point = page_json(clicked_point(session, selection(sequence, path, 0), frame=3))
-    frames = np.sort(m.test.frame[m.test.sequence == sequence].to_numpy())
-    assert (point["task"], point["sequence"], point["frame"], point["kind"]) == (
-        "weight",
-        sequence,
-        int(frames[2]),
-        "test",
-    )
-    assert (point["x"], point["y"]) == tuple(m.test_points(sequence)[2])

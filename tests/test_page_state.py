@@ -7,10 +7,13 @@ import json
 from pathlib import Path
 
 import pytest
+from test_server import GRPC
+from trained_fixture import workbench_of
 
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.page_state import page_json, page_schema
 from garnet_viz.viz import entities
+from garnet_viz.web.server import AnnotationServer
 
 SCHEMA = page_schema()
 PLAIN = {"str": str, "number": (int, float), "bool": bool}
@@ -62,6 +65,21 @@ def test_every_answer_of_the_session_is_the_json_its_schema_names(session):
     edited = page_json(session.set_bin(clicked["selected"]["garment"], "heavy"))
     assert edited["version"]["number"] == 2 and conforms("AnnotationState", edited) == []
     json.dumps(edited, allow_nan=False)  # no NaN reaches the page: it is not JSON
+
+
+def test_the_workbenchs_answers_are_the_json_their_schema_names(session, trained_copy):
+    server = AnnotationServer(session, GRPC, workbench=workbench_of(session, trained_copy[1]))
+    try:
+        videos = server.act("videos", {})
+        assert videos["videos"] and conforms("Videos", videos) == []
+        sequence = videos["videos"][0]["sequence"]
+        points = server.act("sequence_points", {"sequence": sequence})
+        assert set(points["tasks"]) == {"shape", "weight"}
+        assert conforms("SequencePoints", points) == []
+        near = server.act("nearest", {"task": "weight", "fold": 1, "x": 0.0, "y": 0.0, "k": 3})
+        assert len(near) == 3 and conforms("list:NearFrame", near) == []
+    finally:
+        server.close()
 
 
 def test_the_reader_catches_an_answer_of_another_shape(session):

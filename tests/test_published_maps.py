@@ -7,6 +7,7 @@ import pytest
 from authors_files import write_published_map
 from page_config import page_config
 from rrd_table import read_rrd, values
+from test_page_state import conforms
 
 from garnet_viz.cli import main
 from garnet_viz.data.published_maps import read_published_map
@@ -100,6 +101,7 @@ def test_the_annotation_page_opens_the_maps_read_only_and_names_a_clicked_video(
     session = MapSession(maps)
     state = page_json(session.state())
     assert state["data"].startswith("REAL") and [r["fold"] for r in state["report"]] == [1, 2, 3, 4]
+    assert conforms("MapsState", state) == []  # as the page's reader checks it
     fold = session.folds[1]
     row = fold.train.iloc[100]
     event = {
@@ -112,7 +114,9 @@ def test_the_annotation_page_opens_the_maps_read_only_and_names_a_clicked_video(
             }
         ],
     }
-    selected = page_json(session.select_from_event(event))["selected"]
+    clicked = page_json(session.select_from_event(event))
+    assert conforms("MapsState", clicked) == []
+    selected = clicked["selected"]
     assert selected["sequence"] == row.sequence and selected["fold"] == 2
     assert selected["truth"] == SHAPES[int(row.label)]
     assert page_json(session.set_bin("jeans_1", "heavy"))["message"] == {

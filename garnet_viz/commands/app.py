@@ -184,18 +184,9 @@ def _opens_workbench(args: argparse.Namespace, sink) -> bool:
 def _annotate(args: argparse.Namespace, result) -> None:
     """The annotation page on the evaluated database and the shown folds' points."""
     from garnet_viz.commands.annotate import page_options, serve_session
-    from garnet_viz.pipeline.annotation import AnnotationSession
 
     print("[4/4] opening the annotation page (weight bins) ...")
-    session = AnnotationSession.open(
-        args.root,
-        args.checkpoints,
-        result.rules,
-        db=result.db,
-        embeddings=result.embeddings,
-        seed=result.seed,
-        made=result.maps,  # the evaluation's, under the same labels: not made again
-    )
+    session = _session_of(args, result)
     serve_session(session, args.bind, args.port, args.grpc_port, **page_options(args))
 
 
@@ -203,21 +194,27 @@ def _open_workbench(args: argparse.Namespace, evaluation, networks) -> None:
     """The whole workbench on the evaluated database: every fold with networks, not only
     the folds shown, from the points and networks the evaluation read."""
     from garnet_viz.commands.annotate import page_options, serve_session
-    from garnet_viz.pipeline.annotation import AnnotationSession
     from garnet_viz.pipeline.workbench import Workbench
 
     print("[4/4] opening the workbench (every test video, the folds, the annotation) ...")
-    session = AnnotationSession.open(
+    session = _session_of(args, evaluation)
+    workbench = Workbench(session, networks)
+    serve_session(session, args.bind, args.port, args.grpc_port, workbench, **page_options(args))
+
+
+def _session_of(args: argparse.Namespace, evaluation):  # noqa: ANN202 (an AnnotationSession)
+    """The annotation session on what the evaluation read and made: its database, points
+    and maps (made under the store's labels: not made again)."""
+    from garnet_viz.pipeline.annotation import AnnotationSession
+
+    return AnnotationSession.open(
         args.root,
         args.checkpoints,
         evaluation.rules,
         db=evaluation.db,
         embeddings=evaluation.embeddings,
-        seed=evaluation.seed,
-        made=evaluation.maps,  # under the same labels: not made again
+        made=evaluation.maps,
     )
-    workbench = Workbench(session, networks)
-    serve_session(session, args.bind, args.port, args.grpc_port, workbench, **page_options(args))
 
 
 def _recordings(result, sequence: str | None, pending=(), only=None) -> list:

@@ -107,9 +107,9 @@ class AnnotationSession:
     def state(self) -> AnnotationState:
         """The panel's state (reloaded first if another writer moved the labels on)."""
         with self._lock:
-            head = self.edits.moved_on()
+            head = self.edits.store.head()  # another writer may have moved it on
             moved = f"the labels changed outside this session: now version {head}"
-            return self._state() if head is None else self._reloaded(moved)
+            return self._state() if head == self.version.number else self._reloaded(moved)
 
     def select_from_event(self, event: dict | str, frame: int | None = None) -> Clicked:
         """A viewer event (or its JSON text): a click on a point selects its garment and
@@ -213,14 +213,14 @@ def session_scene(session: AnnotationSession) -> AnnotationScene:
     """What the annotation recording shows now."""
     grids = [(session.weight, ""), (session.shape, entities.READ_ONLY_MAPS)]
     return AnnotationScene(
-        session.weight.maps,
-        session.weight.decided,
-        session.shape.maps,
-        session.shape.decided,
-        entities.READ_ONLY_MAPS,
-        session_info(session),
-        highlight_points(grids, session.shown.selected),
-        session.shown.test_decisions,
+        edited=session.weight.maps,
+        edited_decided=session.weight.decided,
+        read_only=session.shape.maps,
+        read_only_decided=session.shape.decided,
+        read_only_root=entities.READ_ONLY_MAPS,
+        info=session_info(session),
+        highlights=highlight_points(grids, session.shown.selected),
+        test_decisions=session.shown.test_decisions,
     )
 
 

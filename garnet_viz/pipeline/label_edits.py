@@ -62,11 +62,6 @@ class LabelEdits:
         """The current version's labels."""
         return self.version.labels
 
-    def moved_on(self) -> int | None:
-        """The store's HEAD where another writer moved it past this version, else None."""
-        head = self.store.head()
-        return None if head == self.version.number else head
-
     def reload(self) -> Version:
         """The store's current version, now this one's."""
         self.version = self.store.current()
@@ -88,15 +83,16 @@ class LabelEdits:
         return VersionEntry(version.number, version.parent, version.time, version.note, head)
 
     def undo_edit(self) -> Edit:
-        """The labels of the current version's parent again (refused on version 1)."""
+        """The labels of the current version's parent again (refused on version 1); its
+        note and labels name the same parent, read once."""
+        parent = self.version.parent
 
         def parents(labels: LabelSet) -> LabelSet:
-            parent = self.version.parent
             if parent is None:
                 raise LabelError("nothing to undo: this is version 1")
             return self.read(parent).labels
 
-        return parents, f"revert to version {self.version.parent}"
+        return parents, f"revert to version {parent}"
 
     def revert_edit(self, number: int) -> Edit:
         """The labels of stored version ``number`` again."""

@@ -42,7 +42,7 @@ def garment_of_selection(event: dict, garments_at: Mapping[str, np.ndarray]) -> 
     return None
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class MapPoint:
     """The frame one shown point stands for: a training frame, a test frame, or a test
     video's decision point at a frame (the running mean of its points up to it)."""
@@ -96,7 +96,17 @@ def _train_point(m: FoldMap, row: int) -> MapPoint | None:
     r = m.train.iloc[row]
     garment, label = str(r.garment_id), int(r.label)
     x, y = float(r.x), float(r.y)
-    return MapPoint(m, "train", str(r.sequence), int(r.frame), garment, label, x, y)
+    frame = int(r.frame)
+    return MapPoint(
+        map=m,
+        kind="train",
+        sequence=str(r.sequence),
+        frame=frame,
+        garment=garment,
+        label=label,
+        x=x,
+        y=y,
+    )
 
 
 def _test_frames(m: FoldMap, sequence: str) -> np.ndarray:
@@ -112,7 +122,16 @@ def _grid_decision(m: FoldMap, decided: FoldDecisions, video: int, time: int | N
     v = m.test_videos[video]
     x, y = decided.decision_points[time - 1, video]
     frame = int(_test_frames(m, v.sequence)[time - 1])
-    return MapPoint(m, "decision", v.sequence, frame, v.garment_id, v.label, float(x), float(y))
+    return MapPoint(
+        map=m,
+        kind="decision",
+        sequence=v.sequence,
+        frame=frame,
+        garment=v.garment_id,
+        label=v.label,
+        x=float(x),
+        y=float(y),
+    )
 
 
 def _sequence_point(m: FoldMap, click: Click) -> MapPoint | None:
@@ -128,7 +147,16 @@ def _sequence_point(m: FoldMap, click: Click) -> MapPoint | None:
     frame = int(_test_frames(m, sequence)[time - 1])
     garment = str(m.test.garment_id[m.test.sequence == sequence].iloc[0])
     label = m.test_label(sequence)
-    return MapPoint(m, kind, sequence, frame, garment, label, float(x), float(y))
+    return MapPoint(
+        map=m,
+        kind=kind,
+        sequence=sequence,
+        frame=frame,
+        garment=garment,
+        label=label,
+        x=float(x),
+        y=float(y),
+    )
 
 
 def point_of_event(

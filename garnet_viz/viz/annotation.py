@@ -71,7 +71,7 @@ def log_highlight(rec: rr.RecordingStream, points: Mapping[str, np.ndarray]) -> 
         )
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class AnnotationScene:
     """What the annotation recording shows at one moment: the edited task's maps and
     decisions, the read-only task's (under ``read_only_root``), the about text, the
