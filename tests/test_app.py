@@ -5,6 +5,7 @@ import json
 from rrd_table import read_rrd, recording_names
 
 from garnet_viz.commands.app import main
+from garnet_viz.pipeline.page_state import page_json
 
 
 def test_app_runs_end_to_end_and_reuses_everything(trained_copy, tmp_path, capsys):
@@ -208,7 +209,7 @@ def test_app_without_a_display_opens_the_workbench_on_every_fold_with_networks(
     assert opened["bind"] == "127.0.0.1" and opened["port"] == 9998
     assert opened["workbench"] is not None
     assert [m.fold for m in opened["session"].weight.maps] == [1, 2]  # not only fold 1
-    folds = {row["fold"] for row in opened["workbench"].videos()}
+    folds = {row["fold"] for row in page_json(opened["workbench"].videos())}
     assert folds == {1, 2}
 
 

@@ -11,6 +11,7 @@ import pytest
 from trained_fixture import workbench_of
 
 from garnet_viz.pipeline.annotation import AnnotationSession
+from garnet_viz.pipeline.page_state import page_json
 from garnet_viz.viz.browser import (
     PAGE_SIZE,
     capture_when,
@@ -83,7 +84,7 @@ def test_a_link_with_a_frame_opens_the_sequence_at_that_frame_with_its_nearest_f
     root, checkpoints = trained
     session = AnnotationSession.open(root, checkpoints)
     workbench = workbench_of(session, checkpoints)
-    sequence = workbench.videos()[0]["sequence"]
+    sequence = page_json(workbench.videos())[0]["sequence"]
     with session_servers(session, workbench=workbench) as server, sync_playwright() as playwright:
         server.start()
         browser = launch(playwright)

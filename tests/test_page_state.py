@@ -96,7 +96,10 @@ def test_merged_and_renamed_fields_are_in_the_schema_as_the_page_reads_them():
     assert set(SCHEMA["AnnotationState"]) < set(SCHEMA["Clicked"])  # the state, and the point
     assert SCHEMA["Clicked"]["point"] == "PointPanel?"
     assert "class" in SCHEMA["PointPanel"] and "class_name" not in SCHEMA["PointPanel"]
-    assert SCHEMA["Suggestion"]["margin"] == "number"  # the held-out votes beside the name
+    assert SCHEMA["Suggestion"]["margin"] == "number?"  # held-out votes beside the name; NaN null
+    assert SCHEMA["Suggestion"]["videos"] == "number"
+    assert SCHEMA["TaskDecision"]["a_truth"] == "str?"  # both runs' decisions, where two are
+    assert SCHEMA["Videos"]["videos"] == "list:VideoRow"
     assert SCHEMA["AnnotationState"]["garments"] == "list:GarmentRow"
 
 

@@ -14,6 +14,7 @@ from trained_fixture import workbench_of
 
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
+from garnet_viz.pipeline.page_state import page_json
 from garnet_viz.viz.browser import (
     MAPS_BOX,
     PAGE_SIZE,
@@ -97,7 +98,7 @@ def test_from_a_foreign_origin_the_maps_come_through_the_page_and_need_its_token
             timeout_s=180,
         )
         page.click("#tabs button[data-tab=videos]")
-        chosen = workbench.videos()[0]["sequence"]
+        chosen = page_json(workbench.videos())[0]["sequence"]
         page.click(f"tr[data-sequence='{chosen}']")  # its recording: /rrd/, with the cookie
         opened(page, chosen)
         assert capture_when(page, tmp_path / "sequence.png", settled(), timeout_s=180)

@@ -11,6 +11,7 @@ from rrd_table import play_state, read_rrd, recording_names
 from trained_fixture import workbench_of
 
 from garnet_viz.pipeline.annotation import AnnotationSession
+from garnet_viz.pipeline.page_state import page_json
 from garnet_viz.web.server import TOKEN_HEADER, AnnotationServer
 
 
@@ -21,7 +22,7 @@ def workbench(trained):
 
 
 def test_every_test_video_of_every_fold_is_listed_wrong_ones_first(workbench):
-    rows = workbench.videos()
+    rows = page_json(workbench.videos())
     tests = workbench.session.maps.edited.per_video.query('method == "DP"')
     assert len(rows) == tests.sequence.nunique() == 18  # 2 folds x 3 garments x 3 videos
     assert {r["fold"] for r in rows} == {1, 2}
@@ -35,7 +36,7 @@ def test_every_test_video_of_every_fold_is_listed_wrong_ones_first(workbench):
 def test_the_videos_tab_gives_each_task_its_accuracy_per_fold_with_its_interval(workbench):
     from garnet_viz.analysis.statistics import wilson
 
-    table = workbench.accuracy()
+    table = page_json(workbench.accuracy())
     assert table["columns"] == ["task", "fold 1", "fold 2", "all", "garments"]
     assert [r[0] for r in table["rows"]] == ["shape", "weight"]
     results = workbench.shape_results
@@ -51,7 +52,7 @@ def test_the_videos_tab_gives_each_task_its_accuracy_per_fold_with_its_interval(
 
 
 def test_a_sequence_recording_is_made_on_demand_with_its_frames_and_maps(workbench, tmp_path):
-    sequence = workbench.videos()[0]["sequence"]
+    sequence = page_json(workbench.videos())[0]["sequence"]
     path = tmp_path / "one.rrd"
     path.write_bytes(workbench.sequence_rrd(sequence))
     assert recording_names(path) == [sequence]
@@ -82,7 +83,7 @@ def test_recordings_and_the_list_need_the_token(workbench):
     )
     server.start()
     try:
-        sequence = workbench.videos()[0]["sequence"]
+        sequence = page_json(workbench.videos())[0]["sequence"]
         token = {TOKEN_HEADER: server.token}
         assert get(server, f"/rrd/{sequence}.rrd")[0] == 403
         assert get(server, f"/rrd/{sequence}.rrd", {TOKEN_HEADER: "guess"})[0] == 403

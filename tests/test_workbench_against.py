@@ -13,6 +13,7 @@ from garnet_viz.data.label_store import with_overrides
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.compare import Run
 from garnet_viz.pipeline.database import open_database
+from garnet_viz.pipeline.page_state import page_json
 from garnet_viz.pipeline.paired_runs import PairedRuns
 from garnet_viz.pipeline.relabel import open_store
 from garnet_viz.viz.browser import chromium_path, launch, local_page
@@ -55,7 +56,7 @@ def flipped_in_csv(pairs: pd.DataFrame) -> dict[str, bool]:
 
 
 def test_each_videos_flipped_flag_is_compare_csvs(compared, compare_csv):
-    rows = compared.videos()
+    rows = page_json(compared.videos())
     expected = flipped_in_csv(compare_csv)
     assert {r["sequence"]: r["flipped"] for r in rows} == expected
     assert any(expected.values()) and not all(expected.values())  # both kinds of row
@@ -80,7 +81,7 @@ def test_each_videos_flipped_flag_is_compare_csvs(compared, compare_csv):
 
 
 def test_the_comparison_summary_counts_the_flips_of_each_task(compared, compare_csv):
-    state = compared.comparison()
+    state = page_json(compared.comparison())
     assert state["a"].startswith("A: ") and "labels v1" in state["a"]
     assert "labels v2" in state["b"]
     summary = {r["task"]: r for r in state["summary"]}
@@ -96,7 +97,9 @@ def test_the_comparison_summary_counts_the_flips_of_each_task(compared, compare_
 
 
 def test_a_paired_sequence_recording_holds_both_runs_maps_on_one_time_line(compared, tmp_path):
-    moved = next(r for r in compared.videos() if r["weight"]["a_truth"] != r["weight"]["b_truth"])
+    moved = next(
+        r for r in page_json(compared.videos()) if r["weight"]["a_truth"] != r["weight"]["b_truth"]
+    )
     path = tmp_path / "pair.rrd"
     path.write_bytes(compared.sequence_rrd(moved["sequence"]))
     table = read_rrd(path)

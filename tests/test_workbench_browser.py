@@ -7,6 +7,7 @@ from trained_fixture import workbench_of
 
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.database import label_store
+from garnet_viz.pipeline.page_state import page_json
 from garnet_viz.viz.browser import (
     PAGE_SIZE,
     capture_when,
@@ -39,7 +40,7 @@ def test_a_row_opens_its_sequence_and_the_annotate_tab_still_relabels(running_wo
     from playwright.sync_api import sync_playwright
 
     workbench, server = running_workbench
-    videos = workbench.videos()
+    videos = page_json(workbench.videos())
     with sync_playwright() as playwright:
         browser = launch(playwright)
         page = local_page(browser, PAGE_SIZE)

@@ -48,7 +48,7 @@ def threads() -> int:
 
 
 def names(workbench) -> list[str]:
-    return [v["sequence"] for v in workbench.videos()]
+    return [v["sequence"] for v in page_json(workbench.videos())]
 
 
 @pytest.mark.skipif(not STATUS.is_file(), reason="threads counted from /proc (Linux)")

@@ -246,9 +246,9 @@ def bench_workbench_sequence(repeats: int) -> dict | None:
     networks = open_networks(session.db, checkpoints[0].parent, session.seed)
     workbench = Workbench(session, networks)
     videos = workbench.videos()
-    names = [v["sequence"] for v in videos[:repeats]]
+    names = [v.sequence for v in videos[:repeats]]
     samples = [seconds(lambda n=n: workbench.sequence_rrd(n), 1)[0] for n in names]
-    folds = sorted({v["fold"] for v in videos})
+    folds = sorted({v.fold for v in videos})
     return figure(
         "workbench_sequence_recording_s", "s", samples, folds=folds, test_videos=len(videos)
     )

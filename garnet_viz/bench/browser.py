@@ -122,7 +122,8 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
 
     session = AnnotationSession.open(DEFAULT_ROOT, checkpoints[0].parent)
     workbench = Workbench(session, open_networks(session.db, checkpoints[0].parent, session.seed))
-    names = [v["sequence"] for v in workbench.videos()][:visits]
+    videos = workbench.videos()
+    names = [v.sequence for v in videos][:visits]
     with session_servers(session, workbench=workbench) as server, sync_playwright() as pw:
         server.start()
         browser = launch(pw)
@@ -139,7 +140,7 @@ def bench_workbench_browser(opens: int = 10, visits: int = 60) -> list[dict] | N
         whole = _settled(page, clip, 180.0)
         memory = browser_memory_mb(os.getpid())
         browser.close()
-    inputs = {"root": str(DEFAULT_ROOT), "folds": sorted({v["fold"] for v in workbench.videos()})}
+    inputs = {"root": str(DEFAULT_ROOT), "folds": sorted({v.fold for v in videos})}
     return [
         figure(
             "workbench_open_sequence_s",

@@ -36,7 +36,7 @@ def measure_workbench_server(root: Path, checkpoints: Path, count: int) -> dict:
 
     session = AnnotationSession.open(root, checkpoints)
     workbench = Workbench(session, open_networks(session.db, checkpoints, session.seed))
-    names = [v["sequence"] for v in workbench.videos()]
+    names = [v.sequence for v in workbench.videos()]
     with session_servers(session, workbench=workbench) as page:
         page.start()
 

@@ -16,8 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from garnet_viz.analysis.statistics import PairedComparison
+
 JSON_NAME = "json"  # a field's metadata key: its name on the page where it is not its own
 MERGED = "merged"  # a field's metadata key: its fields are written beside the others'
+OMITTED = "omitted"  # a field's metadata key: left out of the answer where it is None
 
 
 @dataclass(frozen=True)
@@ -212,16 +215,83 @@ class SequencePoints:
 
 
 @dataclass(frozen=True)
-class Videos:
-    """The Videos tab: every test video (a row per video: per task its truth, decision,
-    stop and share; with two runs, both runs' decisions), the folds and classes to
-    filter by, the two runs' paired summary (or null) and each task's accuracy table."""
+class PairDecision:
+    """Both runs' decision of one task of a video: each run's prediction and truth (a
+    label version may move a garment) and whether each is right."""
 
-    videos: tuple[dict[str, Any], ...]
+    a_prediction: str
+    b_prediction: str
+    a_truth: str
+    b_truth: str
+    a_correct: bool
+    b_correct: bool
+
+
+@dataclass(frozen=True)
+class TaskDecision:
+    """One task's decision of a test video (decision points): truth, prediction, whether
+    it is right, the stop frame (null: no stop) and the winning share; with two runs
+    compared, both runs' decisions beside them."""
+
+    truth: str
+    prediction: str
+    correct: bool
+    stop_frame: int | None
+    share: float | None
+    pair: PairDecision | None = field(default=None, metadata={MERGED: True})
+
+
+@dataclass(frozen=True)
+class VideoRow:
+    """One test video of the Videos tab, per task its decision (a task without networks
+    left out); with two runs, which way its decisions flipped from A to B."""
+
+    sequence: str
+    fold: int
+    wrong: bool
+    shape: TaskDecision | None = field(default=None, metadata={OMITTED: True})
+    weight: TaskDecision | None = field(default=None, metadata={OMITTED: True})
+    flips: tuple[str, ...] | None = field(default=None, metadata={OMITTED: True})
+    flipped: bool | None = field(default=None, metadata={OMITTED: True})
+
+
+@dataclass(frozen=True)
+class TaskPairing:
+    """One task's paired comparison of two runs (``analysis.statistics``)."""
+
+    task: str
+    comparison: PairedComparison = field(metadata={MERGED: True})
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """Two runs compared: their titles, each task's paired comparison, and why an
+    interval is blank (or "")."""
+
+    a: str
+    b: str
+    summary: tuple[TaskPairing, ...]
+    note: str
+
+
+@dataclass(frozen=True)
+class NotedTable:
+    """A table and the note under it."""
+
+    table: Table = field(metadata={MERGED: True})
+    note: str
+
+
+@dataclass(frozen=True)
+class Videos:
+    """The Videos tab: every test video, wrong ones first; the folds and classes to
+    filter by; the two runs' comparison (or null); each task's accuracy per fold."""
+
+    videos: tuple[VideoRow, ...]
     folds: tuple[int, ...]
     classes: tuple[str, ...]
-    comparison: dict[str, Any] | None
-    accuracy: dict[str, Any]
+    comparison: Comparison | None
+    accuracy: NotedTable
 
 
 ANSWERS = (AnnotationState, Clicked, MapsState, NearFrame, SequencePoints, Videos)
@@ -235,8 +305,10 @@ def page_json(value: Any) -> Any:
         out: dict[str, Any] = {}
         for f in fields(value):
             item = page_json(getattr(value, f.name))
+            if item is None and f.metadata.get(OMITTED):
+                continue
             if f.metadata.get(MERGED):
-                out.update(item)
+                out.update(item or {})
             else:
                 out[f.metadata.get(JSON_NAME, f.name)] = item
         return out
@@ -267,7 +339,9 @@ def page_schema() -> dict[str, dict[str, str]]:
             if nested is not None:
                 add(nested)
             if f.metadata.get(MERGED):
-                schema[cls.__name__].update(schema[nested.__name__])
+                optional = "?" if kind.endswith("?") else ""
+                for name, inner in schema[nested.__name__].items():
+                    schema[cls.__name__][name] = inner + ("" if inner.endswith("?") else optional)
             else:
                 schema[cls.__name__][f.metadata.get(JSON_NAME, f.name)] = kind
 
@@ -282,7 +356,8 @@ def _kind(hint: Any) -> tuple[str, type | None]:
     if typing.get_origin(hint) in (typing.Union, types.UnionType):
         options = [a for a in args if a is not type(None)]
         kind, nested = _kind(options[0]) if len(options) == 1 else ("any", None)
-        return kind + ("?" if len(options) < len(args) else ""), nested
+        nullable = len(options) < len(args) and not kind.endswith("?")
+        return kind + ("?" if nullable else ""), nested
     if dataclasses.is_dataclass(hint):
         return hint.__name__, hint
     origin = typing.get_origin(hint) or hint
@@ -290,5 +365,6 @@ def _kind(hint: Any) -> tuple[str, type | None]:
         inner = [a for a in args if a is not Ellipsis]
         nested = inner[0] if len(inner) == 1 and dataclasses.is_dataclass(inner[0]) else None
         return ("list:" + nested.__name__ if nested else "list"), nested
-    kinds = {str: "str", int: "number", float: "number", bool: "bool", dict: "object"}
+    # a float may be NaN, which the page gets as null
+    kinds = {str: "str", int: "number", float: "number?", bool: "bool", dict: "object"}
     return kinds.get(origin, "any"), None

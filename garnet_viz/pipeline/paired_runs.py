@@ -8,11 +8,11 @@ session's maps, not the two runs compared.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 from garnet_viz.analysis.evaluation import FoldMap, evaluate_maps
 from garnet_viz.analysis.rules import DecisionRules
+from garnet_viz.analysis.statistics import PairedComparison
 from garnet_viz.errors import UnknownName, UsageError
 from garnet_viz.pipeline.compare import (
     OpenedRun,
@@ -24,11 +24,11 @@ from garnet_viz.pipeline.compare import (
 )
 from garnet_viz.pipeline.database import Database
 from garnet_viz.pipeline.evaluation import map_notes
+from garnet_viz.pipeline.page_state import Comparison, PairDecision, TaskPairing
 from garnet_viz.pipeline.views import folds_view, paired_sequence_view
 from garnet_viz.viz.view import View
 
 MODALITY, METHOD = "depth", "DP"  # what the workbench lists: depth maps, decision points
-RIGHT_TO_WRONG, WRONG_TO_RIGHT = "right->wrong", "wrong->right"  # A's decision -> B's
 
 
 @dataclass(frozen=True)
@@ -85,31 +85,31 @@ class PairedRuns:
             rules,
         )
 
-    def video_pairs(self) -> dict[tuple[str, int], dict[str, dict]]:
+    def video_pairs(self) -> dict[tuple[str, int], dict[str, PairDecision]]:
         """Per (sequence, fold), per task both runs decide: A's and B's truth (another
         label version may move a garment), prediction and whether each is right."""
-        out: dict[tuple[str, int], dict[str, dict]] = {}
-        for r in self.pairs.to_dict("records"):
-            out.setdefault((r["sequence"], int(r["fold"])), {})[r["task"]] = {
-                "a_prediction": r["a_prediction"],
-                "b_prediction": r["b_prediction"],
-                "a_truth": r["truth"],
-                "b_truth": r["b_truth"],
-                "a_correct": bool(r["a_correct"]),
-                "b_correct": bool(r["b_correct"]),
-            }
+        out: dict[tuple[str, int], dict[str, PairDecision]] = {}
+        for r in self.pairs.itertuples(index=False):
+            out.setdefault((str(r.sequence), int(r.fold)), {})[str(r.task)] = PairDecision(
+                a_prediction=r.a_prediction,
+                b_prediction=r.b_prediction,
+                a_truth=r.truth,
+                b_truth=r.b_truth,
+                a_correct=bool(r.a_correct),
+                b_correct=bool(r.b_correct),
+            )
         return out
 
-    def state(self) -> dict:
+    def state(self) -> Comparison:
         """What the Videos tab shows above the list: the two runs and, per task, the
-        McNemar counts and p-value and B's accuracy minus A's with its interval (None
-        where blank, and ``note`` says why)."""
-        rows = [
-            {"task": str(task), **{k: _plain(v) for k, v in row.items()}}
+        McNemar counts and p-value and B's accuracy minus A's with its interval (blank
+        where NaN, and ``note`` says why)."""
+        summary = tuple(
+            TaskPairing(str(task), PairedComparison(**row))
             for task, row in self.summary.to_dict("index").items()
-        ]
+        )
         note = interval_blank_note(self.summary)
-        return {"a": self.a.title, "b": self.b.title, "summary": rows, "note": note}
+        return Comparison(self.a.title, self.b.title, summary, note)
 
     def sequence_view(self, sequence: str) -> View:
         """``sequence`` on both runs' maps side by side, on one time line (A's entities
@@ -141,20 +141,3 @@ class PairedRuns:
                 for task in tasks
             ]
         return views
-
-
-def flips(pairs: dict[str, dict]) -> list[str]:
-    """Which way a video's decisions moved from A to B, over its tasks (none, one, or
-    both ways where two tasks moved differently)."""
-    moved = {
-        RIGHT_TO_WRONG if p["a_correct"] else WRONG_TO_RIGHT
-        for p in pairs.values()
-        if p["a_correct"] != p["b_correct"]
-    }
-    return sorted(moved)
-
-
-def _plain(value):
-    """A summary cell as JSON takes it (numpy numbers as Python's; NaN as None)."""
-    value = value.item() if hasattr(value, "item") else value
-    return None if isinstance(value, float) and math.isnan(value) else value

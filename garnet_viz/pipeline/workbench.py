@@ -24,13 +24,21 @@ import pandas as pd
 from garnet_viz.analysis.evaluation import evaluate_maps
 from garnet_viz.analysis.report import few_garments_note, fold_summary
 from garnet_viz.analysis.statistics import LEVEL
-from garnet_viz.data.tasks import get_task, task_names
+from garnet_viz.data.tasks import get_task
 from garnet_viz.errors import UnknownName
 from garnet_viz.pipeline.annotation import AnnotationSession
 from garnet_viz.pipeline.evaluation import map_notes
 from garnet_viz.pipeline.models import Networks
-from garnet_viz.pipeline.paired_runs import PairedRuns, flips
-from garnet_viz.pipeline.views import folds_view, sequence_view_on, video_index
+from garnet_viz.pipeline.page_state import (
+    Comparison,
+    NotedTable,
+    PairDecision,
+    Table,
+    VideoRow,
+)
+from garnet_viz.pipeline.paired_runs import PairedRuns
+from garnet_viz.pipeline.video_rows import video_rows
+from garnet_viz.pipeline.views import folds_view, sequence_view_on
 from garnet_viz.viz.blueprints import STILL, blueprint
 from garnet_viz.viz.streams import release_closed_streams, send_blueprint
 from garnet_viz.viz.view import APP_ID, OVERVIEW_APP_ID, View, recording
@@ -125,7 +133,7 @@ class Workbench:
             [self.shape_results, self.session.maps.edited.per_video], ignore_index=True
         )
 
-    def accuracy(self) -> dict:
+    def accuracy(self) -> NotedTable:
         """Each task's decision-point accuracy per fold and over the folds, each with its
         95% interval (over the folds none where ``garment_interval_shown`` says no, and the
         note says why), and its test garments per class, as a table for the Videos tab
@@ -136,56 +144,28 @@ class Workbench:
         table.columns = [c if c in ("all", "garments") else f"fold {c}" for c in table.columns]
         chosen = results[(results.modality == modality) & (results.method == "DP")]
         few = few_garments_note(chosen, "a fold's Wilson interval")
-        return {
-            "columns": ["task", *table.columns],
-            "rows": [[str(t), *row] for t, row in zip(table.index, table.values, strict=True)],
-            "note": (
+        rows = tuple((str(t), *row) for t, row in zip(table.index, table.values, strict=True))
+        return NotedTable(
+            Table(("task", *table.columns), rows),
+            (
                 f"{modality} decision points, class mean (%); a fold: {LEVEL:.0%} Wilson "
                 "interval over its test videos (one garment per class: the spread from "
                 f"garment to garment is not in it); all: {LEVEL:.0%} garment bootstrap; "
                 f"garments: each class's test garments over the folds{'; ' + few if few else ''}"
             ),
-        }
+        )
 
-    def videos(self) -> list[dict]:
-        """Every test video of every fold, one row each: per task truth, prediction, stop
-        frame and winning share (decision points), wrong ones first. With two runs, per
-        task also both runs' predictions, whether each is right and B's truth, and per row
-        ``flipped`` (a task A and B decide one right, one wrong) and ``flips`` (which way:
-        ``right->wrong``, ``wrong->right``)."""
-        results = self.results()
-        tasks = [t for t in task_names() if t in set(results.task)]
-        rows = []
-        for r in video_index(results, tasks).to_dict("records"):  # wrong ones first
-            row = {"sequence": r["sequence"], "fold": int(r["fold"]), "wrong": bool(r["wrong"])}
-            for t in tasks:
-                stop, share = r[f"{t} stop"], r[f"{t} share"]
-                row[t] = {
-                    "truth": r[f"{t} truth"],
-                    "prediction": r[f"{t} predicted"],
-                    "correct": r[f"{t} predicted"] == r[f"{t} truth"],
-                    "stop_frame": None if pd.isna(stop) else int(stop),
-                    "share": None if pd.isna(share) else float(share),
-                }
-            if self.pair is not None:
-                self._add_pairs(row, tasks)
-            rows.append(row)
-        return rows
-
-    def _add_pairs(self, row: dict, tasks: list[str]) -> None:
-        """Both runs' decisions of the row's video, per task both decide."""
-        pairs = self._video_pairs.get((row["sequence"], row["fold"]), {})
-        pairs = {t: p for t, p in pairs.items() if t in tasks}
-        for task, pair in pairs.items():
-            row[task].update(pair)
-        row["flips"] = flips(pairs)
-        row["flipped"] = bool(row["flips"])
+    def videos(self) -> tuple[VideoRow, ...]:
+        """Every test video of every fold, one row each, wrong ones first (``video_rows``);
+        with two runs, both runs' decisions and which way they flipped."""
+        pairs = None if self.pair is None else self._video_pairs
+        return video_rows(self.results(), pairs)
 
     @functools.cached_property
-    def _video_pairs(self) -> dict[tuple[str, int], dict[str, dict]]:
+    def _video_pairs(self) -> dict[tuple[str, int], dict[str, PairDecision]]:
         return self.pair.video_pairs()
 
-    def comparison(self) -> dict | None:
+    def comparison(self) -> Comparison | None:
         """The two runs and their paired summary, or None with one run."""
         return None if self.pair is None else self.pair.state()
 

@@ -153,8 +153,8 @@ class AnnotationServer:
             c for m in self.session.shape.maps[:1] + self.session.weight.maps[:1] for c in m.classes
         ]
         return Videos(
-            videos=tuple(rows),
-            folds=tuple(sorted({r["fold"] for r in rows})),
+            videos=rows,
+            folds=tuple(sorted({r.fold for r in rows})),
             classes=tuple(classes),
             comparison=self.workbench.comparison(),
             accuracy=self.workbench.accuracy(),
