@@ -44,7 +44,6 @@ def run(args: argparse.Namespace) -> int:
         rules_from_args(args),
         db=db,
         embeddings=embeddings,
-        seed=networks.seed,
     )
     workbench = Workbench(session, networks, pair=pair)
     serve_session(session, args.bind, args.port, args.grpc_port, workbench, **options)

@@ -202,16 +202,21 @@ def clicked_point(
     return None if found is None else point_panel(found, bins.get(found.garment))
 
 
+def annotate_grids(session: AnnotationSession) -> list[tuple[TaskMaps, str]]:
+    """The Annotate tab's folds grids, each task's maps with its entity root: the edited
+    weight maps, and the read-only shape maps."""
+    return [(session.weight, ""), (session.shape, entities.READ_ONLY_MAPS)]
+
+
 def click_grids(session: AnnotationSession) -> list[tuple[TaskMaps, str]]:
-    """Every folds grid a click may land on: the Annotate tab's (weight, read-only
-    shape) and the workbench's folds recording (each task under its own root)."""
-    shown = [(session.weight, ""), (session.shape, entities.READ_ONLY_MAPS)]
-    return shown + [(t, f"/{t.task}") for t in (session.shape, session.weight) if t.maps]
+    """Every folds grid a click may land on: the Annotate tab's, and the workbench's
+    folds recording (each task under its own root)."""
+    folds = [(t, f"/{t.task}") for t in (session.shape, session.weight) if t.maps]
+    return annotate_grids(session) + folds
 
 
 def session_scene(session: AnnotationSession) -> AnnotationScene:
     """What the annotation recording shows now."""
-    grids = [(session.weight, ""), (session.shape, entities.READ_ONLY_MAPS)]
     return AnnotationScene(
         edited=session.weight.maps,
         edited_decided=session.weight.decided,
@@ -219,7 +224,7 @@ def session_scene(session: AnnotationSession) -> AnnotationScene:
         read_only_decided=session.shape.decided,
         read_only_root=entities.READ_ONLY_MAPS,
         info=session_info(session),
-        highlights=highlight_points(grids, session.shown.selected),
+        highlights=highlight_points(annotate_grids(session), session.shown.selected),
         test_decisions=session.shown.test_decisions,
     )
 

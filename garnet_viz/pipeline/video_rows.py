@@ -27,9 +27,11 @@ def video_rows(results: pd.DataFrame, pairs: Pairs | None = None) -> tuple[Video
         sequence, fold = str(r["sequence"]), int(r["fold"])
         both = {t: p for t, p in (pairs or {}).get((sequence, fold), {}).items() if t in tasks}
         decided = {t: _decision(r, t, both.get(t)) for t in tasks}
-        moved = None if pairs is None else flips(both)
-        row = VideoRow(sequence, fold, bool(r["wrong"]), **decided)
-        rows.append(row if moved is None else _with_flips(row, moved))
+        moved = None if pairs is None else tuple(flips(both))
+        flipped = None if moved is None else bool(moved)
+        rows.append(
+            VideoRow(sequence, fold, bool(r["wrong"]), **decided, flips=moved, flipped=flipped)
+        )
     return tuple(rows)
 
 
@@ -45,12 +47,6 @@ def _decision(row: dict, task: str, pair: PairDecision | None) -> TaskDecision:
         share=None if pd.isna(share) else float(share),
         pair=pair,
     )
-
-
-def _with_flips(row: VideoRow, moved: list[str]) -> VideoRow:
-    import dataclasses
-
-    return dataclasses.replace(row, flips=tuple(moved), flipped=bool(moved))
 
 
 def flips(pairs: Mapping[str, PairDecision]) -> list[str]:
