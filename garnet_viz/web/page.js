@@ -1,6 +1,7 @@
 // The workbench's page (page.html): the panel beside Rerun's embedded web viewer, and the
 // calls the viewer bundle expects of a notebook widget. A module, loaded by page.html.
 import "/page_start.js";  // the secure-context shim; the token dropped from the address
+import {renderViewer} from "/page_start.js";  // and the viewer bundle's rendering
 // The page's settings, which its server writes into the page as JSON (data, never code):
 // mode: "workbench", "annotate" (the Annotate tab alone) or "maps" (imported maps, read-only);
 // viewer: the address the viewer streams from, this page's own server (which forwards to
@@ -422,35 +423,24 @@ function askAgain() {
 $("nearest-task").addEventListener("change", askAgain);
 $("nearest-k").addEventListener("change", askAgain);
 
-// The viewer bundle of rerun-notebook expects an anywidget model: these few calls.
-const handlers = {};
-const values = {
-  _url: GRPC_URL,
-  _panel_states: {top: "expanded", blueprint: "hidden", selection: "hidden", time: "collapsed"},
-  _width: "auto",
-  _height: Math.max(400, window.innerHeight),
-  _fallback_token: null,
-  _theme: null,
-};
-const model = {
-  get: (key) => values[key],
-  on: (name, callback) => { (handlers[name] ||= []).push(callback); },
-  off: () => {},
-  send: (message) => {
-    if (message === "ready") { document.body.dataset.viewer = "ready"; viewerReady(); return; }
-    const event = typeof message === "string" ? message : JSON.stringify(message);
-    // the recordings the viewer has opened, by id, in the page's state (tests wait on it)
-    const opened = event.includes('"recording_open"') ? JSON.parse(event).recording_id : null;
-    if (opened) document.body.dataset.opened = `${document.body.dataset.opened || ""} ${opened}`.trim();
-    // a recording that opens (the annotation's, arriving late) would take the view
-    if (opened && wanted) toViewer({type: "recording_id", recording_id: wanted});
-    if (opened && opened === seek?.recording) seekNow();
-    if (event.includes('"time_update"')) onTimeUpdate(JSON.parse(event));
-    if (event.includes('"selection_change"')) api("event", {event, frame: cursorFrame(JSON.parse(event).recording_id)});
-  },
-};
-const widget = (await import("/widget.js")).default;
-widget.render({model, el: $("viewer")});
+// The embedded viewer, and what the page does with its messages.
+const handlers = {};  // the viewer's handlers of the page's messages (toViewer)
+function onViewerMessage(event, opened) {
+  // a recording that opens (the annotation's, arriving late) would take the view
+  if (opened && wanted) toViewer({type: "recording_id", recording_id: wanted});
+  if (opened && opened === seek?.recording) seekNow();
+  if (event.includes('"time_update"')) onTimeUpdate(JSON.parse(event));
+  if (event.includes('"selection_change"')) api("event", {event, frame: cursorFrame(JSON.parse(event).recording_id)});
+}
+await renderViewer({
+  bundle: "/widget.js",
+  url: GRPC_URL,
+  panels: {top: "expanded", blueprint: "hidden", selection: "hidden", time: "collapsed"},
+  element: $("viewer"),
+  handlers,
+  onReady: viewerReady,
+  onMessage: onViewerMessage,
+});
 await api("state");
 if (MODE === "workbench") {
   await loadVideos();

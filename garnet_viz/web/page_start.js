@@ -1,5 +1,6 @@
-// What both pages (page.js and viewer.html) do first, before the viewer bundle loads; a
-// module each imports, served beside them.
+// What both pages (page.js and viewer.html) share: what they do first, before the viewer
+// bundle loads, and the viewer bundle's rendering (renderViewer); a module each imports,
+// served beside them.
 //
 // Off this machine over plain http a page is no secure context, and crypto.randomUUID,
 // which the viewer bundle calls, is missing: the same version-4 UUID from getRandomValues.
@@ -20,4 +21,28 @@ if (!crypto.randomUUID) {
     query.delete("token");
     history.replaceState(null, "", `${location.pathname}${query.size ? `?${query}` : ""}${location.hash}`);
   }
+}
+
+// The viewer bundle of rerun-notebook renders into a notebook widget, and expects of it an
+// anywidget model: these few calls. ``bundle``: the bundle's address; ``url``: the viewer's
+// stream; ``panels``: its panels' states (null: its own); ``handlers``: filled with the bundle's handlers of the page's
+// messages (``msg:custom``); ``onReady()`` once it is ready; ``onMessage(event, opened)``
+// with each message of the viewer as JSON text, and the id of a recording it opened.
+// The recordings opened are kept in the page's state, by id (tests wait on it).
+export async function renderViewer({bundle, url, panels = null, element, handlers = {}, onReady = () => {}, onMessage = () => {}}) {
+  const values = {_url: url, _panel_states: panels, _width: "auto", _height: Math.max(400, window.innerHeight), _fallback_token: null, _theme: null};
+  const model = {
+    get: (key) => values[key],
+    on: (name, callback) => { (handlers[name] ||= []).push(callback); },
+    off: () => {},
+    send: (message) => {
+      if (message === "ready") { document.body.dataset.viewer = "ready"; onReady(); return; }
+      const event = typeof message === "string" ? message : JSON.stringify(message);
+      const opened = event.includes('"recording_open"') ? JSON.parse(event).recording_id : null;
+      if (opened) document.body.dataset.opened = `${document.body.dataset.opened || ""} ${opened}`.trim();
+      onMessage(event, opened);
+    },
+  };
+  const widget = (await import(bundle)).default;
+  widget.render({model, el: element});
 }
